@@ -1,0 +1,1 @@
+"""zencomp services: each sub-package runs as ``python -m services.<name>``."""

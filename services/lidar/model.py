@@ -1,0 +1,116 @@
+"""Ray-cast model of a multi-layer 3D LiDAR (the original Lidar3D), on PyBullet.
+
+The world is static, so the model keeps its own PyBullet client with the scene
+and no robot: rays never hit the robot itself. Returns hit points in the robot
+frame (x forward, y left, z up from the floor) with seeded range noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as pb
+
+from services.sim.scene import build_scene
+from shared.geometry import Pose2D
+from shared.seeding import stream
+from shared.world import World
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """Sensor geometry, timing and noise; angles in radians, robot-frame mount."""
+
+    rate_hz: float = 10.0
+    layers: int = 3
+    horizontal_samples: int = 240
+    elevation_min_rad: float = -0.1
+    elevation_max_rad: float = 0.1
+    mount_x_m: float = 0.10
+    mount_z_m: float = 0.45
+    range_min_m: float = 0.1
+    range_max_m: float = 12.0
+    noise_sigma_m: float = 0.01
+    dropout_prob: float = 0.0
+    min_point_z_m: float = 0.05
+    threads: int = 1
+
+    def __post_init__(self) -> None:
+        checks = [
+            (self.rate_hz > 0, "rate_hz must be > 0"),
+            (self.layers >= 1, "layers must be >= 1"),
+            (self.horizontal_samples >= 4, "horizontal_samples must be >= 4"),
+            (self.layers * self.horizontal_samples <= 16_000,
+             "layers * horizontal_samples must be <= 16000 (one PyBullet ray batch)"),
+            (-math.pi / 2 <= self.elevation_min_rad <= self.elevation_max_rad <= math.pi / 2,
+             "need -pi/2 <= elevation_min_rad <= elevation_max_rad <= pi/2"),
+            (self.layers > 1 or self.elevation_min_rad == self.elevation_max_rad,
+             "a single layer needs elevation_min_rad == elevation_max_rad"),
+            (0 <= self.range_min_m < self.range_max_m, "need 0 <= range_min_m < range_max_m"),
+            (self.noise_sigma_m >= 0, "noise_sigma_m must be >= 0"),
+            (0 <= self.dropout_prob < 1, "dropout_prob must be in [0, 1)"),
+            (self.mount_z_m > 0, "mount_z_m must be > 0"),
+            (self.threads >= 0, "threads must be >= 0 (0 = all cores)"),
+        ]
+        for ok, problem in checks:
+            if not ok:
+                raise ValueError(f"LidarConfig: {problem}")
+
+    @property
+    def rays(self) -> int:
+        return self.layers * self.horizontal_samples
+
+    def directions(self) -> np.ndarray:
+        """Unit ray directions ``(rays, 3)`` in the robot frame, layer by layer."""
+        az = np.linspace(-math.pi, math.pi, self.horizontal_samples, endpoint=False)
+        el = np.linspace(self.elevation_min_rad, self.elevation_max_rad, self.layers)
+        a, e = np.meshgrid(az, el)
+        return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)],
+                        axis=-1).reshape(-1, 3)
+
+
+class LidarModel:
+    """Casts one sweep per call to :meth:`scan` from a given ground-truth pose."""
+
+    def __init__(self, world: World, config: LidarConfig | None = None, seed: int = 0) -> None:
+        self.config = config or LidarConfig()
+        self._rng = stream(seed, "lidar")
+        self._dirs = self.config.directions()
+        self._mount = np.array([self.config.mount_x_m, 0.0, self.config.mount_z_m])
+        self.client = pb.connect(pb.DIRECT)
+        build_scene(self.client, world)
+
+    def scan(self, pose: Pose2D) -> np.ndarray:
+        """Hit points ``(N, 3)`` float32 in the robot frame for the robot at ``pose``."""
+        cfg = self.config
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        origin = np.array([pose.x, pose.y, 0.0]) + rot @ self._mount
+        world_dirs = self._dirs @ rot.T
+        starts = origin + cfg.range_min_m * world_dirs
+        ends = origin + cfg.range_max_m * world_dirs
+        hits = pb.rayTestBatch(starts, ends, numThreads=cfg.threads,
+                               physicsClientId=self.client)
+        fraction = np.fromiter((h[2] if h[0] >= 0 else np.nan for h in hits),
+                               dtype=float, count=len(hits))
+        dist = cfg.range_min_m + fraction * (cfg.range_max_m - cfg.range_min_m)
+        dist = dist + cfg.noise_sigma_m * self._rng.standard_normal(len(dist))
+        keep = np.isfinite(dist) & (dist > cfg.range_min_m) & (dist < cfg.range_max_m)
+        if cfg.dropout_prob > 0:
+            keep &= self._rng.random(len(dist)) >= cfg.dropout_prob
+        points = self._mount + dist[keep, None] * self._dirs[keep]
+        points = points[points[:, 2] >= cfg.min_point_z_m]
+        return points.astype(np.float32)
+
+    def close(self) -> None:
+        if self.client >= 0:
+            pb.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def __enter__(self) -> LidarModel:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,116 @@
+"""The omnidirectional base's motor driver: command mux, watchdog and rate limits.
+
+Pure logic with no physics: it turns timestamped commands from several sources
+into the velocity setpoint the wheels track at each physics step, the way a
+twist mux feeding a motor controller does on a real robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+SOURCES = ("teleop", "auto")  # highest priority first
+
+
+@dataclass(frozen=True)
+class BaseLimits:
+    """Speed, acceleration and watchdog settings of the base (robot frame)."""
+
+    max_linear_mps: float = 1.5
+    max_angular_radps: float = 4.0
+    accel_linear_mps2: float = 2.0
+    accel_angular_radps2: float = 8.0
+    brake_linear_mps2: float = 6.0
+    brake_angular_radps2: float = 16.0
+    source_timeout_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise ValueError(f"BaseLimits.{name} must be a positive number, got {value!r}")
+
+    @property
+    def stop_time_s(self) -> float:
+        """Longest time the watchdog brake takes from top speed to standstill."""
+        return max(self.max_linear_mps / self.brake_linear_mps2,
+                   self.max_angular_radps / self.brake_angular_radps2)
+
+
+@dataclass(frozen=True)
+class Twist:
+    """A planar velocity in the robot frame."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+
+    def is_zero(self) -> bool:
+        return self.vx == 0.0 and self.vy == 0.0 and self.wz == 0.0
+
+
+@dataclass
+class _Latest:
+    twist: Twist
+    received_t: float
+
+
+def _approach(current: float, target: float, max_step: float) -> float:
+    return current + max(-max_step, min(max_step, target - current))
+
+
+@dataclass
+class OmniBase:
+    """Arbitrates sources (teleop over auto), clamps, and rate-limits the setpoint.
+
+    A source counts while its last command is younger than ``source_timeout_s``
+    (sim time, measured from reception). With no fresh source the base brakes to
+    zero at the brake limits, which stop it from top speed within ``stop_time_s``.
+    """
+
+    limits: BaseLimits = field(default_factory=BaseLimits)
+    setpoint: Twist = field(default_factory=Twist)
+    _latest: dict[str, _Latest] = field(default_factory=dict)
+
+    def command(self, source: str, twist: Twist, now_s: float) -> None:
+        """Record a command from ``source`` received at sim time ``now_s``."""
+        if source not in SOURCES:
+            raise ValueError(f"unknown command source {source!r}; use one of {SOURCES}")
+        if not all(math.isfinite(v) for v in (twist.vx, twist.vy, twist.wz)):
+            raise ValueError(f"non-finite command {twist}")
+        self._latest[source] = _Latest(self.clamp(twist), now_s)
+
+    def clamp(self, twist: Twist) -> Twist:
+        """Scale the linear part into the speed disc and clip the yaw rate."""
+        lim = self.limits
+        speed = math.hypot(twist.vx, twist.vy)
+        scale = lim.max_linear_mps / speed if speed > lim.max_linear_mps else 1.0
+        wz = max(-lim.max_angular_radps, min(lim.max_angular_radps, twist.wz))
+        return Twist(twist.vx * scale, twist.vy * scale, wz)
+
+    def active_source(self, now_s: float) -> str | None:
+        """The highest-priority source whose last command is still fresh."""
+        for source in SOURCES:
+            latest = self._latest.get(source)
+            if latest is not None and now_s - latest.received_t < self.limits.source_timeout_s:
+                return source
+        return None
+
+    def target(self, now_s: float) -> Twist:
+        source = self.active_source(now_s)
+        return self._latest[source].twist if source else Twist()
+
+    def step(self, now_s: float, dt_s: float) -> Twist:
+        """Advance the setpoint by ``dt_s`` toward the arbitrated target and return it."""
+        target = self.target(now_s)
+        lim = self.limits
+        braking = self.active_source(now_s) is None
+        lin = (lim.brake_linear_mps2 if braking else lim.accel_linear_mps2) * dt_s
+        ang = (lim.brake_angular_radps2 if braking else lim.accel_angular_radps2) * dt_s
+        cur = self.setpoint
+        dvx, dvy = target.vx - cur.vx, target.vy - cur.vy
+        norm = math.hypot(dvx, dvy)
+        k = min(1.0, lin / norm) if norm > 0 else 0.0
+        self.setpoint = Twist(cur.vx + k * dvx, cur.vy + k * dvy,
+                              _approach(cur.wz, target.wz, ang))
+        return self.setpoint

@@ -1,0 +1,60 @@
+"""Wheel odometry model: integrates the robot's true motion with seeded errors.
+
+Per trial, each axis gets a fixed scale error (wheel radius and slip bias); per
+step, the increments get white noise whose variance grows with the distance
+travelled, so the estimate drifts like a real one and never jumps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shared.geometry import Pose2D, wrap_angle
+
+
+@dataclass(frozen=True)
+class OdometryNoise:
+    """Error model of the odometry (1-sigma values)."""
+
+    scale_sigma: float = 0.01
+    linear_noise_m_per_sqrt_m: float = 0.005
+    angular_noise_rad_per_sqrt_m: float = 0.005
+    angular_noise_rad_per_sqrt_rad: float = 0.005
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"OdometryNoise.{name} must be >= 0, got {value!r}")
+
+
+class Odometry:
+    """Dead reckoning from true robot-frame increments, corrupted by the noise model."""
+
+    def __init__(self, noise: OdometryNoise, rng: np.random.Generator) -> None:
+        self.noise = noise
+        self._rng = rng
+        self.scale = 1.0 + noise.scale_sigma * rng.standard_normal(3)
+        self.pose = Pose2D.identity()
+        self.velocity = (0.0, 0.0, 0.0)
+
+    def update(self, dx_m: float, dy_m: float, dyaw_rad: float, dt_s: float) -> Pose2D:
+        """Add one step's true robot-frame motion; returns the new odom-frame pose."""
+        n = self.noise
+        dist = math.hypot(dx_m, dy_m)
+        e = self._rng.standard_normal(3)
+        lin_sigma = n.linear_noise_m_per_sqrt_m * math.sqrt(dist)
+        ang_sigma = math.hypot(n.angular_noise_rad_per_sqrt_m * math.sqrt(dist),
+                               n.angular_noise_rad_per_sqrt_rad * math.sqrt(abs(dyaw_rad)))
+        mx = dx_m * self.scale[0] + lin_sigma * e[0]
+        my = dy_m * self.scale[1] + lin_sigma * e[1]
+        myaw = dyaw_rad * self.scale[2] + ang_sigma * e[2]
+        # integrate at the mid-heading of the step
+        half = Pose2D(0.0, 0.0, myaw / 2.0)
+        step = half.compose(Pose2D(mx, my, 0.0))
+        self.pose = self.pose.compose(Pose2D(step.x, step.y, wrap_angle(myaw)))
+        if dt_s > 0:
+            self.velocity = (mx / dt_s, my / dt_s, myaw / dt_s)
+        return self.pose

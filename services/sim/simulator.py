@@ -1,0 +1,190 @@
+"""The PyBullet simulation of the OmniRobot in a world: physics, base, odometry, contacts.
+
+The robot body rides on two prismatic joints and one revolute joint (x, y, yaw)
+whose velocity motors track the base setpoint, so it moves exactly as an ideal
+omnidirectional base commands while walls and boxes stop it physically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from services.sim.base import BaseLimits, OmniBase, Twist
+from services.sim.odometry import Odometry, OdometryNoise
+from services.sim.scene import build_scene
+from shared.geometry import Pose2D, rectangle_corners, wrap_angle
+from shared.seeding import stream
+from shared.world import World
+
+ROBOT_RGBA = (0.15, 0.35, 0.8, 1.0)
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """OmniRobot body (the original Shadow's collision box) and motor strength."""
+
+    length_m: float = 0.46
+    width_m: float = 0.44
+    height_m: float = 0.71
+    body_offset_x_m: float = 0.041
+    ground_clearance_m: float = 0.02
+    mass_kg: float = 22.0
+    motor_force_n: float = 2000.0
+    motor_torque_nm: float = 500.0
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if name != "body_offset_x_m" and not value > 0:
+                raise ValueError(f"RobotConfig.{name} must be > 0, got {value!r}")
+
+    def footprint(self, pose: Pose2D) -> np.ndarray:
+        """World-frame corners ``(4, 2)`` of the body at ``pose``."""
+        center = pose.transform_points(np.array([[self.body_offset_x_m, 0.0]]))[0]
+        return rectangle_corners(tuple(center), (self.length_m, self.width_m), pose.yaw)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Physics and publishing rates plus the robot, base and odometry models."""
+
+    physics_hz: int = 240
+    tick_hz: int = 60
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    limits: BaseLimits = field(default_factory=BaseLimits)
+    odometry: OdometryNoise = field(default_factory=OdometryNoise)
+
+    def __post_init__(self) -> None:
+        if self.physics_hz <= 0 or self.tick_hz <= 0 or self.physics_hz % self.tick_hz:
+            raise ValueError(f"physics_hz ({self.physics_hz}) must be a positive multiple "
+                             f"of tick_hz ({self.tick_hz})")
+
+    @property
+    def substeps(self) -> int:
+        return self.physics_hz // self.tick_hz
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """What one sim tick produced: truth, odometry and a contact that just began."""
+
+    t: float
+    pose: Pose2D
+    velocity: Twist
+    odom_pose: Pose2D
+    odom_velocity: Twist
+    contact_xy: tuple[float, float] | None
+    contacts: int
+
+
+class Simulator:
+    """One robot in one world; advance it with :meth:`tick` (``1 / tick_hz`` of sim time)."""
+
+    def __init__(self, world: World, config: SimConfig | None = None, seed: int = 0,
+                 start: Pose2D | None = None, gui: bool = False) -> None:
+        self.world = world
+        self.config = config or SimConfig()
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        pb.resetSimulation(physicsClientId=self.client)
+        pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.config.physics_hz,
+                                     deterministicOverlappingPairs=1,
+                                     physicsClientId=self.client)
+        pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        self.bodies = build_scene(self.client, world)
+        self.start = start or world.start.pose
+        self.robot = self._build_robot(self.start)
+        self.base = OmniBase(self.config.limits)
+        self.odometry = Odometry(self.config.odometry, stream(seed, "odometry"))
+        self.steps = 0
+        self.contacts = 0
+        self._touching = False
+        self._pose = self.start
+
+    @property
+    def t(self) -> float:
+        """Sim time in seconds, derived from the step count (never accumulated)."""
+        return self.steps / self.config.physics_hz
+
+    def _build_robot(self, start: Pose2D) -> int:
+        rc, c = self.config.robot, self.client
+        half = (rc.length_m / 2, rc.width_m / 2, rc.height_m / 2)
+        body_pos = (rc.body_offset_x_m, 0.0, rc.ground_clearance_m + rc.height_m / 2)
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half,
+                                      collisionFramePosition=body_pos, physicsClientId=c)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=ROBOT_RGBA,
+                                   visualFramePosition=body_pos, physicsClientId=c)
+        zero, ident = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)
+        robot = pb.createMultiBody(
+            baseMass=0, basePosition=zero,
+            linkMasses=[0.1, 0.1, rc.mass_kg], linkCollisionShapeIndices=[-1, -1, col],
+            linkVisualShapeIndices=[-1, -1, vis], linkPositions=[zero] * 3,
+            linkOrientations=[ident] * 3, linkInertialFramePositions=[zero, zero, body_pos],
+            linkInertialFrameOrientations=[ident] * 3, linkParentIndices=[0, 1, 2],
+            linkJointTypes=[pb.JOINT_PRISMATIC, pb.JOINT_PRISMATIC, pb.JOINT_REVOLUTE],
+            linkJointAxis=[(1, 0, 0), (0, 1, 0), (0, 0, 1)], physicsClientId=c)
+        for joint, value in enumerate(start.to_xyt()):
+            pb.resetJointState(robot, joint, value, physicsClientId=c)
+            pb.changeDynamics(robot, joint, linearDamping=0, angularDamping=0,
+                              jointDamping=0, physicsClientId=c)
+        return robot
+
+    def command(self, source: str, twist: Twist) -> None:
+        """Feed a velocity command from ``source`` ("teleop" or "auto") at the current time."""
+        self.base.command(source, twist, self.t)
+
+    def _joints(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        states = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
+        return (tuple(s[0] for s in states), tuple(s[1] for s in states))  # type: ignore[return-value]
+
+    def tick(self) -> RobotState:
+        """Advance one tick of physics substeps and report the new state."""
+        rc, dt = self.config.robot, 1.0 / self.config.physics_hz
+        (_, _, yaw), _ = self._joints()
+        for _ in range(self.config.substeps):
+            sp = self.base.step(self.t, dt)
+            c, s = math.cos(yaw), math.sin(yaw)
+            pb.setJointMotorControlArray(
+                self.robot, (0, 1, 2), pb.VELOCITY_CONTROL,
+                targetVelocities=(c * sp.vx - s * sp.vy, s * sp.vx + c * sp.vy, sp.wz),
+                forces=(rc.motor_force_n, rc.motor_force_n, rc.motor_torque_nm),
+                physicsClientId=self.client)
+            pb.stepSimulation(physicsClientId=self.client)
+            self.steps += 1
+            (_, _, yaw), _ = self._joints()
+        return self._observe()
+
+    def _observe(self) -> RobotState:
+        (x, y, yaw), (vxw, vyw, wz) = self._joints()
+        pose = Pose2D(x, y, wrap_angle(yaw))
+        c, s = math.cos(yaw), math.sin(yaw)
+        velocity = Twist(c * vxw + s * vyw, -s * vxw + c * vyw, wz)
+        delta = self._pose.inverse().compose(pose)
+        odom_pose = self.odometry.update(delta.x, delta.y, delta.yaw,
+                                         1.0 / self.config.tick_hz)
+        self._pose = pose
+        return RobotState(self.t, pose, velocity, odom_pose, Twist(*self.odometry.velocity),
+                          self._contact_began(), self.contacts)
+
+    def _contact_began(self) -> tuple[float, float] | None:
+        points = pb.getContactPoints(bodyA=self.robot, physicsClientId=self.client)
+        touching = [p for p in points if self.bodies.get(p[2], "floor") != "floor"]
+        began = bool(touching) and not self._touching
+        self._touching = bool(touching)
+        if not began:
+            return None
+        self.contacts += 1
+        return (float(touching[0][6][0]), float(touching[0][6][1]))
+
+    def close(self) -> None:
+        if self.client >= 0:
+            pb.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

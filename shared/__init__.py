@@ -1,0 +1,1 @@
+"""zencomp's shared core: keys, messages, bus helper, geometry, worlds and LiDAR filters."""

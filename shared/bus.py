@@ -1,0 +1,231 @@
+"""The one place that opens Zenoh sessions and moves messages on and off the bus.
+
+Services call :func:`add_zenoh_args` and :func:`open_session`, then use
+:class:`Bus` to publish dataclass messages and :class:`Inbox` to receive them.
+Samples are handed from Zenoh's threads to the service loop through channels;
+nothing runs inside a subscriber callback, and malformed samples are counted
+and dropped, never raised into the loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Generic, TypeVar
+
+import zenoh
+
+from shared.keys import DEFAULT_ROUTER_ENDPOINT, Topic
+from shared.messages import Message, MessageError
+
+log = logging.getLogger(__name__)
+M = TypeVar("M", bound=Message)
+MODES = ("client", "peer", "router")
+
+
+@dataclass(frozen=True)
+class ZenohOptions:
+    """How to join the bus: mode, endpoints and an optional Zenoh config file."""
+
+    mode: str = "client"
+    connect: tuple[str, ...] = (DEFAULT_ROUTER_ENDPOINT,)
+    listen: tuple[str, ...] = ()
+    config_file: Path | None = None
+    multicast_scouting: bool = False
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"zenoh mode {self.mode!r} is not one of {', '.join(MODES)}")
+        if self.config_file is not None and not Path(self.config_file).is_file():
+            raise ValueError(f"zenoh config file {self.config_file} does not exist")
+
+    def to_config(self) -> zenoh.Config:
+        """A Zenoh config: file (if any) first, then these options on top.
+
+        Connect retries never give up, so a service may start before its router.
+        """
+        conf = (zenoh.Config.from_file(str(self.config_file)) if self.config_file
+                else zenoh.Config())
+        conf.insert_json5("mode", json.dumps(self.mode))
+        conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        if self.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        if self.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        conf.insert_json5("connect/timeout_ms", "-1")
+        conf.insert_json5("connect/exit_on_failure", "false")
+        conf.insert_json5("connect/retry", json.dumps(
+            {"period_init_ms": 250, "period_max_ms": 2000, "period_increase_factor": 2}))
+        return conf
+
+
+def _split(value: str | None) -> list[str]:
+    return [v.strip() for v in (value or "").split(",") if v.strip()]
+
+
+def add_zenoh_args(parser: argparse.ArgumentParser, default_mode: str = "client") -> None:
+    """Add --mode/--connect/--listen/--zenoh-config, defaulting to ZENOH_* variables."""
+    env = os.environ
+    group = parser.add_argument_group("zenoh")
+    group.add_argument("--mode", choices=MODES, default=env.get("ZENOH_MODE", default_mode),
+                       help="zenoh session mode (env ZENOH_MODE; default %(default)s)")
+    group.add_argument("--connect", action="append", default=None, metavar="ENDPOINT",
+                       help="endpoint to connect to, repeatable (env ZENOH_CONNECT, comma "
+                            f"separated; default {DEFAULT_ROUTER_ENDPOINT} in client mode)")
+    group.add_argument("--listen", action="append", default=None, metavar="ENDPOINT",
+                       help="endpoint to listen on, repeatable (env ZENOH_LISTEN)")
+    group.add_argument("--zenoh-config", type=Path, default=env.get("ZENOH_CONFIG") or None,
+                       metavar="FILE", help="zenoh JSON5 config file applied first "
+                                            "(env ZENOH_CONFIG)")
+
+
+def options_from_args(args: argparse.Namespace) -> ZenohOptions:
+    """Turn parsed flags (see :func:`add_zenoh_args`) into :class:`ZenohOptions`."""
+    env = os.environ
+    connect = (parse_endpoints(args.connect) if args.connect is not None
+               else _split(env.get("ZENOH_CONNECT")))
+    listen = (parse_endpoints(args.listen) if args.listen is not None
+              else _split(env.get("ZENOH_LISTEN")))
+    if not connect and args.mode == "client":
+        connect = [DEFAULT_ROUTER_ENDPOINT]
+    return ZenohOptions(mode=args.mode, connect=tuple(connect), listen=tuple(listen),
+                        config_file=args.zenoh_config)
+
+
+def open_session(options: ZenohOptions) -> zenoh.Session:
+    """Open a session; use it as a context manager so it is closed on every path."""
+    log.info("zenoh %s session, connect=%s listen=%s", options.mode,
+             ",".join(options.connect) or "-", ",".join(options.listen) or "-")
+    return zenoh.open(options.to_config())
+
+
+class StopFlag:
+    """Set by SIGINT or SIGTERM; loops poll it and then leave their ``with`` blocks."""
+
+    def __init__(self) -> None:
+        self._event = threading.Event()
+
+    def install(self) -> StopFlag:
+        """Route SIGINT and SIGTERM to this flag (main thread only)."""
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: self._event.set())
+        return self
+
+    def set(self) -> None:
+        self._event.set()
+
+    def is_set(self) -> bool:
+        return self._event.is_set()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Sleep up to ``timeout_s``; True as soon as a stop was requested."""
+        return self._event.wait(max(0.0, timeout_s))
+
+
+class Inbox(Generic[M]):
+    """Received samples of one message type, decoded in the caller's loop.
+
+    ``latest=True`` keeps only the newest sample (a ring of one), right for
+    state topics such as poses and scans; otherwise samples queue in a FIFO.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, message: type[M],
+                 latest: bool = True, capacity: int = 256) -> None:
+        handler = (zenoh.handlers.RingChannel(1) if latest
+                   else zenoh.handlers.FifoChannel(capacity))
+        self.key = key
+        self.message = message
+        self.received = 0
+        self.malformed = 0
+        self._last_warn_s = -1e9
+        self._sub = session.declare_subscriber(key, handler)
+
+    def _decode(self, sample: zenoh.Sample) -> M | None:
+        self.received += 1
+        try:
+            return self.message.from_bytes(sample.payload.to_bytes())
+        except MessageError as exc:
+            self.malformed += 1
+            now = time.monotonic()
+            if now - self._last_warn_s > 5.0:
+                self._last_warn_s = now
+                log.warning("dropped malformed sample on %s (%d so far): %s",
+                            sample.key_expr, self.malformed, exc)
+            return None
+
+    def poll(self) -> M | None:
+        """The next valid message, or None when nothing valid is waiting."""
+        while (sample := self._sub.try_recv()) is not None:
+            msg = self._decode(sample)
+            if msg is not None:
+                return msg
+        return None
+
+    def drain(self) -> Iterator[M]:
+        """Every valid message waiting now, oldest first."""
+        while (msg := self.poll()) is not None:
+            yield msg
+
+    def recv(self, timeout_s: float) -> M | None:
+        """Wait up to ``timeout_s`` for the next valid message."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            msg = self.poll()
+            if msg is not None or time.monotonic() >= deadline:
+                return msg
+            time.sleep(0.001)
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+class Bus:
+    """Typed publishing and subscribing for one robot over an open session."""
+
+    def __init__(self, session: zenoh.Session, robot_id: str, prefix: str = "") -> None:
+        self.session = session
+        self.robot_id = robot_id
+        self.prefix = prefix
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._seq: dict[str, int] = {}
+
+    def key(self, topic: Topic) -> str:
+        return self.prefix + topic.key(self.robot_id)
+
+    def next_seq(self, topic: Topic) -> int:
+        """Sequence number for the next message on ``topic`` (0, 1, 2, ...)."""
+        seq = self._seq.get(topic.leaf, 0)
+        self._seq[topic.leaf] = seq + 1
+        return seq
+
+    def publish(self, topic: Topic, msg: Message) -> None:
+        """Put ``msg`` on the topic's key; the message type must match the topic."""
+        if not isinstance(msg, topic.message):
+            raise TypeError(f"{topic.leaf} carries {topic.message.__name__}, "
+                            f"not {type(msg).__name__}")
+        key = self.key(topic)
+        pub = self._publishers.get(key)
+        if pub is None:
+            pub = self._publishers[key] = self.session.declare_publisher(key)
+        pub.put(msg.to_bytes())
+
+    def inbox(self, topic: Topic, latest: bool = True) -> Inbox:
+        return Inbox(self.session, self.key(topic), topic.message, latest=latest)
+
+    def declare_alive(self, service: str) -> zenoh.LivelinessToken:
+        """Liveliness token ``zencomp/alive/<robot>/<service>``; gone when the session ends."""
+        return self.session.liveliness().declare_token(
+            f"{self.prefix}zencomp/alive/{self.robot_id}/{service}")
+
+
+def parse_endpoints(values: Sequence[str]) -> tuple[str, ...]:
+    """Flatten repeated and comma-separated endpoint flags."""
+    return tuple(e for v in values for e in _split(v))

@@ -1,0 +1,87 @@
+"""Every Zenoh key expression zencomp uses, and which message type travels on it.
+
+Keys are relative to a robot prefix ``robot/<id>``; this table is the public
+contract that clients in any language subscribe to.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from shared import messages as m
+
+DEFAULT_ROBOT_ID = "r0"
+DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One key under the robot prefix, its message type and who publishes it."""
+
+    leaf: str
+    message: type[m.Message]
+    publisher: str
+    summary: str
+
+    def key(self, robot_id: str = DEFAULT_ROBOT_ID) -> str:
+        """Full key expression for one robot, e.g. ``robot/r0/sim/pose``."""
+        return robot_key(robot_id, self.leaf)
+
+
+def robot_prefix(robot_id: str) -> str:
+    """Key prefix of one robot; ids may not contain key-expression syntax."""
+    if not robot_id or any(c in robot_id for c in "/*$?#"):
+        raise ValueError(f"robot id {robot_id!r} must be non-empty, without / * $ ? #")
+    return f"robot/{robot_id}"
+
+
+def robot_key(robot_id: str, leaf: str) -> str:
+    """Join the robot prefix and a leaf key."""
+    return f"{robot_prefix(robot_id)}/{leaf}"
+
+
+CLOCK = Topic("sim/clock", m.Clock, "sim", "simulation clock, one per sim tick")
+POSE = Topic("sim/pose", m.Pose, "sim", "ground-truth pose (world) and velocity (robot frame)")
+CONTACT = Topic("sim/contact", m.Contact, "sim", "sent when a contact with a wall or box begins")
+ODOM = Topic("odom", m.Odometry, "sim", "wheel odometry in the odom frame; drifts")
+SCAN = Topic("lidar/scan", m.LidarScan, "lidar", "3D LiDAR points, robot frame")
+CMD_AUTO = Topic("cmd/auto", m.VelocityCommand, "autonomous controllers",
+                 "velocity command, lower priority")
+CMD_TELEOP = Topic("cmd/teleop", m.VelocityCommand, "joystick, keyboard, any client",
+                   "velocity command, overrides cmd/auto while fresh")
+
+TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP)
+
+
+def topic_for_key(key: str) -> Topic | None:
+    """The topic whose leaf ends a concrete key such as ``robot/r1/lidar/scan``."""
+    parts = key.split("/")
+    if len(parts) < 3 or parts[0] != "robot":
+        return None
+    leaf = "/".join(parts[2:])
+    return next((t for t in TOPICS if t.leaf == leaf), None)
+
+
+def key_table_markdown() -> str:
+    """The key table as Markdown: one row per field, as kept in ``docs/keys.md``."""
+    lines = [
+        "# zencomp key space",
+        "",
+        "Generated from `shared/keys.py` and `shared/messages.py` by `zencomp keys --markdown`;",
+        "a test keeps this file in sync. Keys sit under `robot/<id>/` (default id `r0`).",
+        f"Payloads are msgpack maps with string field names; every message also has `v` (schema "
+        f"version, int, currently {m.SCHEMA_VERSION}), `t` (sim time, s, float) and `seq` (int).",
+        "Units are SI; frames follow REP-103 (x forward, y left, z up, yaw counter-clockwise).",
+        "",
+        "| key | message | publisher | field | unit | meaning |",
+        "|---|---|---|---|---|---|",
+    ]
+    for topic in TOPICS:
+        head = f"`robot/<id>/{topic.leaf}`"
+        fields = topic.message.describe() or [("", "", "")]
+        for i, (name, unit, doc) in enumerate(fields):
+            left = (f"| {head} | {topic.message.__name__} | {topic.publisher} " if i == 0
+                    else "| | | ")
+            lines.append(f"{left}| `{name}` | {unit} | {doc} |")
+    lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,57 @@
+"""The original LiDAR preprocessing as pure functions on ``(N, 3)`` robot-frame points.
+
+Order used by the controllers: :func:`range_cap`, :func:`closest_per_bin`,
+:func:`isolation_filter`. Azimuth is ``atan2(y, x)`` (0 ahead, positive to the left).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def azimuth(points: np.ndarray) -> np.ndarray:
+    """Bearing of each point in the robot frame, in [-pi, pi]."""
+    return np.arctan2(points[:, 1], points[:, 0])
+
+
+def ranges(points: np.ndarray) -> np.ndarray:
+    """3-D distance of each point from the robot origin (what the original compared)."""
+    return np.linalg.norm(points, axis=1)
+
+
+def range_cap(points: np.ndarray, range_max_m: float = 12.0) -> np.ndarray:
+    """Keep points whose planar distance is below ``range_max_m``."""
+    return points[np.hypot(points[:, 0], points[:, 1]) < range_max_m]
+
+
+def closest_per_bin(points: np.ndarray, bin_rad: float = 0.01) -> np.ndarray:
+    """Keep the closest point (3-D range) in each azimuth bin, sorted by azimuth.
+
+    Bins are ``floor(azimuth / bin_rad)``, as the original grouped its
+    phi-sorted cloud; at 0.01 rad that is at most 629 points.
+    """
+    if len(points) == 0:
+        return points.reshape(0, 3)
+    bins = np.floor(azimuth(points) / bin_rad).astype(np.int64)
+    order = np.lexsort((ranges(points), bins))
+    sorted_bins = bins[order]
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = sorted_bins[1:] != sorted_bins[:-1]
+    return points[order[first]]
+
+
+def isolation_filter(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
+    """Keep a point only if another point lies within ``radius_m`` of it in x-y."""
+    if len(points) < 2:
+        return points[:0]
+    tree = cKDTree(points[:, :2])
+    dist, _ = tree.query(points[:, :2], k=2, distance_upper_bound=radius_m)
+    return points[dist[:, 1] <= radius_m]
+
+
+def preprocess(points: np.ndarray, range_max_m: float = 12.0, bin_rad: float = 0.01,
+               isolation_radius_m: float = 0.2) -> np.ndarray:
+    """The original pipeline: range cap, closest point per bin, isolation filter."""
+    return isolation_filter(closest_per_bin(range_cap(points, range_max_m), bin_rad),
+                            isolation_radius_m)

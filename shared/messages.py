@@ -1,0 +1,199 @@
+"""Wire messages: one frozen dataclass per message, encoded as msgpack maps.
+
+Every message carries ``v`` (schema version), ``t`` (sim time, s) and ``seq``.
+Fields are validated on creation, so a decoded message is always well formed;
+any problem with a payload surfaces as one exception type, :class:`MessageError`.
+Units are SI and frames REP-103 (x forward, y left, z up, yaw counter-clockwise).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Self
+
+import msgpack
+import numpy as np
+
+SCHEMA_VERSION = 1
+
+
+class MessageError(ValueError):
+    """A payload or field value that does not form a valid message."""
+
+
+def _f(unit: str, doc: str, default: Any = dataclasses.MISSING) -> Any:
+    """A message field with its unit and a one-line description (for the key table)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
+def _check_float(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise MessageError(f"field {name!r} must be a number, got {type(value).__name__}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise MessageError(f"field {name!r} must be finite, got {value}")
+    return value
+
+
+def _check_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise MessageError(f"field {name!r} must be an integer, got {type(value).__name__}")
+    return value
+
+
+def _check_points(name: str, value: Any) -> np.ndarray:
+    if isinstance(value, bytes | bytearray | memoryview):
+        raw = bytes(value)
+        if len(raw) % 12:
+            raise MessageError(f"field {name!r} holds {len(raw)} bytes, not a multiple of 12")
+        return np.frombuffer(raw, dtype="<f4").reshape(-1, 3)
+    if isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[1] == 3:
+        arr = np.ascontiguousarray(value, dtype="<f4")
+        arr.flags.writeable = False
+        return arr
+    raise MessageError(f"field {name!r} must be n*3 float32 points (bytes or (n, 3) array)")
+
+
+_CHECKS = {"float": _check_float, "int": _check_int, "np.ndarray": _check_points}
+
+
+@dataclass(frozen=True, kw_only=True)
+class Message:
+    """Base of every wire message: common header fields, validation and msgpack codec."""
+
+    t: float = _f("s", "sim time the data refers to")
+    seq: int = _f("", "per-publisher sequence number", 0)
+    v: int = _f("", "schema version", SCHEMA_VERSION)
+
+    _kinds: ClassVar[dict[str, str]]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._kinds = {}
+
+    def __post_init__(self) -> None:
+        kinds = self._field_kinds()
+        for f in dataclasses.fields(self):
+            check = _CHECKS[kinds[f.name]]
+            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
+        if self.v != SCHEMA_VERSION:
+            raise MessageError(f"{type(self).__name__}: schema version {self.v}, "
+                               f"this build reads version {SCHEMA_VERSION}")
+        self._validate()
+
+    def _validate(self) -> None:
+        """Hook for cross-field checks in subclasses."""
+
+    @classmethod
+    def _field_kinds(cls) -> dict[str, str]:
+        if not cls._kinds:
+            hints = typing.get_type_hints(cls)
+            for f in dataclasses.fields(cls):
+                hint = hints[f.name]
+                cls._kinds[f.name] = "np.ndarray" if hint is np.ndarray else hint.__name__
+        return cls._kinds
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain field map as sent on the wire (points as little-endian float32 bytes)."""
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = value.tobytes() if isinstance(value, np.ndarray) else value
+        return out
+
+    def to_bytes(self) -> bytes:
+        """Encode as a msgpack map with string field names."""
+        return msgpack.packb(self.to_dict(), use_bin_type=True)
+
+    @classmethod
+    def from_bytes(cls, payload: bytes) -> Self:
+        """Decode a msgpack payload; raises :class:`MessageError` on any defect."""
+        try:
+            data = msgpack.unpackb(payload, raw=False, strict_map_key=True)
+        except (ValueError, TypeError, msgpack.UnpackException) as exc:
+            raise MessageError(f"{cls.__name__}: payload is not valid msgpack ({exc})") from exc
+        if not isinstance(data, dict):
+            raise MessageError(f"{cls.__name__}: payload must be a map, "
+                               f"got {type(data).__name__}")
+        names = [f.name for f in dataclasses.fields(cls)]
+        missing = [n for n in names if n not in data and n not in ("seq", "v")]
+        if missing:
+            raise MessageError(f"{cls.__name__}: missing field(s) {', '.join(missing)}")
+        try:
+            return cls(**{n: data[n] for n in names if n in data})
+        except TypeError as exc:
+            raise MessageError(f"{cls.__name__}: {exc}") from exc
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, str, str]]:
+        """(name, unit, description) of each field beyond the common header."""
+        common = {f.name for f in dataclasses.fields(Message)}
+        return [(f.name, f.metadata.get("unit", ""), f.metadata.get("doc", ""))
+                for f in dataclasses.fields(cls) if f.name not in common]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Clock(Message):
+    """Simulation clock tick."""
+
+    speed: float = _f("", "sim seconds per wall second; 0 = as fast as possible")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Pose(Message):
+    """Ground-truth pose in the world frame and velocity in the robot frame."""
+
+    x: float = _f("m", "position x, world frame")
+    y: float = _f("m", "position y, world frame")
+    yaw: float = _f("rad", "heading, counter-clockwise from world x, in [-pi, pi)")
+    vx: float = _f("m/s", "forward velocity, robot frame")
+    vy: float = _f("m/s", "leftward velocity, robot frame")
+    wz: float = _f("rad/s", "yaw rate, counter-clockwise")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Odometry(Pose):
+    """Wheel odometry in the odom frame (origin where the robot started); it drifts."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class Contact(Message):
+    """The robot's body began touching a wall or obstacle."""
+
+    x: float = _f("m", "contact point x, world frame")
+    y: float = _f("m", "contact point y, world frame")
+    count: int = _f("", "contacts begun since the start")
+
+
+@dataclass(frozen=True, kw_only=True)
+class VelocityCommand(Message):
+    """Desired base velocity in the robot frame."""
+
+    vx: float = _f("m/s", "forward velocity")
+    vy: float = _f("m/s", "leftward velocity")
+    wz: float = _f("rad/s", "yaw rate, counter-clockwise")
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LidarScan(Message):
+    """One 3D LiDAR sweep: hit points in the robot frame (z up from the floor)."""
+
+    n: int = _f("", "number of points")
+    points: np.ndarray = _f("m", "n*3 little-endian float32, x y z per point, robot frame")
+    layers: int = _f("", "number of vertical layers of the sensor")
+    range_max: float = _f("m", "maximum range of the sensor")
+
+    def _validate(self) -> None:
+        if self.n != len(self.points):
+            raise MessageError(f"LidarScan: n={self.n} but {len(self.points)} points given")
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, LidarScan):
+            return NotImplemented
+        mine, theirs = self.to_dict(), other.to_dict()
+        return mine == theirs
+
+    __hash__ = None  # type: ignore[assignment]

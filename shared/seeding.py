@@ -1,0 +1,18 @@
+"""Seeded random streams: one seed, one independent generator per named purpose.
+
+Each consumer (start pose, odometry noise, LiDAR noise, ...) asks for its own
+stream, so adding draws in one place never shifts the numbers in another.
+"""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+
+def stream(seed: int, name: str) -> np.random.Generator:
+    """The generator for ``name`` under ``seed``; same inputs, same draws, bit for bit."""
+    if seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(zlib.crc32(name.encode()),)))
