@@ -2,9 +2,9 @@
 
 Services call :func:`add_zenoh_args` and :func:`open_session`, then use
 :class:`Bus` to publish dataclass messages and :class:`Inbox` to receive them.
-Samples are handed from Zenoh's threads to the service loop through channels;
-nothing runs inside a subscriber callback, and malformed samples are counted
-and dropped, never raised into the loop.
+Samples are handed from Zenoh's threads to the service loop through a bounded
+queue; nothing but that hand-off runs inside a subscriber callback, and
+malformed samples are counted and dropped, never raised into the loop.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import os
 import signal
 import threading
 import time
+from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -133,41 +134,57 @@ class StopFlag:
 class Inbox(Generic[M]):
     """Received samples of one message type, decoded in the caller's loop.
 
-    ``latest=True`` keeps only the newest sample (a ring of one), right for
-    state topics such as poses and scans; otherwise samples queue in a FIFO.
+    The subscriber callback only stores the raw payload and wakes the loop (no
+    Zenoh calls, no blocking). ``latest=True`` keeps just the newest payload (a
+    ring of one), right for state topics; otherwise up to ``capacity`` queue up
+    and the oldest are dropped and counted when the loop falls behind.
     """
 
     def __init__(self, session: zenoh.Session, key: str, message: type[M],
                  latest: bool = True, capacity: int = 256) -> None:
-        handler = (zenoh.handlers.RingChannel(1) if latest
-                   else zenoh.handlers.FifoChannel(capacity))
         self.key = key
         self.message = message
         self.received = 0
         self.malformed = 0
+        self.overflowed = 0
+        self._queue: deque[tuple[str, bytes]] = deque(maxlen=1 if latest else capacity)
+        self._latest = latest
+        self._ready = threading.Event()
         self._last_warn_s = -1e9
-        self._sub = session.declare_subscriber(key, handler)
+        self._sub = session.declare_subscriber(key, self._on_sample)
 
-    def _decode(self, sample: zenoh.Sample) -> M | None:
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        if len(self._queue) == self._queue.maxlen and not self._latest:
+            self.overflowed += 1
+        self._queue.append((str(sample.key_expr), sample.payload.to_bytes()))
+        self._ready.set()
+
+    def _decode(self, key: str, payload: bytes) -> M | None:
         self.received += 1
         try:
-            return self.message.from_bytes(sample.payload.to_bytes())
+            return self.message.from_bytes(payload)
         except MessageError as exc:
             self.malformed += 1
             now = time.monotonic()
             if now - self._last_warn_s > 5.0:
                 self._last_warn_s = now
                 log.warning("dropped malformed sample on %s (%d so far): %s",
-                            sample.key_expr, self.malformed, exc)
+                            key, self.malformed, exc)
             return None
 
     def poll(self) -> M | None:
         """The next valid message, or None when nothing valid is waiting."""
-        while (sample := self._sub.try_recv()) is not None:
-            msg = self._decode(sample)
+        while True:
+            try:
+                key, payload = self._queue.popleft()
+            except IndexError:
+                self._ready.clear()
+                if self._queue:  # a sample raced in between popleft and clear
+                    continue
+                return None
+            msg = self._decode(key, payload)
             if msg is not None:
                 return msg
-        return None
 
     def drain(self) -> Iterator[M]:
         """Every valid message waiting now, oldest first."""
@@ -179,9 +196,10 @@ class Inbox(Generic[M]):
         deadline = time.monotonic() + timeout_s
         while True:
             msg = self.poll()
-            if msg is not None or time.monotonic() >= deadline:
+            remaining = deadline - time.monotonic()
+            if msg is not None or remaining <= 0:
                 return msg
-            time.sleep(0.001)
+            self._ready.wait(remaining)
 
     def close(self) -> None:
         self._sub.undeclare()

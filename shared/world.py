@@ -13,12 +13,10 @@ import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from shared.geometry import (Pose2D, convex_overlap_depth, points_polygon_distance,
-                             rectangle_corners)
+from shared.geometry import Pose2D, points_polygon_distance, rectangle_corners
 
 REPO_WORLDS = Path(__file__).resolve().parent.parent / "worlds"
 OVERLAP_TOLERANCE_M = 1e-6
@@ -178,7 +176,8 @@ def resolve_world(name_or_path: str | Path) -> Path:
     hint = difflib.get_close_matches(str(name_or_path), known, n=1)
     raise WorldError(f"no world named {name_or_path!r}"
                      + (f"; did you mean {hint[0]!r}?" if hint else "")
-                     + f" (known: {', '.join(known) or 'none'}; set ZENCOMP_WORLDS to add a folder)")
+                     + f" (known: {', '.join(known) or 'none'}; "
+                       "set ZENCOMP_WORLDS to add a folder)")
 
 
 def load_world(name_or_path: str | Path) -> World:

@@ -14,8 +14,17 @@ from typing import Any
 import numpy as np
 
 from shared.geometry import Pose2D, convex_overlap_depth, rectangle_corners
-from shared.world import (OVERLAP_TOLERANCE_M, Box, Door, Patch, Room, StartRegion, Wall,
-                          World, WorldError)
+from shared.world import (
+    OVERLAP_TOLERANCE_M,
+    Box,
+    Door,
+    Patch,
+    Room,
+    StartRegion,
+    Wall,
+    World,
+    WorldError,
+)
 
 TOP_KEYS = {"name", "description", "walls", "boxes", "patches", "doors", "rooms", "start"}
 TABLE_KEYS = {

@@ -1,0 +1,73 @@
+"""The ``zencomp`` command line: ``up``, ``keys`` and ``echo``."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+
+from shared.bus import add_zenoh_args
+from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
+from shared.world import WorldError, available_worlds, resolve_world
+
+
+def _parser() -> argparse.ArgumentParser:
+    env = os.environ
+    parser = argparse.ArgumentParser(prog="zencomp", description="Simulate, run and evaluate "
+                                     "mobile-robot software as Zenoh services.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    up = sub.add_parser("up", help="run the router and all services as local processes",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    up.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
+                    help=f"world name or .toml path ({', '.join(available_worlds())})")
+    up.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")))
+    up.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),
+                    help="sim seconds per wall second, 0 = as fast as possible")
+    up.add_argument("--duration", type=float, default=0.0,
+                    help="stop after this many sim seconds (0 = until Ctrl-C)")
+    up.add_argument("--start", default="default", help="start pose: default, random or x,y,yaw")
+    up.add_argument("--robot", default=env.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
+    up.add_argument("--zenoh-listen", default=DEFAULT_ROUTER_ENDPOINT,
+                    help="endpoint of the router every service connects to")
+    up.add_argument("--no-router", action="store_true",
+                    help="do not start a router (one is already running at --zenoh-listen)")
+
+    keys = sub.add_parser("keys", help="print the key table with fields and units")
+    keys.add_argument("--markdown", action="store_true", help="Markdown, as in docs/keys.md")
+
+    echo = sub.add_parser("echo", help="print decoded messages live, like ros2 topic echo")
+    echo.add_argument("key", help="key expression, e.g. robot/r0/sim/pose or robot/r0/**")
+    echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = never)")
+    add_zenoh_args(echo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "keys":
+        from services.tools import print_keys
+        print_keys(args.markdown)
+        return 0
+    if args.command == "echo":
+        from services.tools import echo
+        stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        return echo(args, stop)
+    from services.launcher import UpConfig, run_up
+    try:
+        resolve_world(args.world)
+        config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
+                          duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
+                          router=not args.no_router, start=args.start)
+    except (WorldError, ValueError) as exc:
+        print(f"zencomp up: {exc}", file=sys.stderr)
+        return 2
+    return run_up(config)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,150 @@
+"""``zencomp up``: run the router and every service as local child processes.
+
+Each child is a fresh interpreter (``python -m services.<name>``), never a fork,
+so no Zenoh session is ever shared across processes. Their output is prefixed
+with the service name; Ctrl-C or SIGTERM stops them all within the grace period.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import TextIO
+
+log = logging.getLogger("zencomp.up")
+
+
+@dataclass(frozen=True)
+class ServiceSpec:
+    """One child: its name and its ``python -m`` arguments."""
+
+    name: str
+    args: tuple[str, ...]
+
+    def command(self) -> list[str]:
+        return [sys.executable, "-m", f"services.{self.name}", *self.args]
+
+
+@dataclass(frozen=True)
+class UpConfig:
+    """What ``zencomp up`` starts and how."""
+
+    world: str = "simple"
+    seed: int = 0
+    speed: float = 1.0
+    duration_s: float = 0.0
+    robot: str = "r0"
+    listen: str = "tcp/127.0.0.1:7447"
+    router: bool = True
+    start: str = "default"
+    grace_s: float = 3.0
+    extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.speed < 0 or self.duration_s < 0:
+            raise ValueError("speed and duration must be >= 0")
+
+    def services(self) -> list[ServiceSpec]:
+        connect = ("--mode", "client", "--connect", self.listen, "--robot", self.robot)
+        common = (*connect, "--world", self.world, "--seed", str(self.seed))
+        specs = []
+        if self.router:
+            specs.append(ServiceSpec("router", ("--listen", self.listen)))
+        specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed), "--start",
+                                         self.start, "--duration", str(self.duration_s))))
+        specs.append(ServiceSpec("lidar", common))
+        return [ServiceSpec(s.name, s.args + self.extra.get(s.name, ())) for s in specs]
+
+
+def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock) -> None:
+    width = 7
+    for line in stream:
+        with lock:
+            out.write(f"{name:<{width}}| {line}")
+            out.flush()
+
+
+class Launcher:
+    """Starts the children, relays their output, and stops them together."""
+
+    def __init__(self, config: UpConfig, out: TextIO = sys.stdout) -> None:
+        self.config = config
+        self.out = out
+        self.children: dict[str, subprocess.Popen] = {}
+        self._lock = threading.Lock()
+        self._pumps: list[threading.Thread] = []
+
+    def start(self) -> None:
+        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        for spec in self.config.services():
+            proc = subprocess.Popen(spec.command(), stdout=subprocess.PIPE,
+                                    stderr=subprocess.STDOUT, text=True, env=env,
+                                    start_new_session=True)
+            self.children[spec.name] = proc
+            pump = threading.Thread(target=_pump, args=(spec.name, proc.stdout, self.out,
+                                                        self._lock), daemon=True)
+            pump.start()
+            self._pumps.append(pump)
+            self.status(f"started {spec.name:<7} pid {proc.pid}")
+
+    def status(self, text: str) -> None:
+        with self._lock:
+            self.out.write(f"{'zencomp':<7}| {text}\n")
+            self.out.flush()
+
+    def wait(self, stop: threading.Event) -> int:
+        """Block until stop is set or a child exits; returns the first failing code."""
+        while not stop.wait(0.2):
+            for name, proc in self.children.items():
+                code = proc.poll()
+                if code is not None:
+                    self.status(f"{name} exited with code {code}")
+                    return code
+        return 0
+
+    def stop(self) -> None:
+        """SIGTERM every service, then the router; SIGKILL what outlives the grace period."""
+        router = self.children.get("router")
+        others = [(n, p) for n, p in self.children.items()
+                  if p is not router and p.poll() is None]
+        deadline = time.monotonic() + self.config.grace_s
+        for _, proc in others:
+            proc.send_signal(signal.SIGTERM)
+        for name, proc in others:
+            self._wait_or_kill(name, proc, deadline)
+        if router is not None and router.poll() is None:
+            router.send_signal(signal.SIGTERM)
+            self._wait_or_kill("router", router, deadline)
+        for pump in self._pumps:
+            pump.join(timeout=1.0)
+        self.status("all services stopped")
+
+    def _wait_or_kill(self, name: str, proc: subprocess.Popen, deadline: float) -> None:
+        try:
+            proc.wait(timeout=max(0.05, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            self.status(f"{name} did not stop in time; killing it")
+            proc.kill()
+            proc.wait()
+
+
+def run_up(config: UpConfig) -> int:
+    """Start everything, wait for Ctrl-C, SIGTERM or the sim to finish, stop everything."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    launcher = Launcher(config)
+    try:
+        launcher.start()
+        launcher.status(f"world {config.world}, robot {config.robot}, router {config.listen};"
+                        " Ctrl-C to stop")
+        code = launcher.wait(stop)
+    finally:
+        launcher.stop()
+    return code

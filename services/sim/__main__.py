@@ -1,0 +1,113 @@
+"""Simulator service: PyBullet physics of the OmniRobot in a world, over Zenoh.
+
+Subscribes: robot/<id>/cmd/teleop, robot/<id>/cmd/auto (VelocityCommand)
+Publishes:  robot/<id>/sim/clock, sim/pose, sim/contact, odom (every tick)
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+
+from services.sim.base import Twist
+from services.sim.simulator import RobotState, SimConfig, Simulator
+from shared import keys
+from shared import messages as m
+from shared.bus import Bus, Inbox, StopFlag, open_session, options_from_args
+from shared.geometry import Pose2D
+from shared.seeding import stream
+from shared.service import Pacer, configure_logging, service_parser
+from shared.world import World, WorldError, load_world
+
+log = logging.getLogger("zencomp.sim")
+
+
+def start_pose(world: World, spec: str, seed: int) -> Pose2D:
+    """``default`` (the world's pose), ``random`` (seeded) or ``x,y,yaw``."""
+    if spec == "default":
+        return world.start.pose
+    if spec == "random":
+        return world.sample_start(stream(seed, "start"))
+    try:
+        x, y, yaw = (float(v) for v in spec.split(","))
+    except ValueError as exc:
+        raise ValueError(f"--start {spec!r}: use default, random or x,y,yaw") from exc
+    return Pose2D.from_xyt((x, y, yaw))
+
+
+def publish_state(bus: Bus, state: RobotState, speed: float) -> None:
+    """Clock, ground truth, odometry and (when one began) a contact event."""
+    t = state.t
+    bus.publish(keys.CLOCK, m.Clock(t=t, seq=bus.next_seq(keys.CLOCK), speed=speed))
+    p, v = state.pose, state.velocity
+    bus.publish(keys.POSE, m.Pose(t=t, seq=bus.next_seq(keys.POSE), x=p.x, y=p.y, yaw=p.yaw,
+                                  vx=v.vx, vy=v.vy, wz=v.wz))
+    o, ov = state.odom_pose, state.odom_velocity
+    bus.publish(keys.ODOM, m.Odometry(t=t, seq=bus.next_seq(keys.ODOM), x=o.x, y=o.y,
+                                      yaw=o.yaw, vx=ov.vx, vy=ov.vy, wz=ov.wz))
+    if state.contact_xy is not None:
+        bus.publish(keys.CONTACT, m.Contact(t=t, seq=bus.next_seq(keys.CONTACT),
+                                            x=state.contact_xy[0], y=state.contact_xy[1],
+                                            count=state.contacts))
+
+
+def run(args: argparse.Namespace, stop: StopFlag) -> None:
+    """Open the session, build the simulation and tick it until stopped or done."""
+    world = load_world(args.world)
+    config = SimConfig(physics_hz=args.physics_hz, tick_hz=args.tick_hz)
+    start = start_pose(world, args.start, args.seed)
+    with open_session(options_from_args(args)) as session:
+        bus = Bus(session, args.robot)
+        token = bus.declare_alive("sim")
+        sources: list[tuple[str, Inbox]] = [("teleop", bus.inbox(keys.CMD_TELEOP)),
+                                            ("auto", bus.inbox(keys.CMD_AUTO))]
+        with Simulator(world, config, seed=args.seed, start=start, gui=args.gui) as sim:
+            log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g", world.name,
+                     args.seed, start.x, start.y, start.yaw, args.speed)
+            pacer = Pacer(args.speed)
+            while not stop.is_set():
+                for source, inbox in sources:
+                    msg = inbox.poll()
+                    if msg is not None:
+                        sim.command(source, Twist(msg.vx, msg.vy, msg.wz))
+                state = sim.tick()
+                publish_state(bus, state, args.speed)
+                if args.duration and state.t >= args.duration - 1e-9:
+                    log.info("reached %.1f s of sim time", state.t)
+                    break
+                pacer.wait(state.t, stop)
+        dropped = sum(inbox.malformed for _, inbox in sources)
+        log.info("stopping at t=%.2f s; %d malformed commands dropped", sim.t, dropped)
+        token.undeclare()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = service_parser("python -m services.sim", __doc__.splitlines()[0])
+    env = os.environ
+    parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
+                        help="world name or .toml path (env ZENCOMP_WORLD)")
+    parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
+                        help="seed for odometry noise and random starts (env ZENCOMP_SEED)")
+    parser.add_argument("--start", default=env.get("ZENCOMP_START", "default"),
+                        help="start pose: default, random or x,y,yaw (env ZENCOMP_START)")
+    parser.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),
+                        help="sim seconds per wall second, 0 = as fast as possible")
+    parser.add_argument("--duration", type=float, default=0.0,
+                        help="stop after this many sim seconds (0 = run until stopped)")
+    parser.add_argument("--physics-hz", type=int, default=240, help="physics step rate")
+    parser.add_argument("--tick-hz", type=int, default=60, help="publish rate (sim time)")
+    parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    args = parser.parse_args(argv)
+    configure_logging(args.log_level)
+    stop = StopFlag().install()
+    try:
+        run(args, stop)
+    except (WorldError, ValueError) as exc:
+        log.error("%s", exc)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

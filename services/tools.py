@@ -1,0 +1,77 @@
+"""``zencomp keys`` and ``zencomp echo``: look at the key space and at live traffic."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+from typing import Any, TextIO
+
+from shared import keys
+from shared.bus import open_session, options_from_args
+from shared.messages import Message, MessageError
+
+
+def print_keys(markdown: bool, out: TextIO = sys.stdout) -> None:
+    """The key table: Markdown (as in docs/keys.md) or a compact text listing."""
+    if markdown:
+        out.write(keys.key_table_markdown())
+        return
+    for topic in keys.TOPICS:
+        out.write(f"robot/<id>/{topic.leaf:<12} {topic.message.__name__:<16} "
+                  f"from {topic.publisher}: {topic.summary}\n")
+        for name, unit, doc in topic.message.describe():
+            out.write(f"    {name:<10} {unit or '-':<6} {doc}\n")
+
+
+def summarize(msg: Message) -> dict[str, Any]:
+    """Field map fit for one printed line (points shown by their count only)."""
+    fields = msg.to_dict()
+    if "points" in fields:
+        fields["points"] = f"<{len(fields['points']) // 12} points, float32 x y z>"
+    return {k: round(v, 4) if isinstance(v, float) else v for k, v in fields.items()}
+
+
+class _Echo:
+    """Collects raw samples from a wildcard subscription for the printing loop."""
+
+    def __init__(self) -> None:
+        self.samples: list[tuple[str, bytes]] = []
+        self.ready = threading.Condition()
+
+    def on_sample(self, sample: Any) -> None:
+        with self.ready:
+            self.samples.append((str(sample.key_expr), sample.payload.to_bytes()))
+            self.ready.notify()
+
+    def take(self, timeout_s: float) -> list[tuple[str, bytes]]:
+        with self.ready:
+            if not self.samples:
+                self.ready.wait(timeout_s)
+            taken, self.samples = self.samples, []
+        return taken
+
+
+def echo(args: argparse.Namespace, stop: threading.Event, out: TextIO = sys.stdout) -> int:
+    """Print decoded messages on ``args.key`` (wildcards allowed) until count or stop."""
+    printed = 0
+    sink = _Echo()
+    with open_session(options_from_args(args)) as session:
+        sub = session.declare_subscriber(args.key, sink.on_sample)
+        while not stop.is_set() and (args.count == 0 or printed < args.count):
+            for key, payload in sink.take(0.2):
+                topic = keys.topic_for_key(key)
+                if topic is None:
+                    out.write(f"{key}: {len(payload)} bytes (not a zencomp key)\n")
+                else:
+                    try:
+                        out.write(f"{key}: {summarize(topic.message.from_bytes(payload))}\n")
+                    except MessageError as exc:
+                        out.write(f"{key}: MALFORMED ({exc})\n")
+                out.flush()
+                printed += 1
+                if args.count and printed >= args.count:
+                    break
+        sub.undeclare()
+    return 0
+
