@@ -1,0 +1,130 @@
+"""Wire messages: round-trips, rejection of malformed payloads, docs in sync."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from pathlib import Path
+
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from shared import keys
+from shared import messages as m
+
+FINITE = st.floats(allow_nan=False, allow_infinity=False, width=64)
+INTS = st.integers(min_value=0, max_value=2**63 - 1)
+SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand]
+
+
+def simple_message(cls: type[m.Message]) -> st.SearchStrategy:
+    kinds = cls._field_kinds()
+    fields = {f.name: (INTS if kinds[f.name] == "int" else FINITE)
+              for f in dataclasses.fields(cls) if f.name != "v"}
+    return st.builds(cls, **fields)
+
+
+@st.composite
+def scans(draw) -> m.LidarScan:
+    n = draw(st.integers(0, 50))
+    coords = draw(st.lists(st.floats(-100, 100, width=32), min_size=3 * n, max_size=3 * n))
+    points = np.array(coords, dtype=np.float32).reshape(n, 3)
+    return m.LidarScan(t=draw(FINITE), seq=draw(INTS), n=n, points=points,
+                       layers=draw(st.integers(1, 128)), range_max=draw(FINITE))
+
+
+@pytest.mark.parametrize("cls", SIMPLE_TYPES, ids=lambda c: c.__name__)
+@given(data=st.data())
+def test_round_trip_simple(cls, data) -> None:
+    msg = data.draw(simple_message(cls))
+    decoded = cls.from_bytes(msg.to_bytes())
+    assert decoded == msg
+    assert type(decoded) is cls
+
+
+@given(scans())
+def test_round_trip_scan(msg: m.LidarScan) -> None:
+    decoded = m.LidarScan.from_bytes(msg.to_bytes())
+    assert decoded == msg
+    np.testing.assert_array_equal(decoded.points, msg.points)
+    assert decoded.points.dtype == np.float32 and decoded.points.shape == (msg.n, 3)
+
+
+def test_wire_format_is_plain_msgpack_map() -> None:
+    cmd = m.VelocityCommand(t=1.5, seq=3, vx=0.2, vy=-0.1, wz=0.5)
+    assert msgpack.unpackb(cmd.to_bytes()) == {"t": 1.5, "seq": 3, "v": 1, "vx": 0.2,
+                                                "vy": -0.1, "wz": 0.5}
+
+
+def test_integers_accepted_for_float_fields() -> None:
+    payload = msgpack.packb({"t": 1, "seq": 0, "v": 1, "vx": 1, "vy": 0, "wz": 0})
+    assert m.VelocityCommand.from_bytes(payload).vx == 1.0
+
+
+def test_seq_and_version_may_be_omitted_by_clients() -> None:
+    payload = msgpack.packb({"t": 0.0, "vx": 0.1, "vy": 0.0, "wz": 0.0})
+    msg = m.VelocityCommand.from_bytes(payload)
+    assert (msg.seq, msg.v) == (0, m.SCHEMA_VERSION)
+
+
+GOOD = {"t": 0.0, "seq": 1, "v": 1, "vx": 0.1, "vy": 0.0, "wz": 0.0}
+
+
+@pytest.mark.parametrize("payload, fragment", [
+    (b"\xc1garbage", "not valid msgpack"),
+    (b"", "not valid msgpack"),
+    (msgpack.packb([1, 2, 3]), "must be a map"),
+    (msgpack.packb({k: v for k, v in GOOD.items() if k != "vx"}), "missing field(s) vx"),
+    (msgpack.packb({**GOOD, "vx": "fast"}), "'vx' must be a number"),
+    (msgpack.packb({**GOOD, "vx": True}), "'vx' must be a number"),
+    (msgpack.packb({**GOOD, "vx": float("nan")}), "'vx' must be finite"),
+    (msgpack.packb({**GOOD, "wz": float("inf")}), "'wz' must be finite"),
+    (msgpack.packb({**GOOD, "seq": 1.5}), "'seq' must be an integer"),
+    (msgpack.packb({**GOOD, "v": 99}), "schema version 99"),
+], ids=["garbage", "empty", "array", "missing", "string", "bool", "nan", "inf", "seq", "version"])
+def test_malformed_payloads_raise_message_error(payload: bytes, fragment: str) -> None:
+    with pytest.raises(m.MessageError, match=None) as info:
+        m.VelocityCommand.from_bytes(payload)
+    assert fragment in str(info.value)
+
+
+def test_scan_point_count_must_match() -> None:
+    good = m.LidarScan(t=0.0, n=2, points=np.zeros((2, 3), np.float32), layers=1,
+                       range_max=12.0)
+    raw = msgpack.unpackb(good.to_bytes())
+    with pytest.raises(m.MessageError, match="n=3 but 2 points"):
+        m.LidarScan.from_bytes(msgpack.packb({**raw, "n": 3}))
+    with pytest.raises(m.MessageError, match="multiple of 12"):
+        m.LidarScan.from_bytes(msgpack.packb({**raw, "points": b"\x00" * 13}))
+
+
+@given(st.binary(max_size=64))
+def test_any_bytes_either_decode_or_raise_message_error(payload: bytes) -> None:
+    for cls in (*SIMPLE_TYPES, m.LidarScan):
+        with contextlib.suppress(m.MessageError):
+            cls.from_bytes(payload)
+
+
+def test_docs_key_table_matches_code() -> None:
+    doc = Path(__file__).resolve().parent.parent / "docs" / "keys.md"
+    assert doc.read_text() == keys.key_table_markdown(), \
+        "docs/keys.md is stale: regenerate with `zencomp keys --markdown > docs/keys.md`"
+
+
+def test_every_topic_has_a_distinct_leaf_and_documented_fields() -> None:
+    leaves = [t.leaf for t in keys.TOPICS]
+    assert len(leaves) == len(set(leaves))
+    for topic in keys.TOPICS:
+        for name, _unit, doc in topic.message.describe():
+            assert doc, f"{topic.message.__name__}.{name} has no description"
+
+
+def test_topic_for_key_and_robot_ids() -> None:
+    assert keys.topic_for_key("robot/r7/lidar/scan") is keys.SCAN
+    assert keys.topic_for_key("robot/r7/nope") is None
+    assert keys.SCAN.key("r7") == "robot/r7/lidar/scan"
+    with pytest.raises(ValueError):
+        keys.robot_key("r/*", "odom")

@@ -1,0 +1,155 @@
+"""PyBullet simulation of the OmniRobot: walls stop it, limits hold, odometry drifts sanely."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.sim.base import Twist
+from services.sim.simulator import SimConfig, Simulator
+from shared.geometry import Pose2D, convex_overlap_depth
+from shared.world import load_world
+
+TICK_S = 1 / 60
+
+
+def drive(sim: Simulator, twist: Twist, seconds: float, source: str = "auto",
+          cmd_period_s: float = 0.1) -> list:
+    """Send ``twist`` every ``cmd_period_s`` (like a 10 Hz controller) and tick."""
+    states, every = [], round(cmd_period_s / TICK_S)
+    for i in range(round(seconds / TICK_S)):
+        if i % every == 0:
+            sim.command(source, twist)
+        states.append(sim.tick())
+    return states
+
+
+def idle(sim: Simulator, seconds: float) -> list:
+    return [sim.tick() for _ in range(round(seconds / TICK_S))]
+
+
+def max_penetration(sim: Simulator, pose: Pose2D) -> float:
+    body = sim.config.robot.footprint(pose)
+    return max(convex_overlap_depth(body, poly) for _, poly in sim.world.obstacles())
+
+
+@pytest.mark.parametrize("twist, start", [
+    (Twist(1.5, 0.0, 0.0), Pose2D(3.0, 0.0, 0.0)),            # head-on into the east wall
+    (Twist(0.0, 1.5, 0.0), Pose2D(0.0, 1.0, 0.0)),            # sideways into the north wall
+    (Twist(1.0, 0.0, 0.0), Pose2D(-3.0, -1.5, -2.5)),         # at an angle into a corner
+    (Twist(1.2, 0.0, 0.8), Pose2D(4.0, -1.0, 0.0)),           # turning while pushing
+])
+def test_driving_at_a_wall_stops_at_the_wall(twist: Twist, start: Pose2D) -> None:
+    with Simulator(load_world("simple"), start=start) as sim:
+        states = drive(sim, twist, 6.0)
+        depth = max(max_penetration(sim, s.pose) for s in states)
+        assert depth <= 0.01, f"footprint {depth * 100:.1f} cm inside a wall"
+        assert states[-1].contacts >= 1
+        first = next(s for s in states if s.contact_xy is not None)
+        assert sim.world.clearance(np.array([first.contact_xy]))[0] < 0.02
+
+
+def test_robot_stops_at_a_box_and_reports_the_contact_once() -> None:
+    world = load_world("box1")  # box at (3.95, 0.2), 0.6 m
+    with Simulator(world, start=Pose2D(2.0, 0.2, 0.0)) as sim:
+        states = drive(sim, Twist(0.8, 0.0, 0.0), 5.0)
+    final = states[-1]
+    front = final.pose.x + sim.config.robot.body_offset_x_m + sim.config.robot.length_m / 2
+    assert front == pytest.approx(3.95 - 0.3, abs=0.01)
+    assert final.contacts == 1
+    assert final.velocity.vx == pytest.approx(0.0, abs=1e-3)
+
+
+def test_real_motion_respects_acceleration_and_speed_limits() -> None:
+    with Simulator(load_world("simple"), start=Pose2D(-4.0, 0.0, 0.0)) as sim:
+        states = drive(sim, Twist(3.0, 0.0, 0.0), 2.0)
+    limits = sim.config.limits
+    vx = np.array([0.0] + [s.velocity.vx for s in states])
+    assert np.max(np.diff(vx)) <= limits.accel_linear_mps2 * TICK_S * 1.02
+    assert vx.max() <= limits.max_linear_mps * 1.001
+    assert vx[-1] == pytest.approx(limits.max_linear_mps, rel=1e-3)
+    # speed rises gradually: after 0.25 s it is about 0.5 m/s, not 1.5
+    assert vx[15] == pytest.approx(0.5, abs=0.05)
+
+
+def test_watchdog_stops_the_robot_after_commands_go_quiet() -> None:
+    with Simulator(load_world("simple"), start=Pose2D(-4.0, 0.0, 0.0)) as sim:
+        drive(sim, Twist(1.5, 0.0, 2.0), 1.5)
+        last_cmd_t = sim.t - TICK_S * 5  # the last command of drive()
+        states = idle(sim, 1.5)
+    limits = sim.config.limits
+    stop_by = last_cmd_t + limits.source_timeout_s + 0.3
+    for s in states:
+        if s.t < last_cmd_t + limits.source_timeout_s - 1e-9:
+            assert math.hypot(s.velocity.vx, s.velocity.vy) > 1.0
+        if s.t >= stop_by:
+            assert abs(s.velocity.vx) < 1e-3 and abs(s.velocity.wz) < 1e-3
+
+
+def test_malformed_or_absent_commands_never_move_the_robot() -> None:
+    with Simulator(load_world("simple")) as sim:
+        with pytest.raises(ValueError):
+            sim.command("auto", Twist(math.inf, 0.0, 0.0))
+        states = idle(sim, 1.0)
+    assert all(s.pose == Pose2D(0.0, 0.0, 0.0) for s in states)
+
+
+def test_teleop_overrides_auto_while_fresh() -> None:
+    with Simulator(load_world("simple")) as sim:
+        for i in range(60):  # 1 s: auto forward, teleop to the left, both at 10 Hz
+            if i % 6 == 0:
+                sim.command("auto", Twist(1.0, 0.0, 0.0))
+                sim.command("teleop", Twist(0.0, 0.5, 0.0))
+            state = sim.tick()
+        assert state.pose.x == pytest.approx(0.0, abs=1e-4)
+        assert state.pose.y > 0.3
+        drive(sim, Twist(1.0, 0.0, 0.0), 1.0)  # teleop silent: auto takes over after 0.5 s
+        state = sim.tick()
+    assert state.pose.x > 0.2
+
+
+def test_odometry_drifts_within_its_model() -> None:
+    errors = []
+    for seed in range(8):
+        with Simulator(load_world("simple"), seed=seed, start=Pose2D(-4.0, -1.5, 0.3)) as sim:
+            drive(sim, Twist(0.8, 0.1, 0.25), 8.0)
+            final = sim.tick()
+            travelled = 8.0 * math.hypot(0.8, 0.1)
+            scale = sim.odometry.scale
+            truth = sim.start.inverse().compose(final.pose)
+            odom = final.odom_pose
+            err = math.hypot(odom.x - truth.x, odom.y - truth.y)
+            errors.append(err)
+            # bounded by the model: scale error plus ~4 sigma of the random walk and heading drift
+            sigma = sim.config.odometry
+            bound = (travelled * float(np.abs(scale - 1).max()) * 3
+                     + 4 * sigma.linear_noise_m_per_sqrt_m * math.sqrt(travelled)
+                     + travelled * (abs(scale[2] - 1) * 2.0 + 4 * 0.005 * math.sqrt(travelled)))
+            assert err <= bound
+            assert err <= 0.05 * travelled
+    assert min(errors) > 0.0  # it does drift
+    assert len(set(errors)) == len(errors)  # and differently per seed
+
+
+def test_same_seed_and_commands_give_the_same_trajectory_bit_for_bit() -> None:
+    def trajectory(seed: int) -> np.ndarray:
+        with Simulator(load_world("box2"), seed=seed, start=Pose2D(-3.0, -1.0, 0.4)) as sim:
+            rows = []
+            for k in range(300):
+                if k % 6 == 0:
+                    sim.command("auto", Twist(1.2, 0.3 * math.sin(k / 20), 1.5 * math.cos(k / 30)))
+                s = sim.tick()
+                rows.append((s.t, *s.pose.to_xyt(), *s.odom_pose.to_xyt(), s.contacts))
+            return np.array(rows)
+
+    a, b, c = trajectory(5), trajectory(5), trajectory(6)
+    assert np.array_equal(a, b)
+    assert np.array_equal(a[:, :4], c[:, :4])      # truth does not depend on the seed
+    assert not np.array_equal(a[:, 4:7], c[:, 4:7])  # odometry noise does
+
+
+def test_sim_config_is_validated() -> None:
+    with pytest.raises(ValueError, match="multiple"):
+        SimConfig(physics_hz=240, tick_hz=70)
