@@ -18,7 +18,7 @@ def print_keys(markdown: bool, out: TextIO = sys.stdout) -> None:
         out.write(keys.key_table_markdown())
         return
     for topic in keys.TOPICS:
-        out.write(f"robot/<id>/{topic.leaf:<12} {topic.message.__name__:<16} "
+        out.write(f"{topic.key('<id>'):<22} {topic.message.__name__:<16} "
                   f"from {topic.publisher}: {topic.summary}\n")
         for name, unit, doc in topic.message.describe():
             out.write(f"    {name:<10} {unit or '-':<6} {doc}\n")

@@ -1,0 +1,97 @@
+"""Pure cores, thin shells: the import graph keeps Zenoh and PyBullet at the edges."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGES = ("shared", "services")
+
+# Modules that talk to the bus (open sessions, publish, subscribe).
+SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
+          "services.tools", "services.launcher"}
+# Modules that are the simulator or a sensor model and may drive PyBullet.
+PHYSICS = {"services.sim.scene", "services.sim.simulator", "services.lidar.model"}
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(ROOT).with_suffix("")
+    parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+    return ".".join(parts)
+
+
+def imports_of(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text(), filename=str(path))
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            found.add(node.module)
+            found.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return found
+
+
+def graph() -> dict[str, set[str]]:
+    return {module_name(p): imports_of(p) for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
+
+
+def is_shell(name: str) -> bool:
+    return name in SHELLS or name.endswith(".__main__")
+
+
+def reaches(start: str, target: str, g: dict[str, set[str]]) -> list[str] | None:
+    """An import chain from ``start`` to the top-level package ``target``, if any."""
+    stack, seen = [(start, [start])], {start}
+    while stack:
+        mod, chain = stack.pop()
+        for imp in g.get(mod, ()):
+            if imp.split(".")[0] == target:
+                return [*chain, imp]
+            if imp in g and imp not in seen:
+                seen.add(imp)
+                stack.append((imp, [*chain, imp]))
+    return None
+
+
+def test_graph_sees_the_project() -> None:
+    g = graph()
+    assert {"shared.messages", "services.sim.simulator", "services.lidar.__main__"} <= set(g)
+    assert reaches("services.sim.__main__", "zenoh", g)  # the check can find a chain
+
+
+def test_no_core_module_imports_zenoh() -> None:
+    g = graph()
+    offenders = {m: chain for m in g if not is_shell(m)
+                 if (chain := reaches(m, "zenoh", g))}
+    assert not offenders, f"core modules reaching zenoh: {offenders}"
+
+
+def test_pybullet_only_in_simulator_and_sensor_models() -> None:
+    g = graph()
+    direct = {m for m, imps in g.items() if any(i.split(".")[0] == "pybullet" for i in imps)}
+    assert direct <= PHYSICS, f"pybullet imported outside the physics modules: {direct - PHYSICS}"
+    shared_offenders = {m: c for m in g if m.startswith("shared")
+                        if (c := reaches(m, "pybullet", g))}
+    assert not shared_offenders
+
+
+def test_keys_and_messages_are_defined_once() -> None:
+    """No service builds key strings or payload dicts by hand."""
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            name = module_name(path)
+            if name in {"shared.keys", "shared.bus"}:
+                continue
+            text = path.read_text()
+            assert '"robot/' not in text and "'robot/" not in text, f"{name} spells a key"
+            if name != "shared.messages":
+                assert "msgpack" not in imports_of(path), f"{name} packs msgpack itself"
+
+
+def test_modules_stay_small() -> None:
+    for pkg in PACKAGES:
+        for path in (ROOT / pkg).rglob("*.py"):
+            lines = len(path.read_text().splitlines())
+            assert lines <= 300, f"{path.relative_to(ROOT)} has {lines} lines"

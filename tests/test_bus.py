@@ -1,0 +1,96 @@
+"""The bus helper over real Zenoh sessions on loopback: options, typed pub/sub, bad input."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import pytest
+
+from shared import keys
+from shared import messages as m
+from shared.bus import Bus, ZenohOptions, add_zenoh_args, open_session, options_from_args
+from tests.conftest import free_port
+
+
+def parse(argv: list[str]) -> ZenohOptions:
+    parser = argparse.ArgumentParser()
+    add_zenoh_args(parser)
+    return options_from_args(parser.parse_args(argv))
+
+
+def test_options_from_flags_and_environment(monkeypatch) -> None:
+    monkeypatch.delenv("ZENOH_CONNECT", raising=False)
+    monkeypatch.delenv("ZENOH_MODE", raising=False)
+    assert parse([]).connect == (keys.DEFAULT_ROUTER_ENDPOINT,)
+    assert parse(["--connect", "tcp/a:1,tcp/b:2", "--connect", "tcp/c:3"]).connect == \
+        ("tcp/a:1", "tcp/b:2", "tcp/c:3")
+    monkeypatch.setenv("ZENOH_CONNECT", "tcp/router:7447")
+    monkeypatch.setenv("ZENOH_MODE", "peer")
+    opts = parse([])
+    assert opts.connect == ("tcp/router:7447",) and opts.mode == "peer"
+    assert parse(["--connect", "tcp/x:1"]).connect == ("tcp/x:1",)  # flags beat env
+    with pytest.raises(ValueError, match="does not exist"):
+        parse(["--zenoh-config", "/nonexistent.json5"])
+
+
+def test_config_file_is_applied_then_flags_on_top(tmp_path) -> None:
+    conf = tmp_path / "z.json5"
+    conf.write_text('{ mode: "peer", scouting: { multicast: { enabled: true } } }')
+    opts = ZenohOptions(mode="peer", connect=(), config_file=conf)
+    assert '"enabled":false' in opts.to_config().get_json("scouting/multicast").replace(" ", "")
+
+
+@pytest.fixture
+def pair():
+    port = free_port()
+    listen = ZenohOptions(mode="peer", connect=(), listen=(f"tcp/127.0.0.1:{port}",))
+    dial = ZenohOptions(mode="peer", connect=(f"tcp/127.0.0.1:{port}",))
+    with open_session(listen) as a, open_session(dial) as b:
+        time.sleep(0.3)
+        yield Bus(a, "r9"), Bus(b, "r9")
+
+
+def test_typed_publish_and_receive(pair) -> None:
+    pub, sub = pair
+    inbox = sub.inbox(keys.CMD_AUTO, latest=False)
+    time.sleep(0.2)
+    sent = [m.VelocityCommand(t=i * 0.1, seq=pub.next_seq(keys.CMD_AUTO), vx=0.1 * i, vy=0.0,
+                              wz=0.0) for i in range(20)]
+    for msg in sent:
+        pub.publish(keys.CMD_AUTO, msg)
+    got = []
+    deadline = time.monotonic() + 5
+    while len(got) < 20 and time.monotonic() < deadline:
+        msg = inbox.recv(0.5)
+        if msg:
+            got.append(msg)
+    assert got == sent
+    assert [g.seq for g in got] == list(range(20))
+    with pytest.raises(TypeError, match="carries VelocityCommand"):
+        pub.publish(keys.CMD_AUTO, m.Clock(t=0.0, speed=1.0))
+
+
+def test_latest_inbox_keeps_only_the_newest(pair) -> None:
+    pub, sub = pair
+    inbox = sub.inbox(keys.POSE, latest=True)
+    time.sleep(0.2)
+    for i in range(50):
+        pub.publish(keys.POSE, m.Pose(t=float(i), x=0, y=0, yaw=0, vx=0, vy=0, wz=0))
+    time.sleep(0.5)
+    newest = inbox.poll()
+    assert newest is not None and newest.t == 49.0
+    assert inbox.poll() is None
+
+
+def test_malformed_samples_are_counted_and_dropped(pair) -> None:
+    pub, sub = pair
+    inbox = sub.inbox(keys.CMD_TELEOP, latest=False)
+    time.sleep(0.2)
+    key = pub.key(keys.CMD_TELEOP)
+    pub.session.put(key, b"\x00\x01 not msgpack")
+    pub.session.put(key, b"\x81\xa1x\x01")  # {"x": 1}
+    good = m.VelocityCommand(t=1.0, vx=0.2, vy=0.0, wz=0.0)
+    pub.publish(keys.CMD_TELEOP, good)
+    assert inbox.recv(3.0) == good
+    assert inbox.malformed == 2 and inbox.received == 3
