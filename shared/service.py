@@ -7,9 +7,11 @@ import logging
 import os
 import sys
 import time
+from collections.abc import Callable
 
 from shared.bus import StopFlag, add_zenoh_args
 from shared.keys import DEFAULT_ROBOT_ID
+from shared.world import WorldError
 
 log = logging.getLogger(__name__)
 
@@ -25,6 +27,27 @@ def service_parser(prog: str, description: str, default_mode: str = "client"
                         choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="log level")
     add_zenoh_args(parser, default_mode)
     return parser
+
+
+def add_world_args(parser: argparse.ArgumentParser, seed_help: str) -> None:
+    """--world and --seed, defaulting to ZENCOMP_WORLD and ZENCOMP_SEED."""
+    env = os.environ
+    parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
+                        help="world name or .toml path (env ZENCOMP_WORLD)")
+    parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
+                        help=f"{seed_help} (env ZENCOMP_SEED)")
+
+
+def run_service(level: str, body: Callable[[StopFlag], None]) -> int:
+    """Set up logging and signals, run ``body``; bad configuration exits 2 with its message."""
+    configure_logging(level)
+    stop = StopFlag().install()
+    try:
+        body(stop)
+    except (WorldError, ValueError) as exc:
+        log.error("%s", exc)
+        return 2
+    return 0
 
 
 def configure_logging(level: str) -> None:

@@ -55,7 +55,8 @@ class Service:
         return time.monotonic() - t0
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text()
 
 

@@ -77,3 +77,12 @@ def test_bad_commands_are_refused() -> None:
     with pytest.raises(ValueError):
         BaseLimits(max_linear_mps=-1.0)
     assert base.step(1.0, DT).is_zero()
+
+
+def test_stamped_commands_older_than_the_timeout_are_ignored() -> None:
+    base = OmniBase()
+    assert not base.command("auto", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.4)
+    assert base.active_source(10.0) is None
+    assert base.command("auto", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.6)
+    assert base.command("teleop", Twist(0.0, 1.0, 0.0), now_s=10.0, stamp_s=0.0)  # unstamped
+    assert base.active_source(10.0) == "teleop"

@@ -66,3 +66,14 @@ def test_up_rejects_an_unknown_world_with_a_hint() -> None:
     out, _ = proc.communicate(timeout=30)
     assert proc.returncode == 2
     assert "did you mean" in out
+
+
+def test_router_on_a_busy_port_fails_with_a_clear_error(services) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    first = services("router", "--listen", endpoint)
+    time.sleep(1.0)
+    second = subprocess.run([sys.executable, "-m", "services.router", "--listen", endpoint],
+                            cwd=ROOT, text=True, capture_output=True, timeout=30)
+    assert second.returncode == 2
+    assert "cannot start the router" in second.stderr
+    assert first.alive()

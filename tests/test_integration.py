@@ -107,13 +107,20 @@ def test_plain_client_sees_scans_and_poses_and_drives_the_robot(stack) -> None:
 def test_garbage_commands_are_dropped_and_the_sim_keeps_running(stack) -> None:
     with zenoh.open(client_config(stack["endpoint"])) as session:
         watch = Watcher(session, "robot/r0/sim/pose")
-        watch.wait("robot/r0/sim/pose", 5)
+        watch.wait("robot/r0/sim/pose", 400)  # past 5 s of sim time
         bad = [b"\xff\x00garbage", msgpack.packb([1, 2]), msgpack.packb({"vx": "fast"}),
                msgpack.packb({"v": 1, "t": 0.0, "vx": float("nan"), "vy": 0.0, "wz": 0.0})]
         for _ in range(5):
             for payload in bad:
                 session.put("robot/r0/cmd/auto", payload)
                 session.put("robot/r0/cmd/teleop", payload)
+            time.sleep(0.1)
+        # well-formed but stale: stamped 5 s in the past
+        now_t = watch.get("robot/r0/sim/pose")[-1]["t"]
+        for _ in range(5):
+            session.put("robot/r0/cmd/auto", msgpack.packb(
+                {"v": 1, "t": max(0.01, now_t - 5.0), "seq": 0, "vx": 1.0, "vy": 0.0,
+                 "wz": 0.0}))
             time.sleep(0.1)
         count = len(watch.get("robot/r0/sim/pose"))
         time.sleep(1.0)
@@ -122,7 +129,8 @@ def test_garbage_commands_are_dropped_and_the_sim_keeps_running(stack) -> None:
         assert all(p["x"] == 0.0 and p["y"] == 0.0 for p in poses)
         assert stack["sim"].alive()
         watch.sub.undeclare()
-    assert "malformed" in stack["sim"].output()
+    stack["sim"].terminate()
+    assert "dropped 40 malformed and 5 stale commands" in stack["sim"].output()
 
 
 def test_every_service_exits_within_3_s_of_sigterm(stack) -> None:

@@ -9,15 +9,14 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import os
 
 from services.lidar.model import LidarConfig, LidarModel
 from shared import keys
 from shared import messages as m
 from shared.bus import Bus, StopFlag, open_session, options_from_args
 from shared.geometry import Pose2D
-from shared.service import configure_logging, service_parser
-from shared.world import WorldError, load_world
+from shared.service import add_world_args, run_service, service_parser
+from shared.world import load_world
 
 log = logging.getLogger("zencomp.lidar")
 
@@ -63,38 +62,38 @@ def run(args: argparse.Namespace, config: LidarConfig, stop: StopFlag) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = service_parser("python -m services.lidar", __doc__.splitlines()[0])
-    env, d = os.environ, LidarConfig()
-    parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
-                        help="world name or .toml path (env ZENCOMP_WORLD)")
-    parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
-                        help="seed for range noise (env ZENCOMP_SEED)")
+    d = LidarConfig()
+    add_world_args(parser, "seed for range noise and dropout")
     parser.add_argument("--rate-hz", type=float, default=d.rate_hz, help="scans per sim second")
     parser.add_argument("--layers", type=int, default=d.layers, help="vertical layers")
     parser.add_argument("--horizontal-samples", type=int, default=d.horizontal_samples,
                         help="rays per layer over 360 degrees")
     parser.add_argument("--elevation-min-rad", type=float, default=d.elevation_min_rad)
     parser.add_argument("--elevation-max-rad", type=float, default=d.elevation_max_rad)
+    parser.add_argument("--mount-x-m", type=float, default=d.mount_x_m,
+                        help="sensor position ahead of the base frame")
     parser.add_argument("--mount-z-m", type=float, default=d.mount_z_m,
                         help="sensor height above the floor")
+    parser.add_argument("--range-min-m", type=float, default=d.range_min_m)
     parser.add_argument("--range-max-m", type=float, default=d.range_max_m)
     parser.add_argument("--noise-sigma-m", type=float, default=d.noise_sigma_m,
                         help="Gaussian range noise, 1 sigma")
     parser.add_argument("--dropout-prob", type=float, default=d.dropout_prob,
                         help="probability that a hit is lost")
+    parser.add_argument("--threads", type=int, default=d.threads,
+                        help="ray-casting threads (0 = all cores)")
     args = parser.parse_args(argv)
-    configure_logging(args.log_level)
-    stop = StopFlag().install()
-    try:
+
+    def body(stop: StopFlag) -> None:
         config = LidarConfig(
             rate_hz=args.rate_hz, layers=args.layers, horizontal_samples=args.horizontal_samples,
             elevation_min_rad=args.elevation_min_rad, elevation_max_rad=args.elevation_max_rad,
-            mount_z_m=args.mount_z_m, range_max_m=args.range_max_m,
-            noise_sigma_m=args.noise_sigma_m, dropout_prob=args.dropout_prob)
+            mount_x_m=args.mount_x_m, mount_z_m=args.mount_z_m, range_min_m=args.range_min_m,
+            range_max_m=args.range_max_m, noise_sigma_m=args.noise_sigma_m,
+            dropout_prob=args.dropout_prob, threads=args.threads)
         run(args, config, stop)
-    except (WorldError, ValueError) as exc:
-        log.error("%s", exc)
-        return 2
-    return 0
+
+    return run_service(args.log_level, body)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,8 @@ from __future__ import annotations
 import logging
 import os
 
+import zenoh
+
 from shared.bus import StopFlag, open_session, options_from_args
 from shared.keys import DEFAULT_ROUTER_ENDPOINT
 from shared.service import configure_logging, service_parser
@@ -31,7 +33,12 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         log.error("%s", exc)
         return 2
-    with open_session(options) as session:
+    try:
+        session = open_session(options)
+    except zenoh.ZError as exc:
+        log.error("cannot start the router on %s: %s", ", ".join(options.listen), exc)
+        return 2
+    with session:
         log.info("router %s listening on %s", session.zid(), ", ".join(options.listen))
         while not stop.wait(1.0):
             pass

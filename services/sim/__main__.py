@@ -17,8 +17,8 @@ from shared import messages as m
 from shared.bus import Bus, Inbox, StopFlag, open_session, options_from_args
 from shared.geometry import Pose2D
 from shared.seeding import stream
-from shared.service import Pacer, configure_logging, service_parser
-from shared.world import World, WorldError, load_world
+from shared.service import Pacer, add_world_args, run_service, service_parser
+from shared.world import World, load_world
 
 log = logging.getLogger("zencomp.sim")
 
@@ -60,17 +60,19 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
     with open_session(options_from_args(args)) as session:
         bus = Bus(session, args.robot)
         token = bus.declare_alive("sim")
-        sources: list[tuple[str, Inbox]] = [("teleop", bus.inbox(keys.CMD_TELEOP)),
-                                            ("auto", bus.inbox(keys.CMD_AUTO))]
+        # FIFO, not latest-only: garbage after a good command must not hide it
+        sources: list[tuple[str, Inbox]] = [
+            ("teleop", bus.inbox(keys.CMD_TELEOP, latest=False)),
+            ("auto", bus.inbox(keys.CMD_AUTO, latest=False))]
         with Simulator(world, config, seed=args.seed, start=start, gui=args.gui) as sim:
             log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g", world.name,
                      args.seed, start.x, start.y, start.yaw, args.speed)
-            pacer = Pacer(args.speed)
+            pacer, stale = Pacer(args.speed), 0
             while not stop.is_set():
                 for source, inbox in sources:
-                    msg = inbox.poll()
-                    if msg is not None:
-                        sim.command(source, Twist(msg.vx, msg.vy, msg.wz))
+                    for msg in inbox.drain():  # in order: the newest valid one wins
+                        if not sim.command(source, Twist(msg.vx, msg.vy, msg.wz), msg.t):
+                            stale += 1
                 state = sim.tick()
                 publish_state(bus, state, args.speed)
                 if args.duration and state.t >= args.duration - 1e-9:
@@ -78,17 +80,15 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
                     break
                 pacer.wait(state.t, stop)
         dropped = sum(inbox.malformed for _, inbox in sources)
-        log.info("stopping at t=%.2f s; %d malformed commands dropped", sim.t, dropped)
+        log.info("stopping at t=%.2f s; dropped %d malformed and %d stale commands",
+                 sim.t, dropped, stale)
         token.undeclare()
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = service_parser("python -m services.sim", __doc__.splitlines()[0])
     env = os.environ
-    parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
-                        help="world name or .toml path (env ZENCOMP_WORLD)")
-    parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
-                        help="seed for odometry noise and random starts (env ZENCOMP_SEED)")
+    add_world_args(parser, "seed for odometry noise and random starts")
     parser.add_argument("--start", default=env.get("ZENCOMP_START", "default"),
                         help="start pose: default, random or x,y,yaw (env ZENCOMP_START)")
     parser.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),
@@ -99,14 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--tick-hz", type=int, default=60, help="publish rate (sim time)")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
     args = parser.parse_args(argv)
-    configure_logging(args.log_level)
-    stop = StopFlag().install()
-    try:
-        run(args, stop)
-    except (WorldError, ValueError) as exc:
-        log.error("%s", exc)
-        return 2
-    return 0
+    return run_service(args.log_level, lambda stop: run(args, stop))
 
 
 if __name__ == "__main__":

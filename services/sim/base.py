@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from shared.config import check_numbers
+
 SOURCES = ("teleop", "auto")  # highest priority first
 
 
@@ -26,9 +28,7 @@ class BaseLimits:
     source_timeout_s: float = 0.5
 
     def __post_init__(self) -> None:
-        for name, value in vars(self).items():
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise ValueError(f"BaseLimits.{name} must be a positive number, got {value!r}")
+        check_numbers(self)
 
     @property
     def stop_time_s(self) -> float:
@@ -72,13 +72,23 @@ class OmniBase:
     setpoint: Twist = field(default_factory=Twist)
     _latest: dict[str, _Latest] = field(default_factory=dict)
 
-    def command(self, source: str, twist: Twist, now_s: float) -> None:
-        """Record a command from ``source`` received at sim time ``now_s``."""
+    def command(self, source: str, twist: Twist, now_s: float,
+                stamp_s: float | None = None) -> bool:
+        """Record a command from ``source`` received at sim time ``now_s``.
+
+        A command stamped (``stamp_s`` > 0) more than ``source_timeout_s`` before
+        ``now_s`` is stale and ignored; returns whether the command was taken.
+        Unstamped commands (no stamp, or 0) count from their reception.
+        """
         if source not in SOURCES:
             raise ValueError(f"unknown command source {source!r}; use one of {SOURCES}")
         if not all(math.isfinite(v) for v in (twist.vx, twist.vy, twist.wz)):
             raise ValueError(f"non-finite command {twist}")
+        if stamp_s is not None and stamp_s > 0 and \
+                now_s - stamp_s >= self.limits.source_timeout_s:
+            return False
         self._latest[source] = _Latest(self.clamp(twist), now_s)
+        return True
 
     def clamp(self, twist: Twist) -> Twist:
         """Scale the linear part into the speed disc and clip the yaw rate."""

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared.config import check_numbers
 from shared.geometry import Pose2D, wrap_angle
 
 
@@ -25,9 +26,7 @@ class OdometryNoise:
     angular_noise_rad_per_sqrt_rad: float = 0.005
 
     def __post_init__(self) -> None:
-        for name, value in vars(self).items():
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"OdometryNoise.{name} must be >= 0, got {value!r}")
+        check_numbers(self, nonnegative=("*",))
 
 
 class Odometry:

@@ -16,6 +16,7 @@ import pybullet as pb
 from services.sim.base import BaseLimits, OmniBase, Twist
 from services.sim.odometry import Odometry, OdometryNoise
 from services.sim.scene import build_scene
+from shared.config import check_numbers
 from shared.geometry import Pose2D, rectangle_corners, wrap_angle
 from shared.seeding import stream
 from shared.world import World
@@ -37,9 +38,7 @@ class RobotConfig:
     motor_torque_nm: float = 500.0
 
     def __post_init__(self) -> None:
-        for name, value in vars(self).items():
-            if name != "body_offset_x_m" and not value > 0:
-                raise ValueError(f"RobotConfig.{name} must be > 0, got {value!r}")
+        check_numbers(self, nonnegative=(), unchecked=("body_offset_x_m",))
 
     def footprint(self, pose: Pose2D) -> np.ndarray:
         """World-frame corners ``(4, 2)`` of the body at ``pose``."""
@@ -131,9 +130,9 @@ class Simulator:
                               jointDamping=0, physicsClientId=c)
         return robot
 
-    def command(self, source: str, twist: Twist) -> None:
-        """Feed a velocity command from ``source`` ("teleop" or "auto") at the current time."""
-        self.base.command(source, twist, self.t)
+    def command(self, source: str, twist: Twist, stamp_s: float | None = None) -> bool:
+        """Feed a command from ``source`` ("teleop" or "auto") now; False if it was stale."""
+        return self.base.command(source, twist, self.t, stamp_s)
 
     def _joints(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         states = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
