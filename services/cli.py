@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 
-from shared.bus import add_zenoh_args
+from shared.bus import SessionAbortedError, add_zenoh_args
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 from shared.world import WorldError, available_worlds, resolve_world
 
@@ -56,7 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         stop = threading.Event()
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: stop.set())
-        return echo(args, stop)
+        try:
+            return echo(args, stop)
+        except SessionAbortedError:
+            return 0
     from services.launcher import UpConfig, run_up
     try:
         resolve_world(args.world)

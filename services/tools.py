@@ -56,7 +56,7 @@ def echo(args: argparse.Namespace, stop: threading.Event, out: TextIO = sys.stdo
     """Print decoded messages on ``args.key`` (wildcards allowed) until count or stop."""
     printed = 0
     sink = _Echo()
-    with open_session(options_from_args(args)) as session:
+    with open_session(options_from_args(args), stop) as session:
         sub = session.declare_subscriber(args.key, sink.on_sample)
         while not stop.is_set() and (args.count == 0 or printed < args.count):
             for key, payload in sink.take(0.2):

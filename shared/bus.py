@@ -20,7 +20,7 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Generic, TypeVar
+from typing import Generic, Protocol, TypeVar
 
 import zenoh
 
@@ -48,10 +48,12 @@ class ZenohOptions:
         if self.config_file is not None and not Path(self.config_file).is_file():
             raise ValueError(f"zenoh config file {self.config_file} does not exist")
 
-    def to_config(self) -> zenoh.Config:
+    def to_config(self, connect_timeout_ms: int = 1000) -> zenoh.Config:
         """A Zenoh config: file (if any) first, then these options on top.
 
-        Connect retries never give up, so a service may start before its router.
+        The first connection attempt gives up after ``connect_timeout_ms`` so the
+        caller can retry while still answering signals; once connected, lost links
+        are retried by Zenoh itself, forever.
         """
         conf = (zenoh.Config.from_file(str(self.config_file)) if self.config_file
                 else zenoh.Config())
@@ -61,11 +63,15 @@ class ZenohOptions:
             conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
         if self.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-        conf.insert_json5("connect/timeout_ms", "-1")
-        conf.insert_json5("connect/exit_on_failure", "false")
+        conf.insert_json5("connect/timeout_ms", str(connect_timeout_ms))
+        conf.insert_json5("connect/exit_on_failure", "true")
         conf.insert_json5("connect/retry", json.dumps(
             {"period_init_ms": 250, "period_max_ms": 2000, "period_increase_factor": 2}))
         return conf
+
+
+class SessionAbortedError(RuntimeError):
+    """A stop was requested while still waiting for the first connection."""
 
 
 def _split(value: str | None) -> list[str]:
@@ -101,11 +107,31 @@ def options_from_args(args: argparse.Namespace) -> ZenohOptions:
                         config_file=args.zenoh_config)
 
 
-def open_session(options: ZenohOptions) -> zenoh.Session:
-    """Open a session; use it as a context manager so it is closed on every path."""
+class _Stoppable(Protocol):
+    def is_set(self) -> bool: ...
+
+
+def open_session(options: ZenohOptions, stop: _Stoppable | None = None) -> zenoh.Session:
+    """Open a session, retrying until the endpoints answer (start order never matters).
+
+    Raises :class:`SessionAbortedError` if ``stop`` is set while waiting. Use the result
+    as a context manager so it is closed on every path.
+    """
     log.info("zenoh %s session, connect=%s listen=%s", options.mode,
              ",".join(options.connect) or "-", ",".join(options.listen) or "-")
-    return zenoh.open(options.to_config())
+    attempts = 0
+    while True:
+        try:
+            return zenoh.open(options.to_config())
+        except zenoh.ZError as exc:
+            # only "no endpoint answered" is worth waiting for; a bad listen address is not
+            if not options.connect or "unable to connect" not in str(exc).lower():
+                raise
+            attempts += 1
+            if attempts == 1:
+                log.info("waiting for %s ...", ",".join(options.connect))
+            if stop is not None and stop.is_set():
+                raise SessionAbortedError("stopped before connecting") from exc
 
 
 class StopFlag:

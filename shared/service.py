@@ -9,7 +9,7 @@ import sys
 import time
 from collections.abc import Callable
 
-from shared.bus import StopFlag, add_zenoh_args
+from shared.bus import SessionAbortedError, StopFlag, add_zenoh_args
 from shared.keys import DEFAULT_ROBOT_ID
 from shared.world import WorldError
 
@@ -44,6 +44,8 @@ def run_service(level: str, body: Callable[[StopFlag], None]) -> int:
     stop = StopFlag().install()
     try:
         body(stop)
+    except SessionAbortedError:
+        log.info("stopped while waiting for the bus")
     except (WorldError, ValueError) as exc:
         log.error("%s", exc)
         return 2

@@ -140,3 +140,13 @@ def test_every_service_exits_within_3_s_of_sigterm(stack) -> None:
         took = stack[name].terminate()
         assert took < 3.0, f"{name} took {took:.1f} s to stop"
         assert stack[name].proc.returncode == 0, stack[name].output()
+
+
+def test_services_waiting_for_a_missing_router_still_stop_on_sigterm(services) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    waiting = [services("sim", "--connect", endpoint), services("lidar", "--connect", endpoint)]
+    time.sleep(3.0)  # well into their connection retries
+    for svc in waiting:
+        assert svc.alive()
+        took = svc.terminate()
+        assert took < 3.0 and svc.proc.returncode == 0, svc.output()

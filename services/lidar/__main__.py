@@ -40,7 +40,7 @@ class ScanSchedule:
 def run(args: argparse.Namespace, config: LidarConfig, stop: StopFlag) -> None:
     world = load_world(args.world)
     schedule = ScanSchedule(config.rate_hz)
-    with open_session(options_from_args(args)) as session:
+    with open_session(options_from_args(args), stop) as session:
         bus = Bus(session, args.robot)
         token = bus.declare_alive("lidar")
         poses = bus.inbox(keys.POSE)

@@ -57,7 +57,7 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
     world = load_world(args.world)
     config = SimConfig(physics_hz=args.physics_hz, tick_hz=args.tick_hz)
     start = start_pose(world, args.start, args.seed)
-    with open_session(options_from_args(args)) as session:
+    with open_session(options_from_args(args), stop) as session:
         bus = Bus(session, args.robot)
         token = bus.declare_alive("sim")
         # FIFO, not latest-only: garbage after a good command must not hide it
