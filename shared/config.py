@@ -12,10 +12,10 @@ def check_numbers(config: Any, *, nonnegative: tuple[str, ...] = (),
     """Every numeric field of ``config`` must be finite and > 0 (>= 0 if listed)."""
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
-        if f.name in unchecked or not isinstance(value, int | float):
+        if f.name in unchecked or isinstance(value, bool) or not isinstance(value, int | float):
             continue
         low_ok = value >= 0 if f.name in nonnegative or "*" in nonnegative else value > 0
-        if isinstance(value, bool) or not math.isfinite(value) or not low_ok:
+        if not math.isfinite(value) or not low_ok:
             bound = ">= 0" if f.name in nonnegative or "*" in nonnegative else "> 0"
             raise ValueError(f"{type(config).__name__}.{f.name} must be a finite number "
                              f"{bound}, got {value!r}")

@@ -50,7 +50,13 @@ CMD_AUTO = Topic("cmd/auto", m.VelocityCommand, "autonomous controllers",
 CMD_TELEOP = Topic("cmd/teleop", m.VelocityCommand, "joystick, keyboard, any client",
                    "velocity command, overrides cmd/auto while fresh")
 
-TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP)
+CONTROLLER_STATE = Topic("controller/state", m.ControllerState, "controller",
+                         "state and command of the autonomous controller, per scan")
+COVERAGE_STATS = Topic("coverage/stats", m.CoverageStats, "coverage",
+                       "coverage trial progress, 1 Hz of sim time")
+
+TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP,
+                             CONTROLLER_STATE, COVERAGE_STATS)
 
 
 def topic_for_key(key: str) -> Topic | None:

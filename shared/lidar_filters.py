@@ -20,21 +20,31 @@ def ranges(points: np.ndarray) -> np.ndarray:
     return np.linalg.norm(points, axis=1)
 
 
+def planar_ranges(points: np.ndarray) -> np.ndarray:
+    """Distance of each point from the robot origin in the x-y plane."""
+    return np.hypot(points[:, 0], points[:, 1])
+
+
+METRICS = {"3d": ranges, "planar": planar_ranges}
+
+
 def range_cap(points: np.ndarray, range_max_m: float = 12.0) -> np.ndarray:
     """Keep points whose planar distance is below ``range_max_m``."""
     return points[np.hypot(points[:, 0], points[:, 1]) < range_max_m]
 
 
-def closest_per_bin(points: np.ndarray, bin_rad: float = 0.01) -> np.ndarray:
-    """Keep the closest point (3-D range) in each azimuth bin, sorted by azimuth.
+def closest_per_bin(points: np.ndarray, bin_rad: float = 0.01, metric: str = "3d"
+                    ) -> np.ndarray:
+    """Keep the closest point in each azimuth bin, sorted by azimuth.
 
     Bins are ``floor(azimuth / bin_rad)``, as the original grouped its
-    phi-sorted cloud; at 0.01 rad that is at most 629 points.
+    phi-sorted cloud; at 0.01 rad that is at most 630 points. ``metric`` is
+    ``"3d"`` (the original's range) or ``"planar"``.
     """
     if len(points) == 0:
         return points.reshape(0, 3)
     bins = np.floor(azimuth(points) / bin_rad).astype(np.int64)
-    order = np.lexsort((ranges(points), bins))
+    order = np.lexsort((METRICS[metric](points), bins))
     sorted_bins = bins[order]
     first = np.ones(len(order), dtype=bool)
     first[1:] = sorted_bins[1:] != sorted_bins[:-1]
@@ -45,13 +55,14 @@ def isolation_filter(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
     """Keep a point only if another point lies within ``radius_m`` of it in x-y."""
     if len(points) < 2:
         return points[:0]
-    tree = cKDTree(points[:, :2])
-    dist, _ = tree.query(points[:, :2], k=2, distance_upper_bound=radius_m)
-    return points[dist[:, 1] <= radius_m]
+    pairs = cKDTree(points[:, :2]).query_pairs(radius_m, output_type="ndarray")
+    keep = np.zeros(len(points), dtype=bool)
+    keep[pairs.ravel()] = True
+    return points[keep]
 
 
 def preprocess(points: np.ndarray, range_max_m: float = 12.0, bin_rad: float = 0.01,
-               isolation_radius_m: float = 0.2) -> np.ndarray:
+               isolation_radius_m: float = 0.2, metric: str = "3d") -> np.ndarray:
     """The original pipeline: range cap, closest point per bin, isolation filter."""
-    return isolation_filter(closest_per_bin(range_cap(points, range_max_m), bin_rad),
-                            isolation_radius_m)
+    binned = closest_per_bin(range_cap(points, range_max_m), bin_rad, metric)
+    return isolation_filter(binned, isolation_radius_m)

@@ -57,7 +57,14 @@ def _check_points(name: str, value: Any) -> np.ndarray:
     raise MessageError(f"field {name!r} must be n*3 float32 points (bytes or (n, 3) array)")
 
 
-_CHECKS = {"float": _check_float, "int": _check_int, "np.ndarray": _check_points}
+def _check_str(name: str, value: Any) -> str:
+    if not isinstance(value, str):
+        raise MessageError(f"field {name!r} must be a string, got {type(value).__name__}")
+    return value
+
+
+_CHECKS = {"float": _check_float, "int": _check_int, "str": _check_str,
+           "np.ndarray": _check_points}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -175,6 +182,28 @@ class VelocityCommand(Message):
     vx: float = _f("m/s", "forward velocity")
     vy: float = _f("m/s", "leftward velocity")
     wz: float = _f("rad/s", "yaw rate, counter-clockwise")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ControllerState(Message):
+    """What an autonomous controller decided on its latest input."""
+
+    state: str = _f("", "behaviour state, e.g. SPIRAL, TURN, FORWARD, FOLLOW_WALL")
+    vx: float = _f("m/s", "commanded forward velocity")
+    vy: float = _f("m/s", "commanded leftward velocity")
+    wz: float = _f("rad/s", "commanded yaw rate")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CoverageStats(Message):
+    """Progress of a coverage trial, from ground truth."""
+
+    elapsed: float = _f("s", "sim time since the trial started")
+    remaining: float = _f("s", "sim time left in the trial")
+    tiles_pct: float = _f("%", "0.5 m tiles visited by the robot centre, of all room tiles")
+    swept_pct: float = _f("%", "floor swept by the footprint, of the reachable free floor")
+    distance_m: float = _f("m", "distance travelled by the robot centre")
+    contacts: int = _f("", "contacts with walls or boxes so far")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -17,13 +17,16 @@ from shared import messages as m
 
 FINITE = st.floats(allow_nan=False, allow_infinity=False, width=64)
 INTS = st.integers(min_value=0, max_value=2**63 - 1)
-SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand]
+SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand,
+                m.ControllerState, m.CoverageStats]
+STRATEGIES = {"int": st.integers(min_value=0, max_value=2**63 - 1),
+              "float": st.floats(allow_nan=False, allow_infinity=False, width=64),
+              "str": st.text(max_size=20)}
 
 
 def simple_message(cls: type[m.Message]) -> st.SearchStrategy:
     kinds = cls._field_kinds()
-    fields = {f.name: (INTS if kinds[f.name] == "int" else FINITE)
-              for f in dataclasses.fields(cls) if f.name != "v"}
+    fields = {f.name: STRATEGIES[kinds[f.name]] for f in dataclasses.fields(cls) if f.name != "v"}
     return st.builds(cls, **fields)
 
 

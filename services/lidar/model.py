@@ -1,7 +1,7 @@
 """Ray-cast model of a multi-layer 3D LiDAR (the original Lidar3D), on PyBullet.
 
 The world is static, so the model keeps its own PyBullet client with the scene
-and no robot: rays never hit the robot itself. Returns hit points in the robot
+(as one triangle mesh) and no robot: rays never hit the robot itself. Returns hit points in the robot
 frame (x forward, y left, z up from the floor) with seeded range noise.
 """
 
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from services.sim.scene import build_scene
+from services.sim.scene import build_mesh_scene
 from shared.geometry import Pose2D
 from shared.seeding import stream
 from shared.world import World
@@ -63,10 +63,16 @@ class LidarConfig:
         return self.layers * self.horizontal_samples
 
     def directions(self) -> np.ndarray:
-        """Unit ray directions ``(rays, 3)`` in the robot frame, layer by layer."""
+        """Unit ray directions ``(rays, 3)`` in the robot frame, layer by layer.
+
+        Layer k's columns are offset by k / layers of the column spacing, so the
+        merged scan is ``layers`` times denser in azimuth, as on many real sensors.
+        """
         az = np.linspace(-math.pi, math.pi, self.horizontal_samples, endpoint=False)
         el = np.linspace(self.elevation_min_rad, self.elevation_max_rad, self.layers)
         a, e = np.meshgrid(az, el)
+        # stagger the layers' columns so that together they sample every 1/layers column
+        a = a + (np.arange(self.layers)[:, None] / self.layers) * (2 * math.pi / len(az))
         return np.stack([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)],
                         axis=-1).reshape(-1, 3)
 
@@ -80,7 +86,7 @@ class LidarModel:
         self._dirs = self.config.directions()
         self._mount = np.array([self.config.mount_x_m, 0.0, self.config.mount_z_m])
         self.client = pb.connect(pb.DIRECT)
-        build_scene(self.client, world)
+        build_mesh_scene(self.client, world)
 
     def scan(self, pose: Pose2D) -> np.ndarray:
         """Hit points ``(N, 3)`` float32 in the robot frame for the robot at ``pose``."""

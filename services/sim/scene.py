@@ -1,13 +1,15 @@
 """Builds a :class:`~shared.world.World` into a PyBullet client (static bodies only).
 
-The simulator adds the robot on top; the LiDAR builds the same scene in its own
-client and casts rays into it.
+The simulator adds the robot on top of box bodies; the LiDAR builds the same
+geometry in its own client as one static triangle mesh, which PyBullet ray-casts
+about twice as fast as boxes with identical hits.
 """
 
 from __future__ import annotations
 
 import math
 
+import numpy as np
 import pybullet as pb
 
 from shared.world import World
@@ -57,3 +59,40 @@ def build_scene(client: int, world: World, floor: bool = True) -> dict[int, str]
                            collide=False)
         bodies[body] = f"patches.{patch.name}"
     return bodies
+
+
+# the 12 triangles of a box whose corner k has offsets (k & 4, k & 2, k & 1) -> (x, y, z)
+_BOX_FACES = ((0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+              (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3))
+
+
+def _box_triangles(center: tuple[float, float, float], half: tuple[float, float, float],
+                   yaw_rad: float) -> np.ndarray:
+    signs = np.array([[(k >> 2) & 1, (k >> 1) & 1, k & 1] for k in range(8)]) * 2 - 1
+    local = signs * np.asarray(half)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return local @ rot.T + np.asarray(center)
+
+
+def build_mesh_scene(client: int, world: World, floor: bool = True) -> int:
+    """All walls and boxes (and a 40 x 40 m floor) as one static mesh; returns its body."""
+    vertices: list[np.ndarray] = []
+    indices: list[int] = []
+    solids = [((*w.center, w.height_m / 2), (w.length_m / 2, w.thickness_m / 2,
+                                             w.height_m / 2), w.yaw_rad) for w in world.walls]
+    solids += [((*b.center, b.height_m / 2), tuple(v / 2 for v in b.size_m), b.yaw_rad)
+               for b in world.boxes]
+    for center, half, yaw in solids:
+        base = 8 * len(vertices)
+        vertices.append(_box_triangles(center, half, yaw))
+        indices.extend(base + i for face in _BOX_FACES for i in face)
+    if floor:
+        base = 8 * len(vertices)
+        quad = np.array([[-20, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]] * 2, float)
+        vertices.append(quad)
+        indices.extend(base + i for i in (0, 1, 2, 0, 2, 3))
+    col = pb.createCollisionShape(pb.GEOM_MESH, vertices=np.vstack(vertices).tolist(),
+                                  indices=indices, flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
+                                  physicsClientId=client)
+    return pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, physicsClientId=client)

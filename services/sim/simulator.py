@@ -10,40 +10,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 import pybullet as pb
 
 from services.sim.base import BaseLimits, OmniBase, Twist
 from services.sim.odometry import Odometry, OdometryNoise
+from services.sim.robot import RobotConfig
 from services.sim.scene import build_scene
-from shared.config import check_numbers
-from shared.geometry import Pose2D, rectangle_corners, wrap_angle
+from shared.geometry import Pose2D, wrap_angle
 from shared.seeding import stream
 from shared.world import World
 
 ROBOT_RGBA = (0.15, 0.35, 0.8, 1.0)
-
-
-@dataclass(frozen=True)
-class RobotConfig:
-    """OmniRobot body (the original Shadow's collision box) and motor strength."""
-
-    length_m: float = 0.46
-    width_m: float = 0.44
-    height_m: float = 0.71
-    body_offset_x_m: float = 0.041
-    ground_clearance_m: float = 0.02
-    mass_kg: float = 22.0
-    motor_force_n: float = 2000.0
-    motor_torque_nm: float = 500.0
-
-    def __post_init__(self) -> None:
-        check_numbers(self, nonnegative=(), unchecked=("body_offset_x_m",))
-
-    def footprint(self, pose: Pose2D) -> np.ndarray:
-        """World-frame corners ``(4, 2)`` of the body at ``pose``."""
-        center = pose.transform_points(np.array([[self.body_offset_x_m, 0.0]]))[0]
-        return rectangle_corners(tuple(center), (self.length_m, self.width_m), pose.yaw)
 
 
 @dataclass(frozen=True)
@@ -141,25 +118,35 @@ class Simulator:
     def tick(self) -> RobotState:
         """Advance one tick of physics substeps and report the new state."""
         rc, dt = self.config.robot, 1.0 / self.config.physics_hz
-        (_, _, yaw), _ = self._joints()
+        forces = (rc.motor_force_n, rc.motor_force_n, rc.motor_torque_nm)
+        yaw = self._pose.yaw
         for _ in range(self.config.substeps):
             sp = self.base.step(self.t, dt)
-            c, s = math.cos(yaw), math.sin(yaw)
+            # heading at mid-step, predicted from the setpoint (read back once per tick)
+            mid = yaw + 0.5 * sp.wz * dt
+            c, s = math.cos(mid), math.sin(mid)
             pb.setJointMotorControlArray(
                 self.robot, (0, 1, 2), pb.VELOCITY_CONTROL,
                 targetVelocities=(c * sp.vx - s * sp.vy, s * sp.vx + c * sp.vy, sp.wz),
-                forces=(rc.motor_force_n, rc.motor_force_n, rc.motor_torque_nm),
-                physicsClientId=self.client)
+                forces=forces, physicsClientId=self.client)
             pb.stepSimulation(physicsClientId=self.client)
             self.steps += 1
-            (_, _, yaw), _ = self._joints()
+            yaw += sp.wz * dt
         return self._observe()
 
-    def _observe(self) -> RobotState:
+    def _read_pose(self) -> tuple[Pose2D, Twist]:
         (x, y, yaw), (vxw, vyw, wz) = self._joints()
-        pose = Pose2D(x, y, wrap_angle(yaw))
         c, s = math.cos(yaw), math.sin(yaw)
-        velocity = Twist(c * vxw + s * vyw, -s * vxw + c * vyw, wz)
+        return Pose2D(x, y, wrap_angle(yaw)), Twist(c * vxw + s * vyw, -s * vxw + c * vyw, wz)
+
+    def observe(self) -> RobotState:
+        """The current state without advancing time (no contact event, odometry as is)."""
+        pose, velocity = self._read_pose()
+        return RobotState(self.t, pose, velocity, self.odometry.pose,
+                          Twist(*self.odometry.velocity), None, self.contacts)
+
+    def _observe(self) -> RobotState:
+        pose, velocity = self._read_pose()
         delta = self._pose.inverse().compose(pose)
         odom_pose = self.odometry.update(delta.x, delta.y, delta.yaw,
                                          1.0 / self.config.tick_hz)

@@ -1,0 +1,189 @@
+"""Coverage evaluator (the original "Aspirator"), from ground-truth poses only.
+
+Two metrics:
+
+* ``tiles_pct`` - the original's: 0.5 m tiles over each room rectangle (200 in the
+  10 x 5 m room); a tile counts once the robot centre has been in it; percent of
+  all tiles, obstacles and unreachable borders included. With ``tile_alignment =
+  "original"`` a point maps to the tile key ``rint((x - left) / tile)``, as the
+  original's grid did, which shifts the tiles half a tile toward -x and -y.
+* ``swept_pct`` - the physical one: floor swept by the robot's rotated footprint
+  (5 cm cells), percent of the reachable free floor (see :mod:`floor`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from services.coverage.floor import FloorGrid, Reachability, reachability
+from services.sim.robot import RobotConfig
+from shared.config import check_numbers
+from shared.geometry import Pose2D
+from shared.world import Room, World
+
+
+@dataclass(frozen=True)
+class CoverageConfig:
+    """Trial length and grid settings."""
+
+    duration_s: float = 180.0
+    tile_m: float = 0.5
+    tile_alignment: str = "original"
+    swept_cell_m: float = 0.05
+    headings: int = 16
+    sample_period_s: float = 0.1
+    timeline_period_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        check_numbers(self)
+        if self.tile_alignment not in ("original", "room"):
+            raise ValueError("CoverageConfig.tile_alignment must be 'original' or 'room'")
+        if self.swept_cell_m > 0.05:
+            raise ValueError("CoverageConfig.swept_cell_m must be at most 0.05 m")
+
+
+@dataclass(frozen=True)
+class TileGrid:
+    """The tiles of one room: index <-> the region a point must be in to count."""
+
+    room: Room
+    tile_m: float
+    original: bool
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        nx, ny = (int(round(s / self.tile_m)) for s in self.room.size_m)
+        return ny, nx
+
+    @property
+    def origin(self) -> tuple[float, float]:
+        """World position of tile (0, 0)'s lower-left corner."""
+        left = self.room.center[0] - self.room.size_m[0] / 2
+        bottom = self.room.center[1] - self.room.size_m[1] / 2
+        shift = self.tile_m / 2 if self.original else 0.0
+        return left - shift, bottom - shift
+
+    def tile_of(self, x: float, y: float) -> tuple[int, int] | None:
+        """(row, col) of the tile holding one point, or None outside the grid."""
+        x0, y0 = self.origin
+        col, row = int((x - x0) // self.tile_m), int((y - y0) // self.tile_m)
+        ny, nx = self.shape
+        return (row, col) if 0 <= row < ny and 0 <= col < nx else None
+
+    def index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(row, col, valid) of the tile holding each point."""
+        x0, y0 = self.origin
+        col = np.floor((np.asarray(x) - x0) / self.tile_m).astype(int)
+        row = np.floor((np.asarray(y) - y0) / self.tile_m).astype(int)
+        ny, nx = self.shape
+        return row, col, (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
+
+
+@dataclass
+class CoverageEvaluator:
+    """Accumulates one trial's coverage from a stream of ground-truth poses."""
+
+    world: World
+    start: Pose2D
+    config: CoverageConfig = field(default_factory=CoverageConfig)
+    robot: RobotConfig = field(default_factory=RobotConfig)
+
+    def __post_init__(self) -> None:
+        cfg = self.config
+        self.tiles = [TileGrid(room, cfg.tile_m, cfg.tile_alignment == "original")
+                      for room in self.world.rooms]
+        self.visited = [np.zeros(t.shape, dtype=bool) for t in self.tiles]
+        self.grid = FloorGrid.around(self.world, cfg.swept_cell_m)
+        self.reach: Reachability = reachability(self.world, self.robot, self.grid, self.start,
+                                                cfg.headings)
+        self.swept = self.grid.zeros()
+        self.trajectory: list[tuple[float, float, float]] = []
+        self.timeline: list[tuple[float, float, float]] = []
+        self.distance_m = 0.0
+        self.contacts = 0
+        self.t0: float | None = None
+        self.elapsed_s = 0.0
+        self._last: Pose2D | None = None
+        self._last_body = np.zeros((4, 2))
+        self._last_t = -np.inf
+        self._reach_cells = int(self.reach.floor.sum())
+        self.best_tiles_pct = self._best_tiles_pct()
+
+    def _best_tiles_pct(self) -> float:
+        xs, ys = self.grid.centres()
+        cx, cy = xs[self.reach.centres > 0], ys[self.reach.centres > 0]
+        hit = 0
+        for tiles in self.tiles:
+            row, col, ok = tiles.index(cx, cy)
+            hit += len(set(zip(row[ok].tolist(), col[ok].tolist(), strict=True)))
+        return 100.0 * hit / self.total_tiles
+
+    @property
+    def total_tiles(self) -> int:
+        return sum(v.size for v in self.visited)
+
+    @property
+    def done(self) -> bool:
+        return self.elapsed_s >= self.config.duration_s - 1e-9
+
+    def update(self, t: float, pose: Pose2D) -> None:
+        """Add the robot's pose at sim time ``t``.
+
+        Poses are sampled every ``sample_period_s`` (the original polled at 100 ms),
+        whatever rate they arrive at; poses after the trial's end are ignored.
+        """
+        if self.t0 is None:
+            self.t0 = t
+        elif self.done or t - self._last_t < self.config.sample_period_s - 1e-9:
+            return
+        self._last_t = t
+        self.elapsed_s = t - self.t0
+        for tiles, visited in zip(self.tiles, self.visited, strict=True):
+            cell = tiles.tile_of(pose.x, pose.y)
+            if cell is not None:
+                visited[cell] = True
+        body = self.robot.footprint(pose)
+        if self._last is not None:
+            self.distance_m += pose.distance_to(self._last)
+            body = cv2.convexHull(np.vstack([body, self._last_body]).astype(np.float32))
+            body = body.reshape(-1, 2)
+        self.grid.fill(self.swept, body)
+        self._last, self._last_body = pose, self.robot.footprint(pose)
+        self.trajectory.append((t, pose.x, pose.y))
+        if not self.timeline or self.elapsed_s - self.timeline[-1][0] \
+                >= self.config.timeline_period_s - 1e-9:
+            self.timeline.append((round(self.elapsed_s, 6), self.tiles_pct, self.swept_pct))
+
+    def add_contacts(self, count: int) -> None:
+        self.contacts += count
+
+    @property
+    def tiles_pct(self) -> float:
+        return 100.0 * sum(int(v.sum()) for v in self.visited) / self.total_tiles
+
+    @property
+    def swept_pct(self) -> float:
+        covered = int((self.swept & self.reach.floor).sum())
+        return 100.0 * covered / self._reach_cells
+
+    @property
+    def remaining_s(self) -> float:
+        return max(0.0, self.config.duration_s - self.elapsed_s)
+
+    def result(self) -> dict:
+        """The trial's metrics as plain values (for JSON)."""
+        return {
+            "tiles_pct": round(self.tiles_pct, 4),
+            "swept_pct": round(self.swept_pct, 4),
+            "best_tiles_pct": round(self.best_tiles_pct, 4),
+            "tiles_total": self.total_tiles,
+            "reachable_floor_m2": round(self.reach.floor_area_m2(self.grid), 4),
+            "distance_m": round(self.distance_m, 4),
+            "contacts": self.contacts,
+            "sim_duration_s": round(self.elapsed_s, 6),
+            "timeline": [[round(v, 4) for v in row] for row in self.timeline],
+        }
+

@@ -1,0 +1,114 @@
+"""Rasters of the floor for coverage: obstacles, the robot's footprint, reachable floor.
+
+A :class:`FloorGrid` maps world metres to cells of side ``cell_m``. "Reachable free
+floor" is every cell some collision-free robot pose covers, over poses whose centre
+is connected to the start through collision-free centres (any of ``headings``
+orientations), so it excludes obstacles and corners the body cannot enter.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from services.sim.robot import RobotConfig
+from shared.geometry import Pose2D
+from shared.world import World
+
+SUBPIXEL_BITS = 4
+
+
+@dataclass(frozen=True)
+class FloorGrid:
+    """A raster over the world's rooms (plus a margin): cell (row, col) <-> metres."""
+
+    x0_m: float
+    y0_m: float
+    cell_m: float
+    rows: int
+    cols: int
+
+    @classmethod
+    def around(cls, world: World, cell_m: float, margin_m: float = 0.5) -> FloorGrid:
+        corners = np.vstack([room.footprint() for room in world.rooms])
+        lo, hi = corners.min(axis=0) - margin_m, corners.max(axis=0) + margin_m
+        cols, rows = (int(math.ceil(v)) for v in (hi - lo) / cell_m)
+        return cls(float(lo[0]), float(lo[1]), cell_m, rows, cols)
+
+    def zeros(self) -> np.ndarray:
+        return np.zeros((self.rows, self.cols), dtype=np.uint8)
+
+    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        """Fixed-point pixel coordinates (x = column, y = row) for OpenCV drawing."""
+        px = (np.asarray(xy, dtype=float) - (self.x0_m, self.y0_m)) / self.cell_m - 0.5
+        return np.round(px * (1 << SUBPIXEL_BITS)).astype(np.int32)
+
+    def fill(self, mask: np.ndarray, polygon: np.ndarray) -> None:
+        """Set every cell whose centre lies in a convex polygon (metres)."""
+        cv2.fillConvexPoly(mask, self.to_pixels(polygon), 1, lineType=cv2.LINE_8,
+                           shift=SUBPIXEL_BITS)
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        return (int((y - self.y0_m) // self.cell_m), int((x - self.x0_m) // self.cell_m))
+
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """World x and y of every cell centre, each shaped (rows, cols)."""
+        xs = self.x0_m + (np.arange(self.cols) + 0.5) * self.cell_m
+        ys = self.y0_m + (np.arange(self.rows) + 0.5) * self.cell_m
+        return np.meshgrid(xs, ys)
+
+
+def obstacle_mask(world: World, grid: FloorGrid) -> np.ndarray:
+    mask = grid.zeros()
+    for _, poly in world.obstacles():
+        grid.fill(mask, poly)
+    return mask
+
+
+def _footprint_kernel(robot: RobotConfig, yaw: float, cell_m: float, flip: bool
+                      ) -> np.ndarray:
+    """The footprint at heading ``yaw`` as a kernel centred on the robot origin."""
+    corners = robot.footprint(Pose2D(0.0, 0.0, yaw))
+    if flip:
+        corners = -corners
+    half = int(math.ceil(np.abs(corners).max() / cell_m)) + 1
+    local = FloorGrid(-(half + 0.5) * cell_m, -(half + 0.5) * cell_m, cell_m,
+                      2 * half + 1, 2 * half + 1)
+    kernel = local.zeros()
+    local.fill(kernel, corners)
+    return kernel
+
+
+@dataclass(frozen=True)
+class Reachability:
+    """Where the robot centre can be, and which floor its footprint can sweep."""
+
+    centres: np.ndarray   # uint8 mask: reachable robot-centre cells
+    floor: np.ndarray     # uint8 mask: reachable free floor cells
+
+    def floor_area_m2(self, grid: FloorGrid) -> float:
+        return float(self.floor.sum()) * grid.cell_m ** 2
+
+
+def reachability(world: World, robot: RobotConfig, grid: FloorGrid, start: Pose2D,
+                 headings: int = 16) -> Reachability:
+    """Compute reachable centres and sweepable floor from ``start`` (see module doc)."""
+    obstacles = obstacle_mask(world, grid)
+    yaws = [2.0 * math.pi * k / headings for k in range(headings)]
+    free = [1 - cv2.dilate(obstacles, _footprint_kernel(robot, yaw, grid.cell_m, flip=False))
+            for yaw in yaws]
+    union = np.bitwise_or.reduce(free)
+    _, labels = cv2.connectedComponents(union, connectivity=4)
+    row, col = grid.cell_of(start.x, start.y)
+    label = labels[row, col]
+    if label == 0:
+        raise ValueError(f"start ({start.x:.2f}, {start.y:.2f}) is not a free robot pose")
+    component = (labels == label).astype(np.uint8)
+    floor = grid.zeros()
+    for yaw, f in zip(yaws, free, strict=True):
+        reach = f & component
+        floor |= cv2.dilate(reach, _footprint_kernel(robot, yaw, grid.cell_m, flip=True))
+    return Reachability(centres=component, floor=floor & (1 - obstacles))
