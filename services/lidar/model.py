@@ -1,8 +1,9 @@
 """Ray-cast model of a multi-layer 3D LiDAR (the original Lidar3D), on PyBullet.
 
 The world is static, so the model keeps its own PyBullet client with the scene
-(as one triangle mesh) and no robot: rays never hit the robot itself. Returns hit points in the robot
-frame (x forward, y left, z up from the floor) with seeded range noise.
+(as one triangle mesh) and no robot: rays never hit the robot itself. Returns hit
+points in the robot frame (x forward, y left, z up from the floor) with seeded
+range noise.
 """
 
 from __future__ import annotations
