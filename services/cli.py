@@ -1,4 +1,4 @@
-"""The ``zencomp`` command line: ``up``, ``keys`` and ``echo``."""
+"""The ``zencomp`` command line: ``up``, ``keys``, ``echo``, ``trial`` and ``campaign``."""
 
 from __future__ import annotations
 
@@ -34,6 +34,13 @@ def _parser() -> argparse.ArgumentParser:
                     help="endpoint of the router every service connects to")
     up.add_argument("--no-router", action="store_true",
                     help="do not start a router (one is already running at --zenoh-listen)")
+    up.add_argument("--behaviour", choices=["sweep"], default=env.get("ZENCOMP_BEHAVIOUR"),
+                    help="also run this controller and the coverage evaluator; the run ends "
+                         "with the trial (--duration, default 180 s)")
+    up.add_argument("--preset", choices=["paper", "final"],
+                    default=env.get("ZENCOMP_PRESET", "paper"), help="controller parameters")
+    up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
+                    help="where the coverage JSON and PNG go")
 
     keys = sub.add_parser("keys", help="print the key table with fields and units")
     keys.add_argument("--markdown", action="store_true", help="Markdown, as in docs/keys.md")
@@ -42,6 +49,8 @@ def _parser() -> argparse.ArgumentParser:
     echo.add_argument("key", help="key expression, e.g. robot/r0/sim/pose or robot/r0/**")
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = never)")
     add_zenoh_args(echo)
+    from services.trials.commands import add_parsers
+    add_parsers(sub)
     return parser
 
 
@@ -60,12 +69,21 @@ def main(argv: list[str] | None = None) -> int:
             return echo(args, stop)
         except SessionAbortedError:
             return 0
+    if args.command in ("trial", "campaign"):
+        from services.trials.commands import run_campaign_command, run_trial_command
+        run = run_trial_command if args.command == "trial" else run_campaign_command
+        try:
+            return run(args)
+        except (WorldError, ValueError) as exc:
+            print(f"zencomp {args.command}: {exc}", file=sys.stderr)
+            return 2
     from services.launcher import UpConfig, run_up
     try:
         resolve_world(args.world)
         config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
                           duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
-                          router=not args.no_router, start=args.start)
+                          router=not args.no_router, start=args.start,
+                          behaviour=args.behaviour, preset=args.preset, results=args.results)
     except (WorldError, ValueError) as exc:
         print(f"zencomp up: {exc}", file=sys.stderr)
         return 2

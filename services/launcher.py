@@ -43,6 +43,9 @@ class UpConfig:
     listen: str = "tcp/127.0.0.1:7447"
     router: bool = True
     start: str = "default"
+    behaviour: str | None = None
+    preset: str = "paper"
+    results: str = "results/live"
     grace_s: float = 3.0
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
@@ -56,14 +59,22 @@ class UpConfig:
         specs = []
         if self.router:
             specs.append(ServiceSpec("router", ("--listen", self.listen)))
+        sim_duration = 0.0 if self.behaviour else self.duration_s
         specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed), "--start",
-                                         self.start, "--duration", str(self.duration_s))))
+                                         self.start, "--duration", str(sim_duration))))
         specs.append(ServiceSpec("lidar", common))
+        if self.behaviour:  # an autonomous trial: it ends when the evaluator does
+            specs.append(ServiceSpec("controller", (*connect, "--behaviour", self.behaviour,
+                                                    "--preset", self.preset,
+                                                    "--seed", str(self.seed))))
+            specs.append(ServiceSpec("coverage", (*common, "--duration",
+                                                  str(self.duration_s or 180.0),
+                                                  "--out", self.results)))
         return [ServiceSpec(s.name, s.args + self.extra.get(s.name, ())) for s in specs]
 
 
 def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock) -> None:
-    width = 7
+    width = 10
     for line in stream:
         with lock:
             out.write(f"{name:<{width}}| {line}")
@@ -91,11 +102,11 @@ class Launcher:
                                                         self._lock), daemon=True)
             pump.start()
             self._pumps.append(pump)
-            self.status(f"started {spec.name:<7} pid {proc.pid}")
+            self.status(f"started {spec.name:<10} pid {proc.pid}")
 
     def status(self, text: str) -> None:
         with self._lock:
-            self.out.write(f"{'zencomp':<7}| {text}\n")
+            self.out.write(f"{'zencomp':<10}| {text}\n")
             self.out.flush()
 
     def wait(self, stop: threading.Event) -> int:

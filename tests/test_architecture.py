@@ -10,7 +10,8 @@ PACKAGES = ("shared", "services")
 
 # Modules that talk to the bus (open sessions, publish, subscribe).
 SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
-          "services.tools", "services.launcher"}
+          "services.tools", "services.launcher", "services.trials.mirror",
+          "services.trials.commands"}
 # Modules that are the simulator or a sensor model and may drive PyBullet.
 PHYSICS = {"services.sim.scene", "services.sim.simulator", "services.lidar.model"}
 

@@ -129,11 +129,13 @@ class CoverageEvaluator:
     def done(self) -> bool:
         return self.elapsed_s >= self.config.duration_s - 1e-9
 
-    def update(self, t: float, pose: Pose2D) -> None:
+    def update(self, t: float, pose: Pose2D, continuous: bool = True) -> None:
         """Add the robot's pose at sim time ``t``.
 
         Poses are sampled every ``sample_period_s`` (the original polled at 100 ms),
-        whatever rate they arrive at; poses after the trial's end are ignored.
+        whatever rate they arrive at; poses after the trial's end are ignored. The
+        floor between two samples counts as swept (the hull of both footprints)
+        unless ``continuous`` is False (a teleport).
         """
         if self.t0 is None:
             self.t0 = t
@@ -146,7 +148,7 @@ class CoverageEvaluator:
             if cell is not None:
                 visited[cell] = True
         body = self.robot.footprint(pose)
-        if self._last is not None:
+        if self._last is not None and continuous:
             self.distance_m += pose.distance_to(self._last)
             body = cv2.convexHull(np.vstack([body, self._last_body]).astype(np.float32))
             body = body.reshape(-1, 2)

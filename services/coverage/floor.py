@@ -15,10 +15,8 @@ import cv2
 import numpy as np
 
 from services.sim.robot import RobotConfig
-from shared.geometry import Pose2D
+from shared.geometry import Pose2D, points_in_convex_polygon
 from shared.world import World
-
-SUBPIXEL_BITS = 4
 
 
 @dataclass(frozen=True)
@@ -41,15 +39,19 @@ class FloorGrid:
     def zeros(self) -> np.ndarray:
         return np.zeros((self.rows, self.cols), dtype=np.uint8)
 
-    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
-        """Fixed-point pixel coordinates (x = column, y = row) for OpenCV drawing."""
-        px = (np.asarray(xy, dtype=float) - (self.x0_m, self.y0_m)) / self.cell_m - 0.5
-        return np.round(px * (1 << SUBPIXEL_BITS)).astype(np.int32)
-
     def fill(self, mask: np.ndarray, polygon: np.ndarray) -> None:
-        """Set every cell whose centre lies in a convex polygon (metres)."""
-        cv2.fillConvexPoly(mask, self.to_pixels(polygon), 1, lineType=cv2.LINE_8,
-                           shift=SUBPIXEL_BITS)
+        """Set every cell whose centre lies inside (or on) a convex polygon (metres)."""
+        poly = np.asarray(polygon, dtype=float)
+        c0, r0 = np.floor((poly.min(axis=0) - (self.x0_m, self.y0_m)) / self.cell_m - 0.5)
+        c1, r1 = np.ceil((poly.max(axis=0) - (self.x0_m, self.y0_m)) / self.cell_m - 0.5)
+        c0, r0 = max(int(c0), 0), max(int(r0), 0)
+        c1, r1 = min(int(c1) + 1, self.cols), min(int(r1) + 1, self.rows)
+        if c0 >= c1 or r0 >= r1:
+            return
+        xs = self.x0_m + (np.arange(c0, c1) + 0.5) * self.cell_m
+        ys = self.y0_m + (np.arange(r0, r1) + 0.5) * self.cell_m
+        gx, gy = np.meshgrid(xs, ys)
+        mask[r0:r1, c0:c1] |= points_in_convex_polygon(gx, gy, poly).astype(np.uint8)
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         return (int((y - self.y0_m) // self.cell_m), int((x - self.x0_m) // self.cell_m))

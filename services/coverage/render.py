@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from services.coverage.evaluator import CoverageEvaluator
+from shared.results import write_bytes_atomic
 
 PX_PER_M = 80
 COLOURS = {  # BGR
@@ -54,11 +54,8 @@ def render_map(ev: CoverageEvaluator, title: str) -> np.ndarray:
 
 
 def write_png_atomic(path: Path, img: np.ndarray) -> None:
-    """Write via a temporary file and rename, so a crash never leaves half an image."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Encode and write a PNG atomically, so a crash never leaves half an image."""
     ok, data = cv2.imencode(".png", img)
     if not ok:
         raise OSError(f"could not encode {path}")
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_bytes(data.tobytes())
-    os.replace(tmp, path)
+    write_bytes_atomic(path, data.tobytes())

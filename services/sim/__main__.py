@@ -11,9 +11,9 @@ import logging
 import os
 
 from services.sim.base import Twist
-from services.sim.simulator import RobotState, SimConfig, Simulator
+from services.sim.simulator import SimConfig, Simulator
+from services.sim.wire import state_messages
 from shared import keys
-from shared import messages as m
 from shared.bus import Bus, Inbox, StopFlag, open_session, options_from_args
 from shared.geometry import Pose2D
 from shared.seeding import stream
@@ -34,22 +34,6 @@ def start_pose(world: World, spec: str, seed: int) -> Pose2D:
     except ValueError as exc:
         raise ValueError(f"--start {spec!r}: use default, random or x,y,yaw") from exc
     return Pose2D.from_xyt((x, y, yaw))
-
-
-def publish_state(bus: Bus, state: RobotState, speed: float) -> None:
-    """Clock, ground truth, odometry and (when one began) a contact event."""
-    t = state.t
-    bus.publish(keys.CLOCK, m.Clock(t=t, seq=bus.next_seq(keys.CLOCK), speed=speed))
-    p, v = state.pose, state.velocity
-    bus.publish(keys.POSE, m.Pose(t=t, seq=bus.next_seq(keys.POSE), x=p.x, y=p.y, yaw=p.yaw,
-                                  vx=v.vx, vy=v.vy, wz=v.wz))
-    o, ov = state.odom_pose, state.odom_velocity
-    bus.publish(keys.ODOM, m.Odometry(t=t, seq=bus.next_seq(keys.ODOM), x=o.x, y=o.y,
-                                      yaw=o.yaw, vx=ov.vx, vy=ov.vy, wz=ov.wz))
-    if state.contact_xy is not None:
-        bus.publish(keys.CONTACT, m.Contact(t=t, seq=bus.next_seq(keys.CONTACT),
-                                            x=state.contact_xy[0], y=state.contact_xy[1],
-                                            count=state.contacts))
 
 
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
@@ -74,7 +58,8 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
                         if not sim.command(source, Twist(msg.vx, msg.vy, msg.wz), msg.t):
                             stale += 1
                 state = sim.tick()
-                publish_state(bus, state, args.speed)
+                for topic, msg in state_messages(state, args.speed, bus.next_seq):
+                    bus.publish(topic, msg)
                 if args.duration and state.t >= args.duration - 1e-9:
                     log.info("reached %.1f s of sim time", state.t)
                     break

@@ -36,6 +36,7 @@ class TrialSpec:
     preset: str = "paper"
     duration_s: float = 180.0
     task: str = "coverage"
+    index: int | None = None  # position in a campaign, for a readable id
 
     def __post_init__(self) -> None:
         if self.task != "coverage":
@@ -47,7 +48,8 @@ class TrialSpec:
 
     @property
     def trial_id(self) -> str:
-        return f"{self.task}-{self.world}-{self.preset}-s{self.seed}"
+        tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
+        return f"{self.task}-{self.world}-{self.preset}-{tail}"
 
 
 def trial_seed(campaign_seed: int, world: str, index: int) -> int:

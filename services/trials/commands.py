@@ -1,0 +1,84 @@
+"""``zencomp trial`` and ``zencomp campaign``: argument parsing and running."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+from services.controller.sweep import PRESETS
+from services.trials.campaign import CampaignSpec, run_campaign
+from services.trials.lockstep import TrialSpec, run_trial
+from shared.bus import add_zenoh_args, open_session, options_from_args
+from shared.results import write_json_atomic
+from shared.world import load_world
+
+TASKS = ("coverage",)
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    env = os.environ
+    trial = sub.add_parser("trial", help="run one deterministic lock-step trial",
+                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    trial.add_argument("--task", choices=TASKS, default="coverage")
+    trial.add_argument("--world", default="box1")
+    trial.add_argument("--seed", type=int, default=0)
+    trial.add_argument("--preset", choices=sorted(PRESETS), default="paper")
+    trial.add_argument("--duration", type=float, default=180.0, help="sim seconds")
+    trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
+    trial.add_argument("--publish", action="store_true",
+                       help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
+    trial.add_argument("--campaign", default="adhoc", help="campaign name used by --publish")
+    add_zenoh_args(trial)
+
+    camp = sub.add_parser("campaign", help="run many randomized trials on worker processes",
+                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    camp.add_argument("--task", choices=TASKS, default="coverage")
+    camp.add_argument("--worlds", default=env.get("ZENCOMP_WORLDS_LIST", "simple,box1,box2"))
+    camp.add_argument("--presets", "--preset", default="paper",
+                      help="comma-separated presets, e.g. paper,final")
+    camp.add_argument("--trials", type=int, default=10, help="trials per world and preset")
+    camp.add_argument("--seed", type=int, default=1, help="campaign seed")
+    camp.add_argument("--duration", type=float, default=180.0, help="sim seconds per trial")
+    camp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    camp.add_argument("--out", default="results/campaign")
+
+
+def _split(text: str) -> tuple[str, ...]:
+    return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def run_trial_command(args: argparse.Namespace) -> int:
+    spec = TrialSpec(world=args.world, seed=args.seed, preset=args.preset,
+                     duration_s=args.duration, task=args.task)
+    out = Path(args.out) if args.out else None
+    if args.publish:
+        from services.trials.mirror import TrialMirror
+        with open_session(options_from_args(args)) as session:
+            result = run_trial(spec, out, TrialMirror(session, args.campaign, spec.trial_id))
+    else:
+        result = run_trial(spec, out)
+    if out is not None:
+        write_json_atomic(out / f"{spec.trial_id}.json", result)
+    printed = {k: v for k, v in result.items() if k != "timeline"}
+    print(json.dumps(printed, indent=2))
+    return 0
+
+
+def run_campaign_command(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
+    spec = CampaignSpec(worlds=_split(args.worlds), presets=_split(args.presets),
+                        trials=args.trials, seed=args.seed, duration_s=args.duration,
+                        task=args.task)
+    for world in spec.worlds:  # fail before any worker starts
+        load_world(world)
+    for preset in spec.presets:
+        TrialSpec(world=spec.worlds[0], seed=0, preset=preset)
+    out = Path(args.out)
+    results = run_campaign(spec, out, workers=args.workers)
+    print((out / "summary.md").read_text())
+    print(f"{len(results)} trials in {out / 'trials.jsonl'}")
+    return 0

@@ -1,0 +1,146 @@
+"""Coverage evaluator: hand-counted tiles, monotone swept area, reachable floor."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
+from services.coverage.render import render_map, write_png_atomic
+from shared.geometry import Pose2D
+from shared.world import load_world
+
+
+def run_path(ev: CoverageEvaluator, xy: list[tuple[float, float]], yaw: float = 0.0,
+             dt: float = 0.1) -> None:
+    for k, (x, y) in enumerate(xy):
+        ev.update(k * dt, Pose2D(x, y, yaw))
+
+
+def line(x0: float, x1: float, y: float, step: float = 0.05) -> list[tuple[float, float]]:
+    n = int(round(abs(x1 - x0) / step)) + 1
+    return [(x0 + (x1 - x0) * i / (n - 1), y) for i in range(n)]
+
+
+def test_tiles_of_a_scripted_path_match_a_hand_count() -> None:
+    world = load_world("simple")
+    # 200 tiles of 0.5 m; the path runs along y = 0.1 from x = -4.0 to x = 4.0
+    ev = CoverageEvaluator(world, Pose2D(-4.0, 0.1, 0.0))
+    run_path(ev, line(-4.0, 4.0, 0.1))
+    # original alignment: tile k spans [-5.25 + 0.5 k, -4.75 + 0.5 k): k = 2 .. 18
+    assert ev.total_tiles == 200
+    assert ev.tiles_pct == pytest.approx(100 * 17 / 200)
+
+
+def test_original_tile_alignment_is_shifted_half_a_tile() -> None:
+    world = load_world("simple")
+    path = line(-4.7, -4.3, 0.1)
+    shifted = CoverageEvaluator(world, Pose2D(-4.7, 0.1, 0.0))
+    run_path(shifted, path)
+    aligned = CoverageEvaluator(world, Pose2D(-4.7, 0.1, 0.0),
+                                CoverageConfig(tile_alignment="room"))
+    run_path(aligned, path)
+    # original keys rint((x + 5) / 0.5): x in [-4.75, -4.25) is key 1, x >= -4.25 key 2
+    assert shifted.tiles_pct == pytest.approx(100 * 1 / 200)
+    # room-aligned tiles: [-5, -4.5) and [-4.5, -4.0)
+    assert aligned.tiles_pct == pytest.approx(100 * 2 / 200)
+
+
+@given(st.lists(st.tuples(st.floats(-4.5, 4.5), st.floats(-2.0, 2.0), st.floats(-3, 3)),
+                min_size=2, max_size=25))
+def test_swept_and_tiles_never_decrease(poses) -> None:
+    world = load_world("box2")
+    ev = CoverageEvaluator(world, Pose2D(0.0, 0.0, 0.0), CoverageConfig(headings=8))
+    swept, tiles = [], []
+    for k, (x, y, yaw) in enumerate(poses):
+        ev.update(0.1 * k, Pose2D(x, y, yaw))
+        swept.append(ev.swept_pct)
+        tiles.append(ev.tiles_pct)
+    assert all(b >= a for a, b in zip(swept, swept[1:], strict=False))
+    assert all(b >= a for a, b in zip(tiles, tiles[1:], strict=False))
+    assert 0 < swept[-1] <= 100 and tiles[-1] <= ev.best_tiles_pct
+
+
+def small_world(tmp_path: Path) -> Path:
+    text = """
+name = "small"
+[[rooms]]
+name = "r"
+center = [0.0, 0.0]
+size_m = [1.6, 1.2]
+[start]
+region_min = [-0.1, -0.1]
+region_max = [0.1, 0.1]
+pose = [0.0, 0.0, 0.0]
+clearance_m = 0.35
+"""
+    for name, a, b in (("n", (-0.85, 0.65), (0.85, 0.65)), ("s", (-0.85, -0.65), (0.85, -0.65)),
+                       ("e", (0.85, -0.6), (0.85, 0.6)), ("w", (-0.85, -0.6), (-0.85, 0.6))):
+        text += (f'[[walls]]\nname = "{name}"\nfrom = [{a[0]}, {a[1]}]\nto = [{b[0]}, {b[1]}]\n'
+                 "thickness_m = 0.1\nheight_m = 1.0\n")
+    path = tmp_path / "small.toml"
+    path.write_text(text)
+    return path
+
+
+def test_visiting_every_reachable_pose_sweeps_100_percent(tmp_path: Path) -> None:
+    world = load_world(small_world(tmp_path))
+    ev = CoverageEvaluator(world, world.start.pose, CoverageConfig(duration_s=1e6, headings=8))
+    xs, ys = ev.grid.centres()
+    centres = list(zip(xs[ev.reach.centres > 0], ys[ev.reach.centres > 0], strict=True))
+    assert centres
+    t = 0.0
+    for yaw in [2 * math.pi * k / 8 for k in range(8)]:
+        for x, y in centres:
+            t += 0.1
+            ev.update(t, Pose2D(float(x), float(y), yaw), continuous=False)
+    assert ev.swept_pct == pytest.approx(100.0)
+    # half the poses leave part of the floor unswept
+    half = CoverageEvaluator(world, world.start.pose, CoverageConfig(headings=8))
+    for k, (x, y) in enumerate(centres[: len(centres) // 3]):
+        half.update(0.1 * (k + 1), Pose2D(float(x), float(y), 0.0), continuous=False)
+    assert half.swept_pct < 90.0
+
+
+def test_reachable_floor_excludes_obstacles() -> None:
+    simple, box1, box2 = (CoverageEvaluator(load_world(n), Pose2D(0.0, 0.0, 0.0))
+                          for n in ("simple", "box1", "box2"))
+    assert simple.reach.floor_area_m2(simple.grid) == pytest.approx(50.0, abs=0.05)
+    box_area = 0.6 * 0.6
+    assert box1.reach.floor_area_m2(box1.grid) == pytest.approx(50.0 - box_area, abs=0.05)
+    assert box2.reach.floor_area_m2(box2.grid) == pytest.approx(50.0 - 2 * box_area, abs=0.05)
+    row, col = box1.grid.cell_of(3.95, 0.2)  # the box centre
+    assert box1.reach.floor[row, col] == 0 and box1.reach.centres[row, col] == 0
+    # every tile of the plain room can hold the robot centre; one under the box cannot
+    assert simple.best_tiles_pct == 100.0
+    assert box1.best_tiles_pct == pytest.approx(99.5)
+
+
+def test_distance_timeline_and_trial_end() -> None:
+    world = load_world("simple")
+    ev = CoverageEvaluator(world, Pose2D(-4.0, 0.0, 0.0), CoverageConfig(duration_s=5.0))
+    for k in range(100):  # 0.5 m/s for 10 s, poses at 60 Hz
+        t = k / 10
+        ev.update(t, Pose2D(-4.0 + 0.5 * t, 0.0, 0.0))
+    assert ev.done and ev.elapsed_s == pytest.approx(5.0)
+    assert ev.distance_m == pytest.approx(2.5, abs=1e-9)
+    assert [row[0] for row in ev.timeline] == pytest.approx([0, 1, 2, 3, 4, 5])
+    assert ev.result()["sim_duration_s"] == pytest.approx(5.0)
+
+
+def test_map_png_is_written_whole(tmp_path: Path) -> None:
+    world = load_world("box1")
+    ev = CoverageEvaluator(world, Pose2D(0.0, 0.0, 0.0))
+    run_path(ev, line(-3.0, 3.0, 0.0))
+    path = tmp_path / "maps" / "m.png"
+    write_png_atomic(path, render_map(ev, "test"))
+    import cv2
+    img = cv2.imread(str(path))
+    assert img is not None and img.shape[0] > 100 and img.shape[1] > 200
+    assert list(tmp_path.joinpath("maps").iterdir()) == [path]  # no temporary left behind
+    assert np.any(np.all(img == (0, 140, 255), axis=2))  # visited tiles drawn

@@ -1,0 +1,56 @@
+"""Live mode over real Zenoh: the controller sweeps, coverage stats arrive, a result lands."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import msgpack
+import pytest
+import zenoh
+
+from tests.conftest import ROOT, client_config, free_port
+
+pytestmark = pytest.mark.integration
+
+
+def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path) -> None:
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    up = subprocess.Popen([sys.executable, "-m", "services", "up", "--world", "box1",
+                           "--behaviour", "sweep", "--preset", "final", "--duration", "12",
+                           "--speed", "2", "--results", str(tmp_path), "--zenoh-listen",
+                           endpoint], cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT)
+    got: dict[str, list[dict]] = {"pose": [], "stats": [], "state": []}
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        key = str(sample.key_expr)
+        data = msgpack.unpackb(sample.payload.to_bytes())
+        if key.endswith("sim/pose"):
+            got["pose"].append(data)
+        elif key.endswith("coverage/stats"):
+            got["stats"].append(data)
+        elif key.endswith("controller/state"):
+            got["state"].append(data)
+
+    with zenoh.open(client_config(endpoint)) as session:
+        sub = session.declare_subscriber("robot/r0/**", on_sample)
+        out, _ = up.communicate(timeout=90)
+        sub.undeclare()
+    assert up.returncode == 0, out
+    poses = got["pose"]
+    travelled = sum(math.hypot(b["x"] - a["x"], b["y"] - a["y"])
+                    for a, b in zip(poses, poses[1:], strict=False))
+    assert travelled > 3.0, out
+    assert {"SPIRAL"} <= {s["state"] for s in got["state"]}
+    stats = got["stats"]
+    assert len(stats) >= 8
+    assert all(b["tiles_pct"] >= a["tiles_pct"] for a, b in zip(stats, stats[1:], strict=False))
+    assert stats[-1]["tiles_pct"] > 2.0 and stats[-1]["remaining"] == pytest.approx(0.0)
+    result = json.loads((tmp_path / "coverage.json").read_text())
+    assert result["complete"] is True
+    assert result["tiles_pct"] == pytest.approx(stats[-1]["tiles_pct"])
+    assert (tmp_path / "coverage.png").stat().st_size > 1000

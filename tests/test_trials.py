@@ -1,0 +1,93 @@
+"""Lock-step trials and campaigns: determinism, worker independence, resume after a kill."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from services.trials.campaign import CampaignSpec, run_campaign
+from services.trials.lockstep import TrialSpec, deterministic_part, run_trial
+from tests.conftest import ROOT
+
+SHORT_S = 20.0
+
+
+def test_same_seed_same_result_bit_for_bit() -> None:
+    spec = TrialSpec(world="box2", seed=7, preset="final", duration_s=SHORT_S)
+    a, b = run_trial(spec), run_trial(spec)
+    assert json.dumps(deterministic_part(a), sort_keys=True) == \
+        json.dumps(deterministic_part(b), sort_keys=True)
+    assert a["distance_m"] > 5.0  # the robot really drove
+    other = run_trial(TrialSpec(world="box2", seed=8, preset="final", duration_s=SHORT_S))
+    assert other["start"] != a["start"]
+    assert deterministic_part(other)["timeline"] != deterministic_part(a)["timeline"]
+
+
+def test_trial_result_fields_and_bounds(tmp_path: Path) -> None:
+    result = run_trial(TrialSpec(world="box1", seed=3, duration_s=SHORT_S), tmp_path)
+    for key in ("world", "seed", "preset", "tiles_pct", "swept_pct", "best_tiles_pct",
+                "distance_m", "contacts", "sim_duration_s", "wall_s", "real_time_factor"):
+        assert key in result
+    assert result["sim_duration_s"] == pytest.approx(SHORT_S)
+    assert 0 < result["tiles_pct"] <= result["best_tiles_pct"] <= 100
+    assert 0 < result["swept_pct"] <= 100
+    assert (tmp_path / "maps" / f"{result['trial_id']}.png").stat().st_size > 1000
+
+
+def campaign(out: Path, workers: int) -> list[dict]:
+    spec = CampaignSpec(worlds=("simple", "box1"), presets=("paper", "final"), trials=2,
+                        seed=4, duration_s=10.0)
+    return run_campaign(spec, out, workers=workers, stream=open("/dev/null", "w"))
+
+
+def test_campaign_results_do_not_depend_on_worker_count(tmp_path: Path) -> None:
+    one = campaign(tmp_path / "one", workers=1)
+    two = campaign(tmp_path / "two", workers=2)
+    assert [deterministic_part(r) for r in one] == [deterministic_part(r) for r in two]
+    assert len({r["trial_id"] for r in one}) == 8
+    for name in ("summary.md", "summary.csv", "coverage_over_time.png"):
+        assert (tmp_path / "two" / name).stat().st_size > 100
+    table = (tmp_path / "two" / "summary.md").read_text()
+    assert "| simple | paper | 2 |" in table and "| box1 | final | 2 |" in table
+
+
+def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) -> None:
+    out = tmp_path / "camp"
+    cmd = [sys.executable, "-m", "services", "campaign", "--worlds", "simple,box1",
+           "--presets", "paper", "--trials", "3", "--seed", "9", "--duration", "10",
+           "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    journal = out / "trials.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if journal.exists() and journal.read_text().count("\n") >= 2:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = journal.read_text().count("\n")
+    assert 2 <= done_before < 6
+    with journal.open("a") as fh:  # a writer killed mid-line leaves a fragment
+        fh.write('{"trial_id": "coverage-simple-pa')
+    subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
+                   stderr=subprocess.DEVNULL, timeout=300)
+    lines = journal.read_text().splitlines()
+    ids = [json.loads(line)["trial_id"] for line in lines]
+    assert len(ids) == len(set(ids)) == 6
+    reference = campaign_reference(tmp_path / "ref")
+    resumed = {json.loads(line)["trial_id"]: deterministic_part(json.loads(line))
+               for line in lines}
+    assert resumed == reference
+
+
+def campaign_reference(out: Path) -> dict[str, dict]:
+    spec = CampaignSpec(worlds=("simple", "box1"), presets=("paper",), trials=3, seed=9,
+                        duration_s=10.0)
+    results = run_campaign(spec, out, workers=1, stream=open("/dev/null", "w"))
+    return {r["trial_id"]: deterministic_part(json.loads(json.dumps(r))) for r in results}
