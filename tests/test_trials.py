@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import signal
 import subprocess
@@ -43,7 +44,7 @@ def test_trial_result_fields_and_bounds(tmp_path: Path) -> None:
 def campaign(out: Path, workers: int) -> list[dict]:
     spec = CampaignSpec(worlds=("simple", "box1"), presets=("paper", "final"), trials=2,
                         seed=4, duration_s=10.0)
-    return run_campaign(spec, out, workers=workers, stream=open("/dev/null", "w"))
+    return run_campaign(spec, out, workers=workers, stream=io.StringIO())
 
 
 def test_campaign_results_do_not_depend_on_worker_count(tmp_path: Path) -> None:
@@ -89,5 +90,5 @@ def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) ->
 def campaign_reference(out: Path) -> dict[str, dict]:
     spec = CampaignSpec(worlds=("simple", "box1"), presets=("paper",), trials=3, seed=9,
                         duration_s=10.0)
-    results = run_campaign(spec, out, workers=1, stream=open("/dev/null", "w"))
+    results = run_campaign(spec, out, workers=1, stream=io.StringIO())
     return {r["trial_id"]: deterministic_part(json.loads(json.dumps(r))) for r in results}
