@@ -97,18 +97,18 @@ def point_polygon_distance(point: tuple[float, float], poly: np.ndarray) -> floa
 
 def counter_clockwise(poly: np.ndarray) -> np.ndarray:
     """The polygon's vertices in counter-clockwise order."""
-    x, y = poly[:, 0], poly[:, 1]
-    area2 = float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    nxt = np.concatenate([poly[1:], poly[:1]])
+    area2 = float(np.sum(poly[:, 0] * nxt[:, 1] - poly[:, 1] * nxt[:, 0]))
     return poly if area2 >= 0 else poly[::-1]
 
 
 def points_in_convex_polygon(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Boolean mask (shape of ``x``) of points inside or on a convex polygon."""
-    poly = counter_clockwise(np.asarray(poly, dtype=float))
-    inside = np.ones(np.shape(x), dtype=bool)
-    for (ax, ay), (bx, by) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
-        inside &= (bx - ax) * (y - ay) - (by - ay) * (x - ax) >= -1e-12
-    return inside
+    a = counter_clockwise(np.asarray(poly, dtype=float))
+    edge = np.concatenate([a[1:], a[:1]]) - a
+    px, py = np.ravel(x)[None, :], np.ravel(y)[None, :]
+    cross = edge[:, :1] * (py - a[:, 1:]) - edge[:, 1:] * (px - a[:, :1])
+    return np.all(cross >= -1e-12, axis=0).reshape(np.shape(x))
 
 
 def points_polygon_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:

@@ -148,12 +148,13 @@ class CoverageEvaluator:
             if cell is not None:
                 visited[cell] = True
         body = self.robot.footprint(pose)
+        swept = body
         if self._last is not None and continuous:
             self.distance_m += pose.distance_to(self._last)
-            body = cv2.convexHull(np.vstack([body, self._last_body]).astype(np.float32))
-            body = body.reshape(-1, 2)
-        self.grid.fill(self.swept, body)
-        self._last, self._last_body = pose, self.robot.footprint(pose)
+            both = np.vstack([body, self._last_body]).astype(np.float32)
+            swept = cv2.convexHull(both).reshape(-1, 2).astype(float)
+        self.grid.fill(self.swept, swept)
+        self._last, self._last_body = pose, body
         self.trajectory.append((t, pose.x, pose.y))
         if not self.timeline or self.elapsed_s - self.timeline[-1][0] \
                 >= self.config.timeline_period_s - 1e-9:

@@ -92,13 +92,14 @@ def run_trial(spec: TrialSpec, out_dir: Path | None = None,
                 state = sim.tick()
                 t4 = clock()
                 evaluator.update(state.t, state.pose)
+                if state.contact_xy is not None and not evaluator.done:
+                    evaluator.add_contacts(1)
                 timing["physics"] += t4 - t3
                 timing["evaluator"] += clock() - t4
                 if observer:
                     observer(state, None, None, evaluator)
             timing["raycast"] += t1 - t0
             timing["controller"] += t2 - t1
-        evaluator.add_contacts(state.contacts)
     wall_s = time.perf_counter() - wall0
     result = {"trial_id": spec.trial_id, **asdict(spec),
               "start": [round(v, 6) for v in start.to_xyt()], **evaluator.result(),
