@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import msgpack
@@ -54,3 +55,29 @@ def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path) -> N
     assert result["complete"] is True
     assert result["tiles_pct"] == pytest.approx(stats[-1]["tiles_pct"])
     assert (tmp_path / "coverage.png").stat().st_size > 1000
+
+
+def test_trial_publish_mirrors_a_fast_trial_onto_zenoh(router: str) -> None:
+    keys: dict[str, int] = {}
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        msgpack.unpackb(sample.payload.to_bytes())
+        key = str(sample.key_expr)
+        keys[key] = keys.get(key, 0) + 1
+
+    with zenoh.open(client_config(router)) as session:
+        sub = session.declare_subscriber("trials/**", on_sample)
+        time.sleep(0.5)
+        proc = subprocess.run([sys.executable, "-m", "services", "trial", "--world", "box1",
+                               "--seed", "3", "--duration", "5", "--publish", "--campaign",
+                               "t1", "--connect", router], cwd=ROOT, text=True,
+                              capture_output=True, timeout=60)
+        time.sleep(0.5)
+        sub.undeclare()
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    prefix = f"trials/t1/{result['trial_id']}/robot/r0/"
+    assert keys.get(prefix + "sim/pose", 0) >= 290  # 5 s at 60 Hz
+    assert keys.get(prefix + "lidar/scan", 0) >= 49
+    assert keys.get(prefix + "controller/state", 0) >= 49
+    assert keys.get(prefix + "coverage/stats", 0) >= 5

@@ -80,7 +80,8 @@ def write_summary(results: list[dict], out: Path) -> None:
     write_png_atomic(out / "coverage_over_time.png", plot_over_time(results))
 
 
-PALETTE = [(200, 90, 30), (40, 150, 40), (30, 30, 200), (150, 60, 150), (0, 150, 200)]
+PALETTE = [(200, 90, 30), (40, 150, 40), (30, 30, 200), (150, 60, 150), (0, 150, 200),
+           (120, 120, 0), (0, 90, 160), (90, 90, 90)]  # BGR
 
 
 def plot_over_time(results: list[dict], metric_index: int = 1) -> np.ndarray:
