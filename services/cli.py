@@ -49,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
     echo.add_argument("key", help="key expression, e.g. robot/r0/sim/pose or robot/r0/**")
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = never)")
     add_zenoh_args(echo)
+    health = sub.add_parser("health", help="exit 0 if a service is up on the bus (for Docker)")
+    health.add_argument("--service", default=env.get("ZENCOMP_SERVICE", ""),
+                        help="service whose liveliness token must be visible (env "
+                             "ZENCOMP_SERVICE; router or empty: the session alone)")
+    health.add_argument("--timeout-s", type=float, default=3.0)
+    add_zenoh_args(health)
     from services.trials.commands import add_parsers
     add_parsers(sub)
     return parser
@@ -69,9 +75,13 @@ def main(argv: list[str] | None = None) -> int:
             return echo(args, stop)
         except SessionAbortedError:
             return 0
-    if args.command in ("trial", "campaign"):
-        from services.trials.commands import run_campaign_command, run_trial_command
-        run = run_trial_command if args.command == "trial" else run_campaign_command
+    if args.command == "health":
+        from services.health import check
+        return check(args)
+    if args.command in ("trial", "campaign", "runner"):
+        from services.trials import commands
+        run = {"trial": commands.run_trial_command, "campaign": commands.run_campaign_command,
+               "runner": commands.run_runner_command}[args.command]
         try:
             return run(args)
         except (WorldError, ValueError) as exc:

@@ -59,6 +59,17 @@ TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TEL
                              CONTROLLER_STATE, COVERAGE_STATS)
 
 
+CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",
+                   "report": "queryable: TrialReport -> TrialAck",
+                   "runners/<runner>": "liveliness token of each live runner"}
+
+
+def campaign_key(campaign: str, leaf: str) -> str:
+    """A key of the distributed campaign protocol, e.g. ``zencomp/campaign/a1/lease``."""
+    robot_prefix(campaign)  # same character rules as robot ids
+    return f"zencomp/campaign/{campaign}/{leaf}"
+
+
 def topic_for_key(key: str) -> Topic | None:
     """The topic whose leaf ends a concrete key such as ``robot/r1/lidar/scan``."""
     parts = key.split("/")

@@ -63,7 +63,13 @@ def _check_str(name: str, value: Any) -> str:
     return value
 
 
-_CHECKS = {"float": _check_float, "int": _check_int, "str": _check_str,
+def _check_bytes(name: str, value: Any) -> bytes:
+    if not isinstance(value, bytes | bytearray):
+        raise MessageError(f"field {name!r} must be bytes, got {type(value).__name__}")
+    return bytes(value)
+
+
+_CHECKS = {"float": _check_float, "int": _check_int, "str": _check_str, "bytes": _check_bytes,
            "np.ndarray": _check_points}
 
 
@@ -204,6 +210,43 @@ class CoverageStats(Message):
     swept_pct: float = _f("%", "floor swept by the footprint, of the reachable free floor")
     distance_m: float = _f("m", "distance travelled by the robot centre")
     contacts: int = _f("", "contacts with walls or boxes so far")
+
+
+@dataclass(frozen=True, kw_only=True)
+class LeaseRequest(Message):
+    """A campaign runner asking the coordinator for work (query payload)."""
+
+    runner: str = _f("", "runner id, unique per process")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialLease(Message):
+    """The coordinator's answer: a trial to run, or wait, or done."""
+
+    status: str = _f("", "trial, wait or done")
+    lease_id: str = _f("", "id of this lease; empty unless status is trial")
+    trial_json: str = _f("", "the trial spec as JSON; empty unless status is trial")
+    lease_s: float = _f("s", "wall time after which the trial is handed out again")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialReport(Message):
+    """A runner's finished trial (query payload)."""
+
+    trial_id: str = _f("", "trial id")
+    lease_id: str = _f("", "the lease it ran under")
+    runner: str = _f("", "runner id")
+    result_json: str = _f("", "the trial result as JSON")
+    map_png: bytes = _f("", "the trial's PNG map")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TrialAck(Message):
+    """The coordinator's receipt for a report: recorded, or why not."""
+
+    trial_id: str = _f("", "trial id")
+    accepted: int = _f("", "1 if this report was recorded, 0 if it was a duplicate or unknown")
+    reason: str = _f("", "why a report was not recorded")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)

@@ -11,7 +11,8 @@ PACKAGES = ("shared", "services")
 # Modules that talk to the bus (open sessions, publish, subscribe).
 SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
           "services.tools", "services.launcher", "services.trials.mirror",
-          "services.trials.commands"}
+          "services.trials.commands", "services.trials.coordinator", "services.trials.runner",
+          "services.health"}
 # Modules that are the simulator or a sensor model and may drive PyBullet.
 PHYSICS = {"services.sim.scene", "services.sim.simulator", "services.lidar.model"}
 

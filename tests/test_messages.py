@@ -18,10 +18,11 @@ from shared import messages as m
 FINITE = st.floats(allow_nan=False, allow_infinity=False, width=64)
 INTS = st.integers(min_value=0, max_value=2**63 - 1)
 SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand,
-                m.ControllerState, m.CoverageStats]
+                m.ControllerState, m.CoverageStats, m.LeaseRequest, m.TrialLease,
+                m.TrialReport, m.TrialAck]
 STRATEGIES = {"int": st.integers(min_value=0, max_value=2**63 - 1),
               "float": st.floats(allow_nan=False, allow_infinity=False, width=64),
-              "str": st.text(max_size=20)}
+              "str": st.text(max_size=20), "bytes": st.binary(max_size=40)}
 
 
 def simple_message(cls: type[m.Message]) -> st.SearchStrategy:

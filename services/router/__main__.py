@@ -1,5 +1,7 @@
 """Zenoh router: the hub every zencomp service connects to (replaces RoboComp's rcnode).
 
+Always in router mode, whatever ZENOH_MODE says.
+
 Listens on tcp/127.0.0.1:7447 by default; pass --listen tcp/0.0.0.0:7447 to serve
 other hosts (then secure it, see the README).
 """
@@ -22,6 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = service_parser("python -m services.router", __doc__.splitlines()[0],
                             default_mode="router")
     args = parser.parse_args(argv)
+    args.mode = "router"  # whatever ZENOH_MODE says for the other services
     configure_logging(args.log_level)
     if args.listen is None and not os.environ.get("ZENOH_LISTEN"):
         args.listen = [DEFAULT_ROUTER_ENDPOINT]

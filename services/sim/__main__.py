@@ -1,6 +1,8 @@
 """Simulator service: PyBullet physics of the OmniRobot in a world, over Zenoh.
 
 Subscribes: robot/<id>/cmd/teleop, robot/<id>/cmd/auto (VelocityCommand)
+Watches:    liveliness of the command publishers (zencomp/alive/<id>/controller, .../teleop):
+            when one dies, its source is dropped at once instead of after the timeout
 Publishes:  robot/<id>/sim/clock, sim/pose, sim/contact, odom (every tick)
 """
 
@@ -9,6 +11,9 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+from collections import deque
+
+import zenoh
 
 from services.sim.base import Twist
 from services.sim.simulator import SimConfig, Simulator
@@ -21,6 +26,31 @@ from shared.service import Pacer, add_world_args, run_service, service_parser
 from shared.world import World, load_world
 
 log = logging.getLogger("zencomp.sim")
+SOURCE_OF_SERVICE = {"controller": "auto", "teleop": "teleop", "joystick": "teleop"}
+
+
+class DepartureWatch:
+    """Queues the names of command publishers whose liveliness token went away."""
+
+    def __init__(self, session, robot: str) -> None:
+        self._gone: deque[str] = deque()
+        self._sub = session.liveliness().declare_subscriber(
+            f"zencomp/alive/{robot}/*", self._on_token)
+
+    def _on_token(self, sample) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            self._gone.append(str(sample.key_expr).rsplit("/", 1)[-1])
+
+    def sources_gone(self) -> list[str]:
+        gone = []
+        while self._gone:
+            source = SOURCE_OF_SERVICE.get(self._gone.popleft())
+            if source:
+                gone.append(source)
+        return gone
+
+    def close(self) -> None:
+        self._sub.undeclare()
 
 
 def start_pose(world: World, spec: str, seed: int) -> Pose2D:
@@ -48,11 +78,15 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         sources: list[tuple[str, Inbox]] = [
             ("teleop", bus.inbox(keys.CMD_TELEOP, latest=False)),
             ("auto", bus.inbox(keys.CMD_AUTO, latest=False))]
+        departures = DepartureWatch(session, args.robot)
         with Simulator(world, config, seed=args.seed, start=start, gui=args.gui) as sim:
             log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g", world.name,
                      args.seed, start.x, start.y, start.yaw, args.speed)
             pacer, stale = Pacer(args.speed), 0
             while not stop.is_set():
+                for source in departures.sources_gone():
+                    log.warning("the %s command publisher left; braking", source)
+                    sim.forget_source(source)
                 for source, inbox in sources:
                     for msg in inbox.drain():  # in order: the newest valid one wins
                         if not sim.command(source, Twist(msg.vx, msg.vy, msg.wz), msg.t):
@@ -67,6 +101,7 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         dropped = sum(inbox.malformed for _, inbox in sources)
         log.info("stopping at t=%.2f s; dropped %d malformed and %d stale commands",
                  sim.t, dropped, stale)
+        departures.close()
         token.undeclare()
 
 

@@ -90,6 +90,10 @@ class OmniBase:
         self._latest[source] = _Latest(self.clamp(twist), now_s)
         return True
 
+    def forget(self, source: str) -> None:
+        """Drop a source at once (its publisher is known to be gone): the base brakes now."""
+        self._latest.pop(source, None)
+
     def clamp(self, twist: Twist) -> Twist:
         """Scale the linear part into the speed disc and clip the yaw rate."""
         lim = self.limits

@@ -111,6 +111,10 @@ class Simulator:
         """Feed a command from ``source`` ("teleop" or "auto") now; False if it was stale."""
         return self.base.command(source, twist, self.t, stamp_s)
 
+    def forget_source(self, source: str) -> None:
+        """The publisher of ``source`` is gone (its liveliness token vanished)."""
+        self.base.forget(source)
+
     def _joints(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         states = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
         return (tuple(s[0] for s in states), tuple(s[1] for s in states))  # type: ignore[return-value]

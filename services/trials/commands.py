@@ -9,14 +9,16 @@ import os
 import sys
 from pathlib import Path
 
-from services.controller.sweep import PRESETS
-from services.trials.campaign import CampaignSpec, run_campaign
-from services.trials.lockstep import TrialSpec, run_trial
-from shared.bus import add_zenoh_args, open_session, options_from_args
-from shared.results import write_json_atomic
-from shared.world import load_world
+from shared.bus import (
+    SessionAbortedError,
+    StopFlag,
+    add_zenoh_args,
+    open_session,
+    options_from_args,
+)
 
 TASKS = ("coverage",)
+PRESET_NAMES = ("paper", "final")  # validated against the controller's presets when run
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -26,7 +28,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--task", choices=TASKS, default="coverage")
     trial.add_argument("--world", default="box1")
     trial.add_argument("--seed", type=int, default=0)
-    trial.add_argument("--preset", choices=sorted(PRESETS), default="paper")
+    trial.add_argument("--preset", choices=PRESET_NAMES, default="paper")
     trial.add_argument("--duration", type=float, default=180.0, help="sim seconds")
     trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
     trial.add_argument("--publish", action="store_true",
@@ -44,7 +46,23 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp.add_argument("--seed", type=int, default=1, help="campaign seed")
     camp.add_argument("--duration", type=float, default=180.0, help="sim seconds per trial")
     camp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    camp.add_argument("--out", default="results/campaign")
+    camp.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/campaign"))
+    camp.add_argument("--distributed", action="store_true",
+                      help="coordinate runners over Zenoh instead of local workers")
+    camp.add_argument("--name", default=env.get("ZENCOMP_CAMPAIGN", "default"),
+                      help="campaign name shared with the runners (env ZENCOMP_CAMPAIGN)")
+    camp.add_argument("--lease-s", type=float, default=float(env.get("ZENCOMP_LEASE_S", "60")),
+                      help="wall seconds before an unfinished trial is handed out again")
+    add_zenoh_args(camp)
+
+    runner = sub.add_parser("runner", help="work on a distributed campaign",
+                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    runner.add_argument("--name", default=env.get("ZENCOMP_CAMPAIGN", "default"),
+                        help="campaign name (env ZENCOMP_CAMPAIGN)")
+    runner.add_argument("--id", default=None, help="runner id (default host-pid)")
+    runner.add_argument("--stay", action="store_true",
+                        help="keep waiting for work after the campaign is done")
+    add_zenoh_args(runner)
 
 
 def _split(text: str) -> tuple[str, ...]:
@@ -52,6 +70,8 @@ def _split(text: str) -> tuple[str, ...]:
 
 
 def run_trial_command(args: argparse.Namespace) -> int:
+    from services.trials.lockstep import TrialSpec, run_trial
+    from shared.results import write_json_atomic
     spec = TrialSpec(world=args.world, seed=args.seed, preset=args.preset,
                      duration_s=args.duration, task=args.task)
     out = Path(args.out) if args.out else None
@@ -69,6 +89,9 @@ def run_trial_command(args: argparse.Namespace) -> int:
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
+    from services.trials.campaign import CampaignSpec, run_campaign
+    from services.trials.lockstep import TrialSpec
+    from shared.world import load_world
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     spec = CampaignSpec(worlds=_split(args.worlds), presets=_split(args.presets),
                         trials=args.trials, seed=args.seed, duration_s=args.duration,
@@ -78,7 +101,39 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     for preset in spec.presets:
         TrialSpec(world=spec.worlds[0], seed=0, preset=preset)
     out = Path(args.out)
-    results = run_campaign(spec, out, workers=args.workers)
+    if args.distributed:
+        results = _run_distributed(args, spec, out)
+        if results is None:
+            return 1
+    else:
+        results = run_campaign(spec, out, workers=args.workers)
     print((out / "summary.md").read_text())
     print(f"{len(results)} trials in {out / 'trials.jsonl'}")
+    return 0
+
+
+def _run_distributed(args: argparse.Namespace, spec, out: Path) -> list[dict] | None:
+    from services.trials.coordinator import Coordinator
+    stop = StopFlag().install()
+    try:
+        with open_session(options_from_args(args), stop) as session:
+            coordinator = Coordinator(session, args.name, spec, out, args.lease_s, sys.stderr)
+            finished = coordinator.serve(stop)
+    except SessionAbortedError:
+        return None
+    results = coordinator.write_summary()
+    return results if finished else None
+
+
+def run_runner_command(args: argparse.Namespace) -> int:
+    from services.trials.runner import Runner, default_runner_id
+    logging.basicConfig(level=logging.INFO, stream=sys.stderr,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    stop = StopFlag().install()
+    try:
+        with open_session(options_from_args(args), stop) as session:
+            Runner(session, args.name, args.id or default_runner_id()).run(
+                stop, exit_when_done=not args.stay)
+    except SessionAbortedError:
+        pass
     return 0

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Builds a local Debian base image (python3, venv, pip) with debootstrap and `docker import`,
+# for machines that cannot pull python:3.11-slim from a registry. Then builds the zencomp
+# image on top of it with BASE_IMAGE. Users with a registry never need this.
+#
+#   .ci/base-image.sh [BASE_TAG] [IMAGE_TAG]     (defaults: zencomp-base:local, zencomp:latest)
+#
+# The Debian release and package mirror are read from this machine's own apt configuration.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+base_tag=${1:-zencomp-base:local}
+image_tag=${2:-zencomp:latest}
+
+. /etc/os-release
+release=${VERSION_CODENAME:?cannot tell the Debian release from /etc/os-release}
+
+mirror_from_apt() {
+    # deb822 sources first (URIs: ... with Suites: containing the release), then one-line lists
+    local f
+    for f in /etc/apt/sources.list.d/*.sources; do
+        [ -f "$f" ] || continue
+        awk -v rel="$release" '
+            /^URIs:/   { uri = $2 }
+            /^Suites:/ { for (i = 2; i <= NF; i++) if ($i == rel) found = uri }
+            /^$/       { if (found) { print found; exit } uri = "" }
+            END        { if (found) print found }' "$f" | head -n 1
+    done
+    cat /etc/apt/sources.list /etc/apt/sources.list.d/*.list 2>/dev/null \
+        | awk -v rel="$release" '$1 == "deb" && $3 == rel { print $2; exit }' || true
+}
+mirror=$(mirror_from_apt | grep -v security | head -n 1 || true)
+[ -n "$mirror" ] || { echo "no apt mirror for $release found in /etc/apt" >&2; exit 1; }
+
+if ! docker image inspect "$base_tag" >/dev/null 2>&1; then
+    command -v debootstrap >/dev/null || { apt-get update -qq && apt-get install -y -qq debootstrap; }
+    root=$(mktemp -d)
+    trap 'rm -rf "$root"' EXIT
+    echo "debootstrap $release from $mirror into $root" >&2
+    debootstrap --variant=minbase --include=python3,python3-venv,python3-pip,ca-certificates \
+        "$release" "$root" "$mirror" >&2
+    rm -rf "$root"/var/cache/apt/archives/*.deb "$root"/var/lib/apt/lists/*
+    tar -C "$root" -c . | docker import \
+        --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$base_tag" >&2
+fi
+
+# the image installs from wheelhouse/ with no index: this project's wheel (always rebuilt)
+# and every dependency's (pip reuses its cache for those)
+rm -f wheelhouse/zencomp-*.whl
+python3 -m pip wheel --quiet -w wheelhouse . >&2
+docker build --build-arg BASE_IMAGE="$base_tag" -t "$image_tag" . >&2
+echo "$image_tag"

@@ -1,0 +1,32 @@
+# One image for every zencomp service; compose picks the command.
+# Offline builds: put wheels in wheelhouse/ (pip wheel -w wheelhouse .) and the install uses
+# them with no package index.
+ARG BASE_IMAGE=python:3.11-slim
+
+FROM ${BASE_IMAGE} AS build
+COPY . /src
+RUN python3 -m venv /opt/zencomp \
+ && if ls /src/wheelhouse/zencomp-*.whl >/dev/null 2>&1; then \
+        /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse zencomp; \
+    else \
+        /opt/zencomp/bin/pip install --no-cache-dir /src; \
+    fi \
+ && cp -r /src/worlds /opt/zencomp/worlds \
+ && find /opt/zencomp -name __pycache__ -prune -exec rm -rf {} +
+
+FROM ${BASE_IMAGE}
+ENV VIRTUAL_ENV=/opt/zencomp \
+    PATH=/opt/zencomp/bin:$PATH \
+    PYTHONUNBUFFERED=1 \
+    PYTHONDONTWRITEBYTECODE=1 \
+    ZENCOMP_WORLDS=/opt/zencomp/worlds \
+    ZENOH_MODE=client \
+    ZENOH_CONNECT=tcp/router:7447
+COPY --from=build /opt/zencomp /opt/zencomp
+RUN useradd --create-home --uid 10001 zencomp \
+ && mkdir -p /results && chown zencomp /results
+USER zencomp
+WORKDIR /home/zencomp
+HEALTHCHECK --interval=5s --timeout=4s --start-period=10s --retries=3 \
+    CMD ["zencomp", "health"]
+CMD ["zencomp", "--help"]

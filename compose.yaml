@@ -1,0 +1,111 @@
+# zencomp as containers: `docker compose up` runs the robot stack; any Zenoh client on this
+# host reaches the router at tcp/127.0.0.1:7447. Campaigns (profile "trials"):
+#   docker compose --profile trials up --scale runner=2 --exit-code-from campaign router runner campaign
+# Settings come from the environment (see the README); results land in ./results.
+x-service: &service
+  image: ${ZENCOMP_IMAGE:-zencomp:latest}
+  build:
+    context: .
+    args:
+      BASE_IMAGE: ${BASE_IMAGE:-python:3.11-slim}
+  init: true
+  user: "${ZENCOMP_UID:-10001}:${ZENCOMP_GID:-10001}"
+  stop_grace_period: 3s
+  restart: on-failure
+  environment: &env
+    ZENOH_MODE: client
+    ZENOH_CONNECT: tcp/router:7447
+    ZENOH_CONFIG: ${ZENCOMP_CLIENT_CONFIG:-}
+    ZENCOMP_ROBOT: ${ZENCOMP_ROBOT:-r0}
+    ZENCOMP_WORLD: ${ZENCOMP_WORLD:-box1}
+    ZENCOMP_SEED: ${ZENCOMP_SEED:-0}
+    ZENCOMP_SPEED: ${ZENCOMP_SPEED:-1}
+    ZENCOMP_BEHAVIOUR: ${ZENCOMP_BEHAVIOUR:-sweep}
+    ZENCOMP_PRESET: ${ZENCOMP_PRESET:-paper}
+    ZENCOMP_DURATION: ${ZENCOMP_DURATION:-180}
+    ZENCOMP_CAMPAIGN: ${ZENCOMP_CAMPAIGN:-compose}
+    ZENCOMP_RESULTS: /results
+  volumes:
+    - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+
+x-after-router: &after_router
+  router:
+    condition: service_healthy
+
+services:
+  router:
+    <<: *service
+    command: ["python", "-m", "services.router", "--listen", "tcp/0.0.0.0:7447"]
+    environment:
+      <<: *env
+      ZENOH_CONNECT: ""
+      ZENOH_CONFIG: ${ZENCOMP_ROUTER_CONFIG:-}
+      ZENCOMP_SERVICE: router
+    healthcheck:
+      test: ["CMD-SHELL", "ZENOH_CONFIG='${ZENCOMP_CLIENT_CONFIG:-}' zencomp health --connect tcp/127.0.0.1:7447"]
+      interval: 2s
+      timeout: 4s
+      retries: 10
+      start_period: 5s
+    ports:
+      - "${ZENCOMP_ROUTER_BIND:-127.0.0.1}:${ZENCOMP_ROUTER_PORT:-7447}:7447"
+
+  sim:
+    <<: *service
+    depends_on: *after_router
+    command: ["python", "-m", "services.sim", "--start", "${ZENCOMP_START:-default}"]
+    environment: {<<: *env, ZENCOMP_SERVICE: sim}
+
+  lidar:
+    <<: *service
+    depends_on: *after_router
+    command: ["python", "-m", "services.lidar"]
+    environment: {<<: *env, ZENCOMP_SERVICE: lidar}
+
+  controller:
+    <<: *service
+    depends_on: *after_router
+    command: ["python", "-m", "services.controller"]
+    environment: {<<: *env, ZENCOMP_SERVICE: controller}
+
+  coverage:
+    <<: *service
+    depends_on: *after_router
+    command: ["python", "-m", "services.coverage"]
+    environment: {<<: *env, ZENCOMP_SERVICE: coverage}
+    volumes:
+      - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+      - ${ZENCOMP_RESULTS_DIR:-./results}:/results
+
+  runner:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["trials"]
+    command: ["zencomp", "runner"]
+    environment: {<<: *env, ZENCOMP_SERVICE: runner}
+
+  campaign:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["trials"]
+    restart: "no"
+    command:
+      - zencomp
+      - campaign
+      - --distributed
+      - --worlds
+      - ${ZENCOMP_CAMPAIGN_WORLDS:-simple,box1,box2}
+      - --presets
+      - ${ZENCOMP_CAMPAIGN_PRESETS:-paper}
+      - --trials
+      - "${ZENCOMP_CAMPAIGN_TRIALS:-10}"
+      - --seed
+      - "${ZENCOMP_CAMPAIGN_SEED:-1}"
+      - --duration
+      - "${ZENCOMP_DURATION:-180}"
+      - --out
+      - /results/${ZENCOMP_CAMPAIGN:-compose}
+    environment: {<<: *env, ZENCOMP_SERVICE: campaign}
+    volumes:
+      - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+      - ${ZENCOMP_RESULTS_DIR:-./results}:/results

@@ -1,0 +1,148 @@
+"""The distributed campaign coordinator: hands out trial leases over Zenoh, records results.
+
+Serves two queryables, ``zencomp/campaign/<name>/lease`` and ``.../report`` (see
+``docs/campaign-protocol.md``), and watches the runners' liveliness tokens so that a
+runner that dies gives its trial back at once instead of at its lease deadline.
+All Zenoh work happens in this module's loop; callbacks only queue events.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import threading
+import time
+from collections import deque
+from pathlib import Path
+from typing import TextIO
+
+import zenoh
+
+from services.trials.campaign import CampaignSpec, Progress
+from services.trials.leases import LeaseBook
+from services.trials.summary import write_summary
+from shared import messages as m
+from shared.bus import StopFlag
+from shared.keys import campaign_key
+from shared.results import JsonLines, write_bytes_atomic
+
+log = logging.getLogger("zencomp.coordinator")
+DONE_GRACE_S = 3.0  # keep answering "done" this long so runners can leave cleanly
+
+
+class Coordinator:
+    """One campaign's coordinator on an open session."""
+
+    def __init__(self, session: zenoh.Session, name: str, spec: CampaignSpec, out: Path,
+                 lease_s: float, stream: TextIO) -> None:
+        self.session, self.name, self.spec, self.out = session, name, spec, out
+        self.journal = JsonLines(out / "trials.jsonl")
+        specs = spec.trial_specs()
+        wanted = {s.trial_id for s in specs}
+        done = {r["trial_id"] for r in self.journal.records()} & wanted
+        self.book = LeaseBook(specs, done, lease_s)
+        self.runners: set[str] = set()
+        self._events: deque[tuple[str, str]] = deque()
+        self._lock = threading.Lock()
+        self.progress = Progress(len(specs), len(done), stream,
+                                 label=lambda: f"{len(self.runners)} runner(s) live")
+        log.info("campaign %s: %d trials, %d already done", name, len(specs), len(done))
+
+    def _on_liveliness(self, sample: zenoh.Sample) -> None:
+        runner = str(sample.key_expr).rsplit("/", 1)[-1]
+        with self._lock:
+            self._events.append((str(sample.kind), runner))
+
+    def _drain_liveliness(self) -> None:
+        with self._lock:
+            events, self._events = list(self._events), deque()
+        for kind, runner in events:
+            if "DELETE" in kind:
+                self.runners.discard(runner)
+                freed = self.book.release_runner(runner)
+                if freed:
+                    log.warning("runner %s left; trials %s go back to the queue", runner,
+                                ", ".join(freed))
+            else:
+                self.runners.add(runner)
+
+    def _answer_lease(self, query: zenoh.Query, key: str) -> None:
+        try:
+            request = m.LeaseRequest.from_bytes(query.payload.to_bytes() if query.payload
+                                                else b"")
+        except m.MessageError as exc:
+            query.reply_err(str(exc).encode())
+            return
+        lease = self.book.grant(request.runner, time.monotonic())
+        if lease is not None:
+            reply = m.TrialLease(t=0.0, status="trial", lease_id=lease.lease_id,
+                                 trial_json=json.dumps(lease.trial.__dict__),
+                                 lease_s=self.book.lease_s)
+            log.debug("lease %s -> %s", lease.lease_id, request.runner)
+        else:
+            status = "done" if self.book.finished else "wait"
+            reply = m.TrialLease(t=0.0, status=status, lease_id="", trial_json="",
+                                 lease_s=self.book.lease_s)
+        query.reply(key, reply.to_bytes())
+
+    def _answer_report(self, query: zenoh.Query, key: str) -> None:
+        try:
+            report = m.TrialReport.from_bytes(query.payload.to_bytes() if query.payload
+                                              else b"")
+            result = json.loads(report.result_json)
+        except (m.MessageError, ValueError) as exc:
+            query.reply_err(str(exc).encode())
+            return
+        accepted, reason = self.book.complete(report.trial_id)
+        if accepted and result.get("trial_id") != report.trial_id:
+            accepted, reason = False, "result is for another trial"
+        if accepted:
+            self.journal.append(result)
+            if report.map_png:
+                write_bytes_atomic(self.out / "maps" / f"{report.trial_id}.png", report.map_png)
+            self.progress.step()
+        else:
+            log.info("report for %s from %s ignored: %s", report.trial_id, report.runner, reason)
+        query.reply(key, m.TrialAck(t=0.0, trial_id=report.trial_id, accepted=int(accepted),
+                                    reason=reason).to_bytes())
+
+    def serve(self, stop: StopFlag) -> bool:
+        """Run until every trial is recorded (True) or a stop is requested (False)."""
+        lease_key = campaign_key(self.name, "lease")
+        report_key = campaign_key(self.name, "report")
+        leases = self.session.declare_queryable(lease_key)
+        reports = self.session.declare_queryable(report_key)
+        alive = self.session.liveliness().declare_subscriber(
+            campaign_key(self.name, "runners/*"), self._on_liveliness, history=True)
+        self.progress.draw()
+        finished_at: float | None = None
+        try:
+            while not stop.is_set():
+                self._drain_liveliness()
+                busy = False
+                while (query := reports.try_recv()) is not None:
+                    with query:
+                        self._answer_report(query, report_key)
+                    busy = True
+                while (query := leases.try_recv()) is not None:
+                    with query:
+                        self._answer_lease(query, lease_key)
+                    busy = True
+                if self.book.finished:
+                    finished_at = finished_at or time.monotonic()
+                    if time.monotonic() - finished_at > DONE_GRACE_S:
+                        break
+                if not busy:
+                    stop.wait(0.005)
+        finally:
+            alive.undeclare()
+            reports.undeclare()
+            leases.undeclare()
+            self.journal.close()
+        return self.book.finished
+
+    def write_summary(self) -> list[dict]:
+        by_id = {r["trial_id"]: r for r in JsonLines(self.out / "trials.jsonl").records()}
+        results = [by_id[s.trial_id] for s in self.spec.trial_specs() if s.trial_id in by_id]
+        write_summary(results, self.out)
+        return results
