@@ -27,6 +27,7 @@ RUN useradd --create-home --uid 10001 zencomp \
  && mkdir -p /results && chown zencomp /results
 USER zencomp
 WORKDIR /home/zencomp
-HEALTHCHECK --interval=5s --timeout=4s --start-period=10s --retries=3 \
+# on the bus with a visible liveliness token (ZENCOMP_SERVICE); every 30 s keeps its cost low
+HEALTHCHECK --interval=30s --timeout=5s --start-period=15s --retries=3 \
     CMD ["zencomp", "health"]
 CMD ["zencomp", "--help"]

@@ -42,10 +42,11 @@ services:
       ZENOH_CONFIG: ${ZENCOMP_ROUTER_CONFIG:-}
       ZENCOMP_SERVICE: router
     healthcheck:
-      test: ["CMD-SHELL", "ZENOH_CONFIG='${ZENCOMP_CLIENT_CONFIG:-}' zencomp health --connect tcp/127.0.0.1:7447"]
-      interval: 2s
+      # a bare TCP connect: cheap enough to run every second for start-up ordering
+      test: ["CMD", "python3", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 1)"]
+      interval: 1s
       timeout: 4s
-      retries: 10
+      retries: 20
       start_period: 5s
     ports:
       - "${ZENCOMP_ROUTER_BIND:-127.0.0.1}:${ZENCOMP_ROUTER_PORT:-7447}:7447"

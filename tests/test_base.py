@@ -49,22 +49,23 @@ def test_teleop_overrides_auto_while_fresh_then_auto_resumes() -> None:
     base.command("teleop", Twist(0.0, 0.3, 0.0), 0.0)
     assert base.active_source(0.1) == "teleop"
     base.command("auto", Twist(0.5, 0.0, 0.0), 0.4)
-    assert base.target(0.45) == Twist(0.0, 0.3, 0.0)
+    assert base.target(0.45) == Twist(0.0, 0.3, 0.0)  # teleop fresh for 0.5 s
     assert base.active_source(0.51) == "auto"
     assert base.target(0.51) == Twist(0.5, 0.0, 0.0)
+    assert base.active_source(0.66) is None  # auto fresh for 0.25 s
 
 
 def test_watchdog_brakes_to_zero_within_stop_time() -> None:
     limits = BaseLimits()
-    assert limits.stop_time_s <= 0.3
+    assert limits.stop_time_s <= 0.2
     base = OmniBase(limits)
     run(base, 0.0, 2.0, cmd=Twist(1.5, 0.0, 4.0))
     base.command("auto", Twist(1.5, 0.0, 4.0), 2.0)  # the last command
     trace = run(base, 2.0, 1.0)
-    stale_at = 2.0 + limits.source_timeout_s
+    stale_at = 2.0 + limits.auto_timeout_s
     moving = [s for t, s in trace if t < stale_at - 1e-9]
     assert all(s.vx == pytest.approx(1.5) for s in moving)
-    stopped = [s for t, s in trace if t >= stale_at + 0.3]
+    stopped = [s for t, s in trace if t >= stale_at + limits.stop_time_s + 1e-9]
     assert stopped and all(s.is_zero() for s in stopped)
 
 
@@ -81,8 +82,9 @@ def test_bad_commands_are_refused() -> None:
 
 def test_stamped_commands_older_than_the_timeout_are_ignored() -> None:
     base = OmniBase()
-    assert not base.command("auto", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.4)
+    assert not base.command("auto", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.7)
     assert base.active_source(10.0) is None
-    assert base.command("auto", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.6)
+    assert base.command("auto", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.8)
+    assert not base.command("teleop", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.4)
     assert base.command("teleop", Twist(0.0, 1.0, 0.0), now_s=10.0, stamp_s=0.0)  # unstamped
     assert base.active_source(10.0) == "teleop"

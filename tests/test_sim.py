@@ -80,9 +80,10 @@ def test_watchdog_stops_the_robot_after_commands_go_quiet() -> None:
         last_cmd_t = sim.t - TICK_S * 5  # the last command of drive()
         states = idle(sim, 1.5)
     limits = sim.config.limits
-    stop_by = last_cmd_t + limits.source_timeout_s + 0.3
+    stop_by = last_cmd_t + limits.auto_timeout_s + limits.stop_time_s + TICK_S
+    assert stop_by - last_cmd_t <= 0.5
     for s in states:
-        if s.t < last_cmd_t + limits.source_timeout_s - 1e-9:
+        if s.t < last_cmd_t + limits.auto_timeout_s - 1e-9:
             assert math.hypot(s.velocity.vx, s.velocity.vy) > 1.0
         if s.t >= stop_by:
             assert abs(s.velocity.vx) < 1e-3 and abs(s.velocity.wz) < 1e-3

@@ -23,12 +23,17 @@ class BaseLimits:
     max_angular_radps: float = 4.0
     accel_linear_mps2: float = 2.0
     accel_angular_radps2: float = 8.0
-    brake_linear_mps2: float = 6.0
-    brake_angular_radps2: float = 16.0
-    source_timeout_s: float = 0.5
+    brake_linear_mps2: float = 8.0
+    brake_angular_radps2: float = 24.0
+    teleop_timeout_s: float = 0.5   # a person's joystick may pause briefly
+    auto_timeout_s: float = 0.25    # 2.5 periods of a 10 Hz controller
 
     def __post_init__(self) -> None:
         check_numbers(self)
+
+    def timeout_s(self, source: str) -> float:
+        """How long a command from ``source`` stays fresh."""
+        return self.teleop_timeout_s if source == "teleop" else self.auto_timeout_s
 
     @property
     def stop_time_s(self) -> float:
@@ -63,7 +68,7 @@ def _approach(current: float, target: float, max_step: float) -> float:
 class OmniBase:
     """Arbitrates sources (teleop over auto), clamps, and rate-limits the setpoint.
 
-    A source counts while its last command is younger than ``source_timeout_s``
+    A source counts while its last command is younger than its timeout
     (sim time, measured from reception). With no fresh source the base brakes to
     zero at the brake limits, which stop it from top speed within ``stop_time_s``.
     """
@@ -76,7 +81,7 @@ class OmniBase:
                 stamp_s: float | None = None) -> bool:
         """Record a command from ``source`` received at sim time ``now_s``.
 
-        A command stamped (``stamp_s`` > 0) more than ``source_timeout_s`` before
+        A command stamped (``stamp_s`` > 0) more than the source's timeout before
         ``now_s`` is stale and ignored; returns whether the command was taken.
         Unstamped commands (no stamp, or 0) count from their reception.
         """
@@ -85,7 +90,7 @@ class OmniBase:
         if not all(math.isfinite(v) for v in (twist.vx, twist.vy, twist.wz)):
             raise ValueError(f"non-finite command {twist}")
         if stamp_s is not None and stamp_s > 0 and \
-                now_s - stamp_s >= self.limits.source_timeout_s:
+                now_s - stamp_s >= self.limits.timeout_s(source):
             return False
         self._latest[source] = _Latest(self.clamp(twist), now_s)
         return True
@@ -106,7 +111,7 @@ class OmniBase:
         """The highest-priority source whose last command is still fresh."""
         for source in SOURCES:
             latest = self._latest.get(source)
-            if latest is not None and now_s - latest.received_t < self.limits.source_timeout_s:
+            if latest is not None and now_s - latest.received_t < self.limits.timeout_s(source):
                 return source
         return None
 

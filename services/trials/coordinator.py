@@ -27,7 +27,7 @@ from shared.keys import campaign_key
 from shared.results import JsonLines, write_bytes_atomic
 
 log = logging.getLogger("zencomp.coordinator")
-DONE_GRACE_S = 3.0  # keep answering "done" this long so runners can leave cleanly
+DONE_GRACE_S = 1.0  # keep answering "done" this long so runners can leave cleanly
 
 
 class Coordinator:
@@ -43,7 +43,9 @@ class Coordinator:
         self.book = LeaseBook(specs, done, lease_s)
         self.runners: set[str] = set()
         self._events: deque[tuple[str, str]] = deque()
+        self._queries: deque[tuple[str, zenoh.Query]] = deque()
         self._lock = threading.Lock()
+        self._wake = threading.Event()
         self.progress = Progress(len(specs), len(done), stream,
                                  label=lambda: f"{len(self.runners)} runner(s) live")
         log.info("campaign %s: %d trials, %d already done", name, len(specs), len(done))
@@ -52,6 +54,13 @@ class Coordinator:
         runner = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._lock:
             self._events.append((str(sample.kind), runner))
+        self._wake.set()
+
+    def _queue(self, kind: str):
+        def on_query(query: zenoh.Query) -> None:  # no Zenoh calls here: the loop replies
+            self._queries.append((kind, query))
+            self._wake.set()
+        return on_query
 
     def _drain_liveliness(self) -> None:
         with self._lock:
@@ -110,36 +119,41 @@ class Coordinator:
         """Run until every trial is recorded (True) or a stop is requested (False)."""
         lease_key = campaign_key(self.name, "lease")
         report_key = campaign_key(self.name, "report")
-        leases = self.session.declare_queryable(lease_key)
-        reports = self.session.declare_queryable(report_key)
+        leases = self.session.declare_queryable(lease_key, self._queue("lease"))
+        reports = self.session.declare_queryable(report_key, self._queue("report"))
         alive = self.session.liveliness().declare_subscriber(
             campaign_key(self.name, "runners/*"), self._on_liveliness, history=True)
         self.progress.draw()
         finished_at: float | None = None
         try:
             while not stop.is_set():
+                self._wake.wait(0.1)
+                self._wake.clear()
                 self._drain_liveliness()
-                busy = False
-                while (query := reports.try_recv()) is not None:
+                # reports first, so a finished trial is never leased out again
+                pending = sorted(self._drain_queries(), key=lambda kq: kq[0] != "report")
+                for kind, query in pending:
                     with query:
-                        self._answer_report(query, report_key)
-                    busy = True
-                while (query := leases.try_recv()) is not None:
-                    with query:
-                        self._answer_lease(query, lease_key)
-                    busy = True
+                        if kind == "report":
+                            self._answer_report(query, report_key)
+                        else:
+                            self._answer_lease(query, lease_key)
                 if self.book.finished:
                     finished_at = finished_at or time.monotonic()
                     if time.monotonic() - finished_at > DONE_GRACE_S:
                         break
-                if not busy:
-                    stop.wait(0.005)
         finally:
             alive.undeclare()
             reports.undeclare()
             leases.undeclare()
             self.journal.close()
         return self.book.finished
+
+    def _drain_queries(self) -> list[tuple[str, zenoh.Query]]:
+        out = []
+        while self._queries:
+            out.append(self._queries.popleft())
+        return out
 
     def write_summary(self) -> list[dict]:
         by_id = {r["trial_id"]: r for r in JsonLines(self.out / "trials.jsonl").records()}

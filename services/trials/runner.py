@@ -77,7 +77,7 @@ class Runner:
                 lease = _ask(self.session, campaign_key(self.campaign, "lease"), request,
                              m.TrialLease)
                 if lease is None or lease.status == "wait":
-                    stop.wait(1.0)
+                    stop.wait(0.25)
                     continue
                 if lease.status == "done":
                     if exit_when_done:

@@ -1,0 +1,48 @@
+"""Helpers to drive the compose stack from tests and benchmarks (Docker CLI only)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def compose_command() -> list[str] | None:
+    """``docker compose`` (v2) where it works, else ``docker-compose``, else None."""
+    if shutil.which("docker") and subprocess.run(["docker", "compose", "version"],
+                                                 capture_output=True).returncode == 0:
+        return ["docker", "compose"]
+    if shutil.which("docker-compose"):
+        return ["docker-compose"]
+    return None
+
+
+def engine_available() -> bool:
+    return bool(shutil.which("docker")) and subprocess.run(
+        ["docker", "info"], capture_output=True).returncode == 0 and compose_command() is not None
+
+
+def build_image() -> str:
+    """Build zencomp:latest on a locally made Debian base (no registry needed)."""
+    out = subprocess.run(["bash", str(ROOT / ".ci" / "base-image.sh")], cwd=ROOT, check=True,
+                         capture_output=True, text=True, timeout=1800)
+    return out.stdout.strip().splitlines()[-1]
+
+
+class Stack:
+    """One compose project with its own router port and results folder."""
+
+    def __init__(self, project: str, port: int, results: Path, **env: str) -> None:
+        self.base = [*compose_command(), "-p", project, "-f", str(ROOT / "compose.yaml")]
+        results.mkdir(parents=True, exist_ok=True)
+        results.chmod(0o777)  # the containers write as the unprivileged user 10001
+        self.env = {**os.environ, "ZENCOMP_ROUTER_PORT": str(port),
+                    "ZENCOMP_RESULTS_DIR": str(results), **env}
+
+    def run(self, *args: str, timeout_s: float = 300, check: bool = True
+            ) -> subprocess.CompletedProcess:
+        return subprocess.run([*self.base, *args], cwd=ROOT, env=self.env, text=True,
+                              capture_output=True, timeout=timeout_s, check=check)
