@@ -90,11 +90,6 @@ def convex_overlap_depth(a: np.ndarray, b: np.ndarray) -> float:
     return depth
 
 
-def point_polygon_distance(point: tuple[float, float], poly: np.ndarray) -> float:
-    """Distance from a point to a convex polygon (0 inside)."""
-    return float(points_polygon_distance(np.asarray([point], dtype=float), poly)[0])
-
-
 def counter_clockwise(poly: np.ndarray) -> np.ndarray:
     """The polygon's vertices in counter-clockwise order."""
     nxt = np.concatenate([poly[1:], poly[:1]])
