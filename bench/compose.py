@@ -73,7 +73,7 @@ def live_figures(tmp: Path) -> dict:
             "down_s": round(down_s, 2)}
 
 
-def campaign_seconds(tmp: Path, runners: int, trials: int) -> float:
+def campaign_seconds(tmp: Path, runners: int, trials: int, attached: bool) -> float:
     port = free_port()
     stack = Stack(f"zcc{port}", port, tmp / f"camp{runners}", ZENCOMP_CAMPAIGN="bench",
                   ZENCOMP_CAMPAIGN_WORLDS="simple,box1,box2",
@@ -82,9 +82,16 @@ def campaign_seconds(tmp: Path, runners: int, trials: int) -> float:
               "router", "runner", "campaign")
     t0 = time.monotonic()
     try:
-        stack.run("--profile", "trials", "up", "--scale", f"runner={runners}",
-                  "--exit-code-from", "campaign", "router", "runner", "campaign",
-                  timeout_s=1800)
+        if attached:
+            stack.run("--profile", "trials", "up", "--scale", f"runner={runners}",
+                      "--exit-code-from", "campaign", "router", "runner", "campaign",
+                      timeout_s=1800)
+        else:  # detached: no compose process relaying logs while the trials run
+            stack.run("--profile", "trials", "up", "-d", "--scale", f"runner={runners}",
+                      "router", "runner", "campaign")
+            container = stack.run("--profile", "trials", "ps", "-q", "campaign").stdout.strip()
+            subprocess.run(["docker", "wait", container], check=True, capture_output=True,
+                           timeout=1800)
         return round(time.monotonic() - t0, 1)
     finally:
         stack.run("--profile", "trials", "down", "-t", "3", check=False)
@@ -93,16 +100,20 @@ def campaign_seconds(tmp: Path, runners: int, trials: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=12, help="campaign size (multiple of 3)")
+    parser.add_argument("--detached", action="store_true",
+                        help="time `up -d` + `docker wait` instead of an attached `up`")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     image = build_image()
     size = json.loads(subprocess.run(["docker", "image", "inspect", image], check=True,
                                      capture_output=True, text=True).stdout)[0]["Size"]
     with tempfile.TemporaryDirectory() as tmp:
-        results = {"image": image, "image_size_mb": round(size / 1e6), **live_figures(Path(tmp))}
+        results = {"image": image, "image_size_mb": round(size / 1e6),
+                   "campaign_mode": "detached" if args.detached else "attached",
+                   **live_figures(Path(tmp))}
         for runners in (1, 2):
             results[f"campaign_{args.trials}_trials_{runners}_runner_s"] = \
-                campaign_seconds(Path(tmp), runners, args.trials)
+                campaign_seconds(Path(tmp), runners, args.trials, not args.detached)
     results["speedup_2_vs_1"] = round(results[f"campaign_{args.trials}_trials_1_runner_s"]
                                       / results[f"campaign_{args.trials}_trials_2_runner_s"], 2)
     emit("compose", results, args.out)
