@@ -8,7 +8,6 @@ Writes:     <out>/<name>.json and <out>/<name>.png when the trial ends (or on st
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import time
@@ -70,7 +69,6 @@ def save(ev: CoverageEvaluator, args: argparse.Namespace, wall_s: float) -> None
     write_png_atomic(out / f"{args.name}.png", render_map(ev, title))
     log.info("result: tiles %.1f %%, swept %.1f %% after %.1f s -> %s", ev.tiles_pct,
              ev.swept_pct, ev.elapsed_s, out / f"{args.name}.json")
-    log.debug("%s", json.dumps(result)[:200])
 
 
 def main(argv: list[str] | None = None) -> int:

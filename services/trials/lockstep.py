@@ -25,6 +25,7 @@ from shared.seeding import stream
 from shared.world import load_world
 
 CONTROL_PERIOD_S = 0.1
+LIDAR = LidarConfig()  # the sensor every lock-step trial uses
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ def run_trial(spec: TrialSpec, out_dir: Path | None = None,
     timing = {"physics": 0.0, "raycast": 0.0, "controller": 0.0, "evaluator": 0.0}
     clock = time.perf_counter
     with Simulator(world, sim_config, seed=spec.seed, start=start) as sim, \
-            LidarModel(world, LidarConfig(), seed=spec.seed) as lidar:
+            LidarModel(world, LIDAR, seed=spec.seed) as lidar:
         state = sim.observe()
         evaluator.update(state.t, state.pose)
         while not evaluator.done:

@@ -14,6 +14,7 @@ from services.coverage.evaluator import CoverageEvaluator
 from services.coverage.wire import stats_message
 from services.sim.simulator import RobotState
 from services.sim.wire import state_messages
+from services.trials.lockstep import LIDAR
 from shared import keys
 from shared import messages as m
 from shared.bus import Bus
@@ -35,7 +36,8 @@ class TrialMirror:
         bus, t = self.bus, state.t
         if points is not None and decision is not None:
             bus.publish(keys.SCAN, m.LidarScan(t=t, seq=bus.next_seq(keys.SCAN), n=len(points),
-                                               points=points, layers=0, range_max=0.0))
+                                               points=points, layers=LIDAR.layers,
+                                               range_max=LIDAR.range_max_m))
             bus.publish(keys.CMD_AUTO, m.VelocityCommand(
                 t=t, seq=bus.next_seq(keys.CMD_AUTO), vx=decision.vx, vy=decision.vy,
                 wz=decision.wz))
