@@ -14,7 +14,7 @@ from bench.report import emit, percentile  # noqa: E402
 from services.lidar.model import LidarConfig, LidarModel  # noqa: E402
 from shared.lidar_filters import preprocess  # noqa: E402
 from shared.seeding import stream  # noqa: E402
-from shared.world import load_world  # noqa: E402
+from shared.world_loader import load_world  # noqa: E402
 
 
 def measure(world_name: str, config: LidarConfig, scans: int) -> dict:

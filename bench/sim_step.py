@@ -12,9 +12,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import emit, percentile  # noqa: E402
-from services.sim.base import Twist  # noqa: E402
 from services.sim.simulator import Simulator  # noqa: E402
-from shared.world import load_world  # noqa: E402
+from shared.robot import Twist  # noqa: E402
+from shared.world_loader import load_world  # noqa: E402
 
 
 def measure(world_name: str, sim_seconds: float) -> dict:

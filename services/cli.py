@@ -8,9 +8,11 @@ import signal
 import sys
 import threading
 
+from services.registry import CONTROLLERS, TASKS
 from shared.bus import SessionAbortedError, add_zenoh_args
+from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
-from shared.world import WorldError, available_worlds, resolve_world
+from shared.world_loader import available_worlds, resolve_world
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -34,13 +36,16 @@ def _parser() -> argparse.ArgumentParser:
                     help="endpoint of the router every service connects to")
     up.add_argument("--no-router", action="store_true",
                     help="do not start a router (one is already running at --zenoh-listen)")
-    up.add_argument("--behaviour", choices=["sweep"], default=env.get("ZENCOMP_BEHAVIOUR"),
-                    help="also run this controller and the coverage evaluator; the run ends "
-                         "with the trial (--duration, default 180 s)")
-    up.add_argument("--preset", choices=["paper", "final"],
-                    default=env.get("ZENCOMP_PRESET", "paper"), help="controller parameters")
+    up.add_argument("--task", choices=TASKS.names(), default="coverage",
+                    help="whose sensors run, and whose evaluator with --behaviour")
+    up.add_argument("--behaviour", choices=CONTROLLERS.names(),
+                    default=env.get("ZENCOMP_BEHAVIOUR"),
+                    help="also run this controller and the task's evaluator; the run ends "
+                         "with the trial (--duration, default: the task's, 180 s)")
+    up.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
+                    help="the controller's parameter preset (default: its own)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
-                    help="where the coverage JSON and PNG go")
+                    help="where the evaluator's result files go")
 
     keys = sub.add_parser("keys", help="print the key table with fields and units")
     keys.add_argument("--markdown", action="store_true", help="Markdown, as in docs/keys.md")
@@ -84,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
                "runner": commands.run_runner_command}[args.command]
         try:
             return run(args)
-        except (WorldError, ValueError) as exc:
+        except ConfigError as exc:
             print(f"zencomp {args.command}: {exc}", file=sys.stderr)
             return 2
     from services.launcher import UpConfig, run_up
@@ -92,9 +97,9 @@ def main(argv: list[str] | None = None) -> int:
         resolve_world(args.world)
         config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
                           duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
-                          router=not args.no_router, start=args.start,
+                          router=not args.no_router, start=args.start, task=args.task,
                           behaviour=args.behaviour, preset=args.preset, results=args.results)
-    except (WorldError, ValueError) as exc:
+    except ConfigError as exc:
         print(f"zencomp up: {exc}", file=sys.stderr)
         return 2
     return run_up(config)

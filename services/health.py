@@ -12,6 +12,7 @@ import socket
 import zenoh
 
 from shared.bus import options_from_args
+from shared.keys import alive_key, runner_alive_key
 
 
 def token_key(service: str) -> str | None:
@@ -19,8 +20,8 @@ def token_key(service: str) -> str | None:
     if service in ("", "router", "campaign"):
         return None
     if service == "runner":
-        return f"zencomp/alive/runners/{socket.gethostname()}-$*"
-    return f"zencomp/alive/*/{service}"
+        return runner_alive_key(f"{socket.gethostname()}-$*")
+    return alive_key("*", service)
 
 
 def check(args: argparse.Namespace) -> int:

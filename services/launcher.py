@@ -17,6 +17,9 @@ import time
 from dataclasses import dataclass, field
 from typing import TextIO
 
+from services.registry import CONTROLLERS, TASKS
+from shared.config import ConfigError
+
 log = logging.getLogger("zencomp.up")
 
 
@@ -43,15 +46,19 @@ class UpConfig:
     listen: str = "tcp/127.0.0.1:7447"
     router: bool = True
     start: str = "default"
+    task: str = "coverage"
     behaviour: str | None = None
-    preset: str = "paper"
+    preset: str | None = None
     results: str = "results/live"
     grace_s: float = 3.0
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.speed < 0 or self.duration_s < 0:
-            raise ValueError("speed and duration must be >= 0")
+            raise ConfigError("speed and duration must be >= 0")
+        TASKS.check(self.task)
+        if self.behaviour is not None and self.preset is not None:
+            CONTROLLERS.get(CONTROLLERS.check(self.behaviour)).preset(self.preset)
 
     def services(self) -> list[ServiceSpec]:
         connect = ("--mode", "client", "--connect", self.listen, "--robot", self.robot)
@@ -62,14 +69,15 @@ class UpConfig:
         sim_duration = 0.0 if self.behaviour else self.duration_s
         specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed), "--start",
                                          self.start, "--duration", str(sim_duration))))
-        specs.append(ServiceSpec("lidar", common))
+        task = TASKS.get(self.task)
+        specs += [ServiceSpec(sensor, common) for sensor in task.sensors]
         if self.behaviour:  # an autonomous trial: it ends when the evaluator does
+            preset = ("--preset", self.preset) if self.preset else ()
             specs.append(ServiceSpec("controller", (*connect, "--behaviour", self.behaviour,
-                                                    "--preset", self.preset,
-                                                    "--seed", str(self.seed))))
-            specs.append(ServiceSpec("coverage", (*common, "--duration",
-                                                  str(self.duration_s or 180.0),
-                                                  "--out", self.results)))
+                                                    *preset, "--seed", str(self.seed))))
+            specs.append(ServiceSpec(task.service, (
+                *common, "--duration", str(self.duration_s or task.duration_s),
+                "--out", self.results)))
         return [ServiceSpec(s.name, s.args + self.extra.get(s.name, ())) for s in specs]
 
 

@@ -24,12 +24,14 @@ from typing import Generic, Protocol, TypeVar
 
 import zenoh
 
-from shared.keys import DEFAULT_ROUTER_ENDPOINT, Topic
+from shared.config import ConfigError
+from shared.keys import DEFAULT_ROUTER_ENDPOINT, Topic, alive_key
 from shared.messages import Message, MessageError
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
 MODES = ("client", "peer", "router")
+WARN_INTERVAL_S = 5.0  # at most one warning of a kind per inbox in this time
 
 
 @dataclass(frozen=True)
@@ -44,9 +46,9 @@ class ZenohOptions:
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
-            raise ValueError(f"zenoh mode {self.mode!r} is not one of {', '.join(MODES)}")
+            raise ConfigError(f"zenoh mode {self.mode!r} is not one of {', '.join(MODES)}")
         if self.config_file is not None and not Path(self.config_file).is_file():
-            raise ValueError(f"zenoh config file {self.config_file} does not exist")
+            raise ConfigError(f"zenoh config file {self.config_file} does not exist")
 
     def to_config(self, connect_timeout_ms: int = 1000) -> zenoh.Config:
         """A Zenoh config: file (if any) first, then these options on top.
@@ -163,20 +165,24 @@ class Inbox(Generic[M]):
     The subscriber callback only stores the raw payload and wakes the loop (no
     Zenoh calls, no blocking). ``latest=True`` keeps just the newest payload (a
     ring of one), right for state topics; otherwise up to ``capacity`` queue up
-    and the oldest are dropped and counted when the loop falls behind.
+    and the oldest are dropped when the loop falls behind. Drops and malformed
+    samples are counted and reported in the loop with a rate-limited warning.
+    Several inboxes may share one ``wake`` event so a loop can wait on all of them.
     """
 
     def __init__(self, session: zenoh.Session, key: str, message: type[M],
-                 latest: bool = True, capacity: int = 256) -> None:
+                 latest: bool = True, capacity: int = 256,
+                 wake: threading.Event | None = None) -> None:
         self.key = key
         self.message = message
         self.received = 0
         self.malformed = 0
         self.overflowed = 0
+        self._reported_overflow = 0
         self._queue: deque[tuple[str, bytes]] = deque(maxlen=1 if latest else capacity)
         self._latest = latest
-        self._ready = threading.Event()
-        self._last_warn_s = -1e9
+        self._ready = wake or threading.Event()
+        self._last_warn_s = {"malformed": -1e9, "overflow": -1e9}
         self._sub = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
@@ -185,27 +191,33 @@ class Inbox(Generic[M]):
         self._queue.append((str(sample.key_expr), sample.payload.to_bytes()))
         self._ready.set()
 
+    def _warn(self, kind: str, text: str, *args: object) -> None:
+        now = time.monotonic()
+        if now - self._last_warn_s[kind] > WARN_INTERVAL_S:
+            self._last_warn_s[kind] = now
+            log.warning(text, *args)
+
     def _decode(self, key: str, payload: bytes) -> M | None:
         self.received += 1
         try:
             return self.message.from_bytes(payload)
         except MessageError as exc:
             self.malformed += 1
-            now = time.monotonic()
-            if now - self._last_warn_s > 5.0:
-                self._last_warn_s = now
-                log.warning("dropped malformed sample on %s (%d so far): %s",
-                            key, self.malformed, exc)
+            self._warn("malformed", "dropped malformed sample on %s (%d so far): %s",
+                       key, self.malformed, exc)
             return None
 
     def poll(self) -> M | None:
         """The next valid message, or None when nothing valid is waiting."""
+        if self.overflowed != self._reported_overflow:
+            self._warn("overflow", "%s: this loop falls behind; %d samples dropped so far "
+                       "(queue of %d)", self.key, self.overflowed, self._queue.maxlen)
+            self._reported_overflow = self.overflowed
         while True:
             try:
                 key, payload = self._queue.popleft()
             except IndexError:
-                self._ready.clear()
-                if self._queue:  # a sample raced in between popleft and clear
+                if self._queue:  # a sample raced in after the failed pop
                     continue
                 return None
             msg = self._decode(key, payload)
@@ -221,6 +233,7 @@ class Inbox(Generic[M]):
         """Wait up to ``timeout_s`` for the next valid message."""
         deadline = time.monotonic() + timeout_s
         while True:
+            self._ready.clear()
             msg = self.poll()
             remaining = deadline - time.monotonic()
             if msg is not None or remaining <= 0:
@@ -232,26 +245,25 @@ class Inbox(Generic[M]):
 
 
 class Bus:
-    """Typed publishing and subscribing for one robot over an open session."""
+    """Typed publishing and subscribing for one robot over an open session.
+
+    The bus numbers each key's messages itself (``seq`` 0, 1, 2, ...), so the
+    parts that make messages never track sequence numbers.
+    """
 
     def __init__(self, session: zenoh.Session, robot_id: str, prefix: str = "") -> None:
         self.session = session
         self.robot_id = robot_id
         self.prefix = prefix
+        self.published = 0
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._seq: dict[str, int] = {}
 
     def key(self, topic: Topic) -> str:
         return self.prefix + topic.key(self.robot_id)
 
-    def next_seq(self, topic: Topic) -> int:
-        """Sequence number for the next message on ``topic`` (0, 1, 2, ...)."""
-        seq = self._seq.get(topic.leaf, 0)
-        self._seq[topic.leaf] = seq + 1
-        return seq
-
     def publish(self, topic: Topic, msg: Message) -> None:
-        """Put ``msg`` on the topic's key; the message type must match the topic."""
+        """Put ``msg`` on the topic's key with the key's next ``seq``; types must match."""
         if not isinstance(msg, topic.message):
             raise TypeError(f"{topic.leaf} carries {topic.message.__name__}, "
                             f"not {type(msg).__name__}")
@@ -259,15 +271,19 @@ class Bus:
         pub = self._publishers.get(key)
         if pub is None:
             pub = self._publishers[key] = self.session.declare_publisher(key)
-        pub.put(msg.to_bytes())
+        seq = self._seq.get(key, 0)
+        self._seq[key] = seq + 1
+        pub.put(msg.to_bytes(seq=seq))
+        self.published += 1
 
-    def inbox(self, topic: Topic, latest: bool = True) -> Inbox:
-        return Inbox(self.session, self.key(topic), topic.message, latest=latest)
+    def inbox(self, topic: Topic, latest: bool = True,
+              wake: threading.Event | None = None) -> Inbox:
+        return Inbox(self.session, self.key(topic), topic.message, latest=latest, wake=wake)
 
     def declare_alive(self, service: str) -> zenoh.LivelinessToken:
         """Liveliness token ``zencomp/alive/<robot>/<service>``; gone when the session ends."""
         return self.session.liveliness().declare_token(
-            f"{self.prefix}zencomp/alive/{self.robot_id}/{service}")
+            self.prefix + alive_key(self.robot_id, service))
 
 
 def parse_endpoints(values: Sequence[str]) -> tuple[str, ...]:

@@ -1,10 +1,29 @@
-"""Validation shared by the typed configuration dataclasses."""
+"""Typed configuration: the one error type for bad settings, number checks, and flags.
+
+Every config is a frozen dataclass validated in ``__post_init__``. A field becomes a
+command-line flag of the same name (``rate_hz`` -> ``--rate-hz``) through
+:func:`add_config_flags`, and :func:`config_from_flags` builds the dataclass back from
+the parsed flags, so no shell copies flags into a config by hand.
+"""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import math
-from typing import Any
+import os
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+C = TypeVar("C")
+
+
+class ConfigError(ValueError):
+    """A setting that cannot be used; the message names it and says what is allowed.
+
+    Shells report it as a usage error (exit 2, no traceback). Any other exception is
+    a bug and keeps its traceback.
+    """
 
 
 def check_numbers(config: Any, *, nonnegative: tuple[str, ...] = (),
@@ -17,5 +36,61 @@ def check_numbers(config: Any, *, nonnegative: tuple[str, ...] = (),
         low_ok = value >= 0 if f.name in nonnegative or "*" in nonnegative else value > 0
         if not math.isfinite(value) or not low_ok:
             bound = ">= 0" if f.name in nonnegative or "*" in nonnegative else "> 0"
-            raise ValueError(f"{type(config).__name__}.{f.name} must be a finite number "
-                             f"{bound}, got {value!r}")
+            raise ConfigError(f"{type(config).__name__}.{f.name} must be a finite number "
+                              f"{bound}, got {value!r}")
+
+
+def doc(default: Any, help_text: str) -> Any:
+    """A config field with a help text for its command-line flag."""
+    return dataclasses.field(default=default, metadata={"help": help_text})
+
+
+def _flag_fields(cls: type) -> list[dataclasses.Field]:
+    """Fields that can be flags: scalars (numbers, strings, booleans) with a default."""
+    scalar = {"int": int, "float": float, "str": str, "bool": bool}
+    return [f for f in dataclasses.fields(cls)
+            if f.default is not dataclasses.MISSING
+            and (f.type if isinstance(f.type, str) else f.type.__name__) in scalar]
+
+
+def _parse_bool(text: str) -> bool:
+    if text.lower() in ("1", "true", "yes", "on"):
+        return True
+    if text.lower() in ("0", "false", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
+
+
+def add_config_flags(parser: argparse.ArgumentParser, cls: type, *,
+                     env: Mapping[str, str] | None = None,
+                     aliases: Mapping[str, str] | None = None,
+                     skip: tuple[str, ...] = ()) -> None:
+    """One flag per scalar field of the dataclass ``cls``, defaulting to the field's default.
+
+    ``env`` maps a field to an environment variable that overrides its default;
+    ``aliases`` gives a field an extra flag spelling (kept for older command lines).
+    """
+    env, aliases = env or {}, aliases or {}
+    casts = {"int": int, "float": float, "str": str, "bool": _parse_bool}
+    group = parser.add_argument_group(f"{cls.__name__} (see its docstring)")
+    for f in _flag_fields(cls):
+        if f.name in skip:
+            continue
+        kind = f.type if isinstance(f.type, str) else f.type.__name__
+        default = f.default
+        variable = env.get(f.name)
+        if variable and os.environ.get(variable):
+            default = casts[kind](os.environ[variable])
+        names = [f"--{f.name.replace('_', '-')}"]
+        if f.name in aliases:
+            names.append(aliases[f.name])
+        help_text = f.metadata.get("help", "") + (f" (env {variable})" if variable else "")
+        group.add_argument(*names, dest=f"cfg_{f.name}", type=casts[kind], default=default,
+                           help=help_text or " ")
+
+
+def config_from_flags(args: argparse.Namespace, cls: type[C], **fixed: Any) -> C:
+    """The dataclass ``cls`` from flags added by :func:`add_config_flags` (plus ``fixed``)."""
+    values = {f.name: getattr(args, f"cfg_{f.name}") for f in _flag_fields(cls)
+              if hasattr(args, f"cfg_{f.name}")}
+    return cls(**{**values, **fixed})

@@ -1,7 +1,10 @@
 """Every Zenoh key expression zencomp uses, and which message type travels on it.
 
-Keys are relative to a robot prefix ``robot/<id>``; this table is the public
-contract that clients in any language subscribe to.
+Robot data lives under ``robot/<id>/``; presence (liveliness tokens) under
+``zencomp/alive/``; campaign coordination under ``zencomp/campaign/<name>/``; a
+mirrored lock-step trial under ``trials/<campaign>/<trial>/``. This module is the
+only place that spells a key: it is the public contract that clients in any
+language subscribe to.
 """
 
 from __future__ import annotations
@@ -9,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from shared import messages as m
+from shared.config import ConfigError
 
 DEFAULT_ROBOT_ID = "r0"
 DEFAULT_ROUTER_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -28,11 +32,16 @@ class Topic:
         return robot_key(robot_id, self.leaf)
 
 
+def check_name(name: str, what: str = "robot id") -> str:
+    """A name used as one key chunk: non-empty, without key-expression syntax."""
+    if not name or any(c in name for c in "/*$?#"):
+        raise ConfigError(f"{what} {name!r} must be non-empty, without / * $ ? #")
+    return name
+
+
 def robot_prefix(robot_id: str) -> str:
     """Key prefix of one robot; ids may not contain key-expression syntax."""
-    if not robot_id or any(c in robot_id for c in "/*$?#"):
-        raise ValueError(f"robot id {robot_id!r} must be non-empty, without / * $ ? #")
-    return f"robot/{robot_id}"
+    return f"robot/{check_name(robot_id)}"
 
 
 def robot_key(robot_id: str, leaf: str) -> str:
@@ -66,8 +75,25 @@ CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",
 
 def campaign_key(campaign: str, leaf: str) -> str:
     """A key of the distributed campaign protocol, e.g. ``zencomp/campaign/a1/lease``."""
-    robot_prefix(campaign)  # same character rules as robot ids
-    return f"zencomp/campaign/{campaign}/{leaf}"
+    return f"zencomp/campaign/{check_name(campaign, 'campaign name')}/{leaf}"
+
+
+ALIVE_ROOT = "zencomp/alive"
+
+
+def alive_key(robot_id: str, service: str) -> str:
+    """Liveliness token of one service of one robot; either part may be ``*``."""
+    return f"{ALIVE_ROOT}/{robot_id}/{service}"
+
+
+def runner_alive_key(runner_id: str) -> str:
+    """Liveliness token a campaign runner holds for health checks (``*`` patterns allowed)."""
+    return f"{ALIVE_ROOT}/runners/{runner_id}"
+
+
+def trial_prefix(campaign: str, trial_id: str) -> str:
+    """Prefix under which a lock-step trial is mirrored: ``trials/<campaign>/<trial>/``."""
+    return f"trials/{check_name(campaign, 'campaign name')}/{check_name(trial_id, 'trial id')}/"
 
 
 def topic_for_key(key: str) -> Topic | None:

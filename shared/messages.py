@@ -117,9 +117,12 @@ class Message:
             out[f.name] = value.tobytes() if isinstance(value, np.ndarray) else value
         return out
 
-    def to_bytes(self) -> bytes:
-        """Encode as a msgpack map with string field names."""
-        return msgpack.packb(self.to_dict(), use_bin_type=True)
+    def to_bytes(self, seq: int | None = None) -> bytes:
+        """Encode as a msgpack map with string field names (``seq`` overrides the field)."""
+        fields = self.to_dict()
+        if seq is not None:
+            fields["seq"] = seq
+        return msgpack.packb(fields, use_bin_type=True)
 
     @classmethod
     def from_bytes(cls, payload: bytes) -> Self:

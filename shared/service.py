@@ -1,4 +1,10 @@
-"""What every service shell shares: its command line, logging and sim-time pacing."""
+"""What every service shell shares: command line, logging, pacing, and ``serve``.
+
+:func:`serve` runs any node (a sensor, controller or evaluator part, see
+:mod:`shared.roles`) behind the bus: it opens the session, holds the service's
+liveliness token, subscribes to the node's inputs, feeds it their messages in time
+order, publishes what it returns, and reports its counters when it stops.
+"""
 
 from __future__ import annotations
 
@@ -6,23 +12,36 @@ import argparse
 import logging
 import os
 import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 
-from shared.bus import SessionAbortedError, StopFlag, add_zenoh_args
+from shared.bus import (
+    Bus,
+    SessionAbortedError,
+    StopFlag,
+    add_zenoh_args,
+    open_session,
+    options_from_args,
+)
+from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID
-from shared.world import WorldError
+from shared.roles.node import Node
 
 log = logging.getLogger(__name__)
+IDLE_WAIT_S = 0.1  # longest wait for input before checking for a stop
 
 
 def service_parser(prog: str, description: str, default_mode: str = "client"
                    ) -> argparse.ArgumentParser:
     """An argument parser with --robot, --log-level and the Zenoh flags."""
-    parser = argparse.ArgumentParser(prog=prog, description=description,
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = argparse.ArgumentParser(prog=prog, description=description.strip(),
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default=os.environ.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID),
-                        help="robot id; keys live under robot/<id>/ (env ZENCOMP_ROBOT)")
+                        help="robot id; keys live under robot/<id>/ (env ZENCOMP_ROBOT; "
+                             "default %(default)s)")
     parser.add_argument("--log-level", default=os.environ.get("ZENCOMP_LOG_LEVEL", "INFO"),
                         choices=["DEBUG", "INFO", "WARNING", "ERROR"], help="log level")
     add_zenoh_args(parser, default_mode)
@@ -33,20 +52,24 @@ def add_world_args(parser: argparse.ArgumentParser, seed_help: str) -> None:
     """--world and --seed, defaulting to ZENCOMP_WORLD and ZENCOMP_SEED."""
     env = os.environ
     parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
-                        help="world name or .toml path (env ZENCOMP_WORLD)")
+                        help="world name or .toml path (env ZENCOMP_WORLD; default "
+                             "%(default)s)")
     parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
-                        help=f"{seed_help} (env ZENCOMP_SEED)")
+                        help=f"{seed_help} (env ZENCOMP_SEED; default %(default)s)")
 
 
 def run_service(level: str, body: Callable[[StopFlag], None]) -> int:
-    """Set up logging and signals, run ``body``; bad configuration exits 2 with its message."""
+    """Set up logging and signals, run ``body``; a :class:`ConfigError` exits 2 with its text.
+
+    Any other exception is a bug: it propagates with its traceback (exit 1).
+    """
     configure_logging(level)
     stop = StopFlag().install()
     try:
         body(stop)
     except SessionAbortedError:
         log.info("stopped while waiting for the bus")
-    except (WorldError, ValueError) as exc:
+    except ConfigError as exc:
         log.error("%s", exc)
         return 2
     return 0
@@ -58,19 +81,75 @@ def configure_logging(level: str) -> None:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 
 
+@contextmanager
+def on_bus(service: str, args: argparse.Namespace, stop: StopFlag) -> Iterator[Bus]:
+    """A bus for ``args.robot`` with the service's liveliness token, closed on every path."""
+    with open_session(options_from_args(args), stop) as session:
+        bus = Bus(session, args.robot)
+        token = bus.declare_alive(service)
+        try:
+            yield bus
+        finally:
+            token.undeclare()
+
+
+@dataclass(frozen=True)
+class ServeReport:
+    """What a served node saw: messages in, dropped, malformed, and messages out."""
+
+    received: int
+    malformed: int
+    dropped: int
+    published: int
+
+
+def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
+    """Run ``node`` on the bus until ``stop`` is set or the node is done.
+
+    Messages waiting at once are fed in time order (ties in the node's input order).
+    """
+    with on_bus(node.name, args, stop) as bus:
+        wake = threading.Event()
+        inboxes = [(topic, bus.inbox(topic, latest=node.latest_only, wake=wake))
+                   for topic in node.inputs]
+        rank = {topic: i for i, topic in enumerate(node.inputs)}
+        log.info("%s on robot %s: takes %s", node.name, args.robot,
+                 ", ".join(t.leaf for t in node.inputs))
+        while not stop.is_set() and not node.done:
+            wake.wait(IDLE_WAIT_S)
+            wake.clear()
+            batch = [(topic, msg) for topic, inbox in inboxes for msg in inbox.drain()]
+            batch.sort(key=lambda tm: (tm[1].t, rank[tm[0]]))
+            for topic, msg in batch:
+                for out_topic, out_msg in node.receive(topic, msg):
+                    bus.publish(out_topic, out_msg)
+                if node.done:
+                    break
+        report = ServeReport(received=sum(i.received for _, i in inboxes),
+                             malformed=sum(i.malformed for _, i in inboxes),
+                             dropped=sum(i.overflowed for _, i in inboxes),
+                             published=bus.published)
+    log.info("%s stopping: %d messages in (%d malformed, %d dropped), %d out", node.name,
+             report.received, report.malformed, report.dropped, report.published)
+    if report.dropped:
+        log.warning("%s fell behind its inputs: %d messages were dropped unseen", node.name,
+                    report.dropped)
+    return report
+
+
 class Pacer:
     """Holds a loop to ``speed`` sim seconds per wall second (0 = no waiting)."""
 
     def __init__(self, speed: float, max_lag_s: float = 0.5) -> None:
         if speed < 0:
-            raise ValueError(f"speed must be >= 0, got {speed}")
+            raise ConfigError(f"speed must be >= 0, got {speed}")
         self.speed = speed
         self.max_lag_s = max_lag_s
         self._origin: tuple[float, float] | None = None  # (wall, sim) at the anchor
         self.resyncs = 0
 
     def wait(self, sim_t: float, stop: StopFlag) -> None:
-        """Sleep until wall time catches up with ``sim_t``; re-anchor if far behind."""
+        """Sleep until wall time catches up with ``sim_t``; re-anchor (and say so) if far behind."""
         if self.speed == 0:
             return
         now = time.monotonic()
@@ -81,7 +160,8 @@ class Pacer:
         due = wall0 + (sim_t - sim0) / self.speed
         if now - due > self.max_lag_s:
             self.resyncs += 1
-            log.warning("running %.2f s behind real time; re-anchoring pacing", now - due)
+            log.warning("running %.2f s behind real time at speed %g; re-anchoring pacing "
+                        "(%d times so far)", now - due, self.speed, self.resyncs)
             self._origin = (now, sim_t)
             return
         stop.wait(due - now)

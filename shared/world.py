@@ -1,28 +1,24 @@
-"""World model and its TOML loader: walls, boxes, patches, doors, rooms, start region.
+"""World model: walls, boxes, patches, doors, rooms and the start region.
 
-A world file is validated as it loads; every error names the file, the key and
-the fix. The simulator, the LiDAR and later the evaluators all read the same
-:class:`World`, so geometry is defined once.
+The simulator, the sensors and the evaluators all read the same :class:`World`, so
+geometry is defined once. Files are found and parsed by :mod:`shared.world_loader`.
 """
 
 from __future__ import annotations
 
-import difflib
 import math
-import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from shared.config import ConfigError
 from shared.geometry import Pose2D, points_polygon_distance, rectangle_corners
 
-REPO_WORLDS = Path(__file__).resolve().parent.parent / "worlds"
 OVERLAP_TOLERANCE_M = 1e-6
 
 
-class WorldError(ValueError):
+class WorldError(ConfigError):
     """A world file that cannot be used; the message says where and how to fix it."""
 
 
@@ -148,46 +144,3 @@ class World:
                 return Pose2D.from_xyt((xy[0], xy[1], yaw))
         raise WorldError(f"{self.name}: no start pose with {self.start.clearance_m} m "
                          f"clearance found in {max_tries} tries")
-
-
-def world_search_path() -> list[Path]:
-    """Folders searched for ``<name>.toml``: $ZENCOMP_WORLDS, ./worlds, the checkout's worlds/."""
-    dirs = [Path(p) for p in os.environ.get("ZENCOMP_WORLDS", "").split(os.pathsep) if p]
-    return [*dirs, Path.cwd() / "worlds", REPO_WORLDS]
-
-
-def available_worlds() -> list[str]:
-    names = {p.stem for d in world_search_path() if d.is_dir() for p in d.glob("*.toml")}
-    return sorted(names)
-
-
-def resolve_world(name_or_path: str | Path) -> Path:
-    """Path of a world given as a file path or a bare name such as ``box1``."""
-    path = Path(name_or_path)
-    if path.suffix == ".toml" or path.is_file():
-        if not path.is_file():
-            raise WorldError(f"world file {path} does not exist")
-        return path
-    for folder in world_search_path():
-        candidate = folder / f"{name_or_path}.toml"
-        if candidate.is_file():
-            return candidate
-    known = available_worlds()
-    hint = difflib.get_close_matches(str(name_or_path), known, n=1)
-    raise WorldError(f"no world named {name_or_path!r}"
-                     + (f"; did you mean {hint[0]!r}?" if hint else "")
-                     + f" (known: {', '.join(known) or 'none'}; "
-                       "set ZENCOMP_WORLDS to add a folder)")
-
-
-def load_world(name_or_path: str | Path) -> World:
-    """Load and validate a world by name or path."""
-    path = resolve_world(name_or_path)
-    try:
-        with path.open("rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise WorldError(f"{path}: not valid TOML ({exc})") from exc
-    from shared.world_schema import parse_world  # the schema imports this module
-
-    return parse_world(data, path)

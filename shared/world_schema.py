@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from shared.geometry import Pose2D, convex_overlap_depth, rectangle_corners
+from shared.robot import RobotConfig
 from shared.world import (
     OVERLAP_TOLERANCE_M,
     Box,
@@ -35,7 +36,8 @@ TABLE_KEYS = {
     "rooms": {"name": True, "center": True, "size_m": True, "yaw_rad": False},
     "start": {"region_min": True, "region_max": True, "pose": True, "clearance_m": False},
 }
-ROBOT_RADIUS_M = 0.32  # circumscribed radius of the OmniRobot footprint
+# the body reaches 0.349 m from the base frame; rounded up to the millimetre
+ROBOT_RADIUS_M = math.ceil(RobotConfig().circumscribed_radius_m * 1000) / 1000
 
 
 class _Ctx:

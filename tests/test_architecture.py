@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
+
+from services.registry import SENSORS
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("shared", "services")
@@ -12,9 +16,9 @@ PACKAGES = ("shared", "services")
 SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
           "services.tools", "services.launcher", "services.trials.mirror",
           "services.trials.commands", "services.trials.coordinator", "services.trials.runner",
-          "services.health"}
-# Modules that are the simulator or a sensor model and may drive PyBullet.
-PHYSICS = {"services.sim.scene", "services.sim.simulator", "services.lidar.model"}
+          "services.health", "services.shells"}
+# Modules that are the simulator, the scene builder or a sensor model and may drive PyBullet.
+PHYSICS = {"services.scene", "services.sim.simulator", "services.lidar.model"}
 
 
 def module_name(path: Path) -> str:
@@ -44,12 +48,12 @@ def is_shell(name: str) -> bool:
 
 
 def reaches(start: str, target: str, g: dict[str, set[str]]) -> list[str] | None:
-    """An import chain from ``start`` to the top-level package ``target``, if any."""
+    """An import chain from ``start`` to the package or module ``target``, if any."""
     stack, seen = [(start, [start])], {start}
     while stack:
         mod, chain = stack.pop()
         for imp in g.get(mod, ()):
-            if imp.split(".")[0] == target:
+            if imp == target or imp.startswith(target + "."):
                 return [*chain, imp]
             if imp in g and imp not in seen:
                 seen.add(imp)
@@ -79,15 +83,33 @@ def test_pybullet_only_in_simulator_and_sensor_models() -> None:
     assert not shared_offenders
 
 
+def test_no_sensor_reaches_the_simulator_package() -> None:
+    g = graph()
+    sensor_modules = [m for m in g for s in SENSORS.names() if m.startswith(f"services.{s}")]
+    assert sensor_modules
+    offenders = {m: chain for m in sensor_modules if (chain := reaches(m, "services.sim", g))}
+    assert not offenders, f"sensors reaching the simulator: {offenders}"
+
+
+def test_campaign_coordination_loads_no_physics_and_no_images() -> None:
+    code = ("import sys; import services.trials.coordinator, services.trials.leases; "
+            "print(sorted({'pybullet', 'cv2'} & set(sys.modules)))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == "[]"
+
+
 def test_keys_and_messages_are_defined_once() -> None:
-    """No service builds key strings or payload dicts by hand."""
+    """No module but the key table spells a key; none packs payloads by hand."""
     for pkg in PACKAGES:
         for path in (ROOT / pkg).rglob("*.py"):
             name = module_name(path)
-            if name in {"shared.keys", "shared.bus"}:
+            if name == "shared.keys":
                 continue
             text = path.read_text()
-            assert '"robot/' not in text and "'robot/" not in text, f"{name} spells a key"
+            for root in ("robot/", "zencomp/", "trials/"):
+                assert f'"{root}' not in text and f"'{root}" not in text, \
+                    f"{name} spells a {root} key"
             if name != "shared.messages":
                 assert "msgpack" not in imports_of(path), f"{name} packs msgpack itself"
 

@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from services.sim.base import BaseLimits, OmniBase, Twist
+from services.sim.base import BaseLimits, OmniBase
+from shared.robot import Twist
 
 DT = 1 / 240
 

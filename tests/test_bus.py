@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import logging
 import time
 
 import pytest
 
 from shared import keys
 from shared import messages as m
-from shared.bus import Bus, ZenohOptions, add_zenoh_args, open_session, options_from_args
+from shared.bus import (
+    Bus,
+    Inbox,
+    ZenohOptions,
+    add_zenoh_args,
+    open_session,
+    options_from_args,
+)
 from tests.conftest import free_port
 
 
@@ -55,8 +64,7 @@ def test_typed_publish_and_receive(pair) -> None:
     pub, sub = pair
     inbox = sub.inbox(keys.CMD_AUTO, latest=False)
     time.sleep(0.2)
-    sent = [m.VelocityCommand(t=i * 0.1, seq=pub.next_seq(keys.CMD_AUTO), vx=0.1 * i, vy=0.0,
-                              wz=0.0) for i in range(20)]
+    sent = [m.VelocityCommand(t=i * 0.1, vx=0.1 * i, vy=0.0, wz=0.0) for i in range(20)]
     for msg in sent:
         pub.publish(keys.CMD_AUTO, msg)
     got = []
@@ -65,10 +73,27 @@ def test_typed_publish_and_receive(pair) -> None:
         msg = inbox.recv(0.5)
         if msg:
             got.append(msg)
-    assert got == sent
-    assert [g.seq for g in got] == list(range(20))
+    # the bus numbers each key's messages itself
+    assert got == [dataclasses.replace(msg, seq=i) for i, msg in enumerate(sent)]
+    assert pub.published == 20
     with pytest.raises(TypeError, match="carries VelocityCommand"):
         pub.publish(keys.CMD_AUTO, m.Clock(t=0.0, speed=1.0))
+
+
+def test_an_inbox_that_falls_behind_says_so(pair, caplog) -> None:
+    pub, sub = pair
+    inbox = Inbox(sub.session, sub.key(keys.POSE), m.Pose, latest=False, capacity=5)
+    time.sleep(0.2)
+    for i in range(50):
+        pub.publish(keys.POSE, m.Pose(t=float(i), x=0, y=0, yaw=0, vx=0, vy=0, wz=0))
+    deadline = time.monotonic() + 5
+    while inbox.overflowed < 45 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    with caplog.at_level(logging.WARNING, logger="shared.bus"):
+        kept = [msg.t for msg in inbox.drain()]
+    assert kept == [45.0, 46.0, 47.0, 48.0, 49.0]  # the oldest were dropped
+    assert inbox.overflowed == 45
+    assert "falls behind; 45 samples dropped" in caplog.text
 
 
 def test_latest_inbox_keeps_only_the_newest(pair) -> None:

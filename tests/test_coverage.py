@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
 from services.coverage.render import render_map, write_png_atomic
 from shared.geometry import Pose2D
-from shared.world import load_world
+from shared.world_loader import load_world
 
 
 def run_path(ev: CoverageEvaluator, xy: list[tuple[float, float]], yaw: float = 0.0,

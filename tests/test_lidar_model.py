@@ -9,7 +9,7 @@ import pytest
 
 from services.lidar.model import LidarConfig, LidarModel
 from shared.geometry import Pose2D, points_polygon_distance
-from shared.world import load_world
+from shared.world_loader import load_world
 
 INTERIOR = (-5.0, 5.0, -2.5, 2.5)  # simple world, metres
 WALL_HEIGHT_M = 1.0

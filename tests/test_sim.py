@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from services.sim.base import Twist
 from services.sim.simulator import SimConfig, Simulator
 from shared.geometry import Pose2D, convex_overlap_depth
-from shared.world import load_world
+from shared.robot import Twist
+from shared.world_loader import load_world
 
 TICK_S = 1 / 60
 

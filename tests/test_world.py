@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from shared.seeding import stream
-from shared.world import WorldError, available_worlds, load_world
+from shared.world import WorldError
+from shared.world_loader import available_worlds, load_world
 
 ROOT = Path(__file__).resolve().parent.parent
 

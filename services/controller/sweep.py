@@ -10,12 +10,18 @@ positive counter-clockwise. So the original's "phi < 0, obstacle on the left" is
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from shared.config import check_numbers
+from shared import keys
+from shared import messages as m
+from shared.config import ConfigError, check_numbers
 from shared.lidar_filters import METRICS, azimuth, preprocess
+from shared.robot import Twist
+from shared.roles.controller import ControllerKind, Decision
+from shared.schedule import CONTROL_PERIOD_S
 
 STATES = ("SPIRAL", "TURN", "FORWARD", "FOLLOW_WALL")
 
@@ -69,10 +75,10 @@ class SweepParams:
         check_numbers(self, nonnegative=("spiral_w_step_radps", "turn_fast_prob",
                                          "spiral_v_step_mps"))
         if not 0.0 <= self.turn_fast_prob <= 1.0 or not 0.0 < self.spiral_w_decay <= 1.0:
-            raise ValueError("SweepParams: turn_fast_prob must be in [0, 1] and "
-                             "spiral_w_decay in (0, 1]")
+            raise ConfigError("SweepParams: turn_fast_prob must be in [0, 1] and "
+                              "spiral_w_decay in (0, 1]")
         if self.range_metric not in METRICS:
-            raise ValueError(f"SweepParams.range_metric must be one of {sorted(METRICS)}")
+            raise ConfigError(f"SweepParams.range_metric must be one of {sorted(METRICS)}")
 
 
 PAPER = SweepParams()
@@ -86,8 +92,8 @@ PRESETS = {"paper": PAPER, "final": FINAL}
 
 
 @dataclass(frozen=True)
-class Decision:
-    """The controller's output for one scan."""
+class SweepCommand:
+    """The FSM's output for one scan."""
 
     state: str
     vx: float
@@ -130,7 +136,7 @@ class SweepController:
         self.spiral_w_radps = self.params.spiral_w0_radps
         self.turn_rot_radps = self.params.turn_slow_radps
 
-    def step(self, points: np.ndarray) -> Decision:
+    def step(self, points: np.ndarray) -> SweepCommand:
         """Decide from one scan (``(N, 3)`` robot-frame points)."""
         p = self.params
         pts = preprocess(np.asarray(points, dtype=float), p.range_max_m, p.bin_rad,
@@ -143,7 +149,7 @@ class SweepController:
                    "FOLLOW_WALL": self._follow_wall}[self.state]
         state, vx, wz = handler(closest, front)
         self.state = state
-        return Decision(state, vx, 0.0, wz)
+        return SweepCommand(state, vx, 0.0, wz)
 
     def _spiral(self, closest: _Nearest, front: _Nearest) -> tuple[str, float, float]:
         p = self.params
@@ -196,3 +202,22 @@ class SweepController:
             return "FOLLOW_WALL", close.adv_mps, (-close.rot_radps if closest.left
                                                   else close.rot_radps)
         return "FORWARD", p.follow_fallback_adv_mps, 0.0
+
+
+class SweepPlugin:
+    """The FSM as a controller part: paced by ``lidar/scan``, reports its state."""
+
+    inputs = (keys.SCAN,)
+    period_s = CONTROL_PERIOD_S
+
+    def __init__(self, params: SweepParams, rng: np.random.Generator) -> None:
+        self.fsm = SweepController(params, rng)
+
+    def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
+        c = self.fsm.step(latest[keys.SCAN].points)
+        state = m.ControllerState(t=t, state=c.state, vx=c.vx, vy=c.vy, wz=c.wz)
+        return Decision(Twist(c.vx, c.vy, c.wz), ((keys.CONTROLLER_STATE, state),))
+
+
+SWEEP = ControllerKind("sweep", PRESETS, SweepPlugin, default_preset="paper",
+                       summary="the original reactive sweeping FSM (Chocachocha)")

@@ -19,9 +19,10 @@ import cv2
 import numpy as np
 
 from services.coverage.floor import FloorGrid, Reachability, reachability
-from services.sim.robot import RobotConfig
-from shared.config import check_numbers
+from shared.config import ConfigError, check_numbers, doc
 from shared.geometry import Pose2D
+from shared.robot import RobotConfig
+from shared.schedule import CONTROL_PERIOD_S, TRIAL_DURATION_S
 from shared.world import Room, World
 
 
@@ -29,20 +30,21 @@ from shared.world import Room, World
 class CoverageConfig:
     """Trial length and grid settings."""
 
-    duration_s: float = 180.0
-    tile_m: float = 0.5
-    tile_alignment: str = "original"
-    swept_cell_m: float = 0.05
-    headings: int = 16
-    sample_period_s: float = 0.1
-    timeline_period_s: float = 1.0
+    duration_s: float = doc(TRIAL_DURATION_S, "trial length in sim seconds")
+    tile_m: float = doc(0.5, "side of the original's coverage tiles")
+    tile_alignment: str = doc("original", "original (tiles shifted half a tile, as the "
+                                          "original's rint keys) or room")
+    swept_cell_m: float = doc(0.05, "cell of the swept-floor raster (at most 0.05 m)")
+    headings: int = doc(16, "robot headings tried when finding the reachable floor")
+    sample_period_s: float = doc(CONTROL_PERIOD_S, "pose sampling period (the original's 100 ms)")
+    timeline_period_s: float = doc(1.0, "period of the coverage-over-time samples")
 
     def __post_init__(self) -> None:
         check_numbers(self)
         if self.tile_alignment not in ("original", "room"):
-            raise ValueError("CoverageConfig.tile_alignment must be 'original' or 'room'")
+            raise ConfigError("CoverageConfig.tile_alignment must be 'original' or 'room'")
         if self.swept_cell_m > 0.05:
-            raise ValueError("CoverageConfig.swept_cell_m must be at most 0.05 m")
+            raise ConfigError("CoverageConfig.swept_cell_m must be at most 0.05 m")
 
 
 @dataclass(frozen=True)

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from services.sim.robot import RobotConfig
+from shared.config import ConfigError
 from shared.geometry import Pose2D, points_in_convex_polygon
+from shared.robot import RobotConfig
 from shared.world import World
 
 
@@ -107,7 +108,7 @@ def reachability(world: World, robot: RobotConfig, grid: FloorGrid, start: Pose2
     row, col = grid.cell_of(start.x, start.y)
     label = labels[row, col]
     if label == 0:
-        raise ValueError(f"start ({start.x:.2f}, {start.y:.2f}) is not a free robot pose")
+        raise ConfigError(f"start ({start.x:.2f}, {start.y:.2f}) is not a free robot pose")
     component = (labels == label).astype(np.uint8)
     floor = grid.zeros()
     for yaw, f in zip(yaws, free, strict=True):

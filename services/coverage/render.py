@@ -53,9 +53,13 @@ def render_map(ev: CoverageEvaluator, title: str) -> np.ndarray:
     return img
 
 
-def write_png_atomic(path: Path, img: np.ndarray) -> None:
-    """Encode and write a PNG atomically, so a crash never leaves half an image."""
+def encode_png(img: np.ndarray) -> bytes:
     ok, data = cv2.imencode(".png", img)
     if not ok:
-        raise OSError(f"could not encode {path}")
-    write_bytes_atomic(path, data.tobytes())
+        raise OSError("could not encode a PNG image")
+    return data.tobytes()
+
+
+def write_png_atomic(path: Path, img: np.ndarray) -> None:
+    """Encode and write a PNG atomically, so a crash never leaves half an image."""
+    write_bytes_atomic(path, encode_png(img))

@@ -14,8 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from services.sim.scene import build_mesh_scene
+from services.scene import build_mesh_scene
+from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
+from shared.schedule import CONTROL_PERIOD_S
 from shared.seeding import stream
 from shared.world import World
 
@@ -24,19 +26,19 @@ from shared.world import World
 class LidarConfig:
     """Sensor geometry, timing and noise; angles in radians, robot-frame mount."""
 
-    rate_hz: float = 10.0
-    layers: int = 3
-    horizontal_samples: int = 240
-    elevation_min_rad: float = -0.1
-    elevation_max_rad: float = 0.1
-    mount_x_m: float = 0.10
-    mount_z_m: float = 0.45
-    range_min_m: float = 0.1
-    range_max_m: float = 12.0
-    noise_sigma_m: float = 0.01
-    dropout_prob: float = 0.0
-    min_point_z_m: float = 0.05
-    threads: int = 1
+    rate_hz: float = doc(1.0 / CONTROL_PERIOD_S, "scans per sim second")
+    layers: int = doc(3, "vertical layers")
+    horizontal_samples: int = doc(240, "rays per layer over 360 degrees")
+    elevation_min_rad: float = doc(-0.1, "elevation of the lowest layer")
+    elevation_max_rad: float = doc(0.1, "elevation of the highest layer")
+    mount_x_m: float = doc(0.10, "sensor position ahead of the base frame")
+    mount_z_m: float = doc(0.45, "sensor height above the floor")
+    range_min_m: float = doc(0.1, "closest range reported")
+    range_max_m: float = doc(12.0, "farthest range reported")
+    noise_sigma_m: float = doc(0.01, "Gaussian range noise, 1 sigma")
+    dropout_prob: float = doc(0.0, "probability that a hit is lost")
+    min_point_z_m: float = doc(0.05, "points lower than this (floor returns) are dropped")
+    threads: int = doc(1, "ray-casting threads (0 = all cores)")
 
     def __post_init__(self) -> None:
         checks = [
@@ -57,7 +59,7 @@ class LidarConfig:
         ]
         for ok, problem in checks:
             if not ok:
-                raise ValueError(f"LidarConfig: {problem}")
+                raise ConfigError(f"LidarConfig: {problem}")
 
     @property
     def rays(self) -> int:

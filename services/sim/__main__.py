@@ -1,9 +1,9 @@
 """Simulator service: PyBullet physics of the OmniRobot in a world, over Zenoh.
 
-Subscribes: robot/<id>/cmd/teleop, robot/<id>/cmd/auto (VelocityCommand)
+Subscribes: robot/<id>/cmd/teleop, robot/<id>/cmd/auto (VelocityCommand, in order)
 Watches:    liveliness of the command publishers (zencomp/alive/<id>/controller, .../teleop):
             when one dies, its source is dropped at once instead of after the timeout
-Publishes:  robot/<id>/sim/clock, sim/pose, sim/contact, odom (every tick)
+Publishes:  robot/<id>/sim/clock, sim/pose, sim/contact, odom (at t = 0 and every tick)
 """
 
 from __future__ import annotations
@@ -15,15 +15,16 @@ from collections import deque
 
 import zenoh
 
-from services.sim.base import Twist
 from services.sim.simulator import SimConfig, Simulator
-from services.sim.wire import state_messages
+from services.sim.wire import CommandIntake, state_messages
 from shared import keys
-from shared.bus import Bus, Inbox, StopFlag, open_session, options_from_args
+from shared.bus import StopFlag
+from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
 from shared.seeding import stream
-from shared.service import Pacer, add_world_args, run_service, service_parser
-from shared.world import World, load_world
+from shared.service import Pacer, add_world_args, on_bus, run_service, service_parser
+from shared.world import World
+from shared.world_loader import load_world
 
 log = logging.getLogger("zencomp.sim")
 SOURCE_OF_SERVICE = {"controller": "auto", "teleop": "teleop", "joystick": "teleop"}
@@ -32,12 +33,12 @@ SOURCE_OF_SERVICE = {"controller": "auto", "teleop": "teleop", "joystick": "tele
 class DepartureWatch:
     """Queues the names of command publishers whose liveliness token went away."""
 
-    def __init__(self, session, robot: str) -> None:
+    def __init__(self, session: zenoh.Session, robot: str) -> None:
         self._gone: deque[str] = deque()
-        self._sub = session.liveliness().declare_subscriber(
-            f"zencomp/alive/{robot}/*", self._on_token)
+        self._sub = session.liveliness().declare_subscriber(keys.alive_key(robot, "*"),
+                                                            self._on_token)
 
-    def _on_token(self, sample) -> None:
+    def _on_token(self, sample: zenoh.Sample) -> None:
         if sample.kind == zenoh.SampleKind.DELETE:
             self._gone.append(str(sample.key_expr).rsplit("/", 1)[-1])
 
@@ -62,51 +63,46 @@ def start_pose(world: World, spec: str, seed: int) -> Pose2D:
     try:
         x, y, yaw = (float(v) for v in spec.split(","))
     except ValueError as exc:
-        raise ValueError(f"--start {spec!r}: use default, random or x,y,yaw") from exc
+        raise ConfigError(f"--start {spec!r}: use default, random or x,y,yaw") from exc
     return Pose2D.from_xyt((x, y, yaw))
 
 
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
-    """Open the session, build the simulation and tick it until stopped or done."""
+    """Join the bus, build the simulation and tick it until stopped or done."""
     world = load_world(args.world)
-    config = SimConfig(physics_hz=args.physics_hz, tick_hz=args.tick_hz)
+    config = config_from_flags(args, SimConfig)
     start = start_pose(world, args.start, args.seed)
-    with open_session(options_from_args(args), stop) as session:
-        bus = Bus(session, args.robot)
-        token = bus.declare_alive("sim")
-        # FIFO, not latest-only: garbage after a good command must not hide it
-        sources: list[tuple[str, Inbox]] = [
-            ("teleop", bus.inbox(keys.CMD_TELEOP, latest=False)),
-            ("auto", bus.inbox(keys.CMD_AUTO, latest=False))]
-        departures = DepartureWatch(session, args.robot)
-        with Simulator(world, config, seed=args.seed, start=start, gui=args.gui) as sim:
-            log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g", world.name,
-                     args.seed, start.x, start.y, start.yaw, args.speed)
-            pacer, stale = Pacer(args.speed), 0
-            while not stop.is_set():
-                for source in departures.sources_gone():
-                    log.warning("the %s command publisher left; braking", source)
-                    sim.forget_source(source)
-                for source, inbox in sources:
-                    for msg in inbox.drain():  # in order: the newest valid one wins
-                        if not sim.command(source, Twist(msg.vx, msg.vy, msg.wz), msg.t):
-                            stale += 1
-                state = sim.tick()
-                for topic, msg in state_messages(state, args.speed, bus.next_seq):
-                    bus.publish(topic, msg)
-                if args.duration and state.t >= args.duration - 1e-9:
-                    log.info("reached %.1f s of sim time", state.t)
-                    break
-                pacer.wait(state.t, stop)
-        dropped = sum(inbox.malformed for _, inbox in sources)
-        log.info("stopping at t=%.2f s; dropped %d malformed and %d stale commands",
-                 sim.t, dropped, stale)
+    with on_bus("sim", args, stop) as bus, \
+            Simulator(world, config, seed=args.seed, start=start, gui=args.gui) as sim:
+        intake = CommandIntake(sim)
+        inboxes = [(topic, bus.inbox(topic, latest=False)) for topic in intake.inputs]
+        departures = DepartureWatch(bus.session, args.robot)
+        log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g", world.name,
+                 args.seed, start.x, start.y, start.yaw, args.speed)
+        pacer, state = Pacer(args.speed), sim.observe()
+        while True:
+            for topic, msg in state_messages(state, args.speed):
+                bus.publish(topic, msg)
+            if stop.is_set() or (args.duration and state.t >= args.duration - 1e-9):
+                break
+            pacer.wait(state.t, stop)
+            for source in departures.sources_gone():
+                log.warning("the %s command publisher left; braking", source)
+                sim.forget_source(source)
+            for topic, inbox in inboxes:
+                for msg in inbox.drain():  # in order: the newest valid one wins
+                    intake.receive(topic, msg)
+            state = sim.tick()
         departures.close()
-        token.undeclare()
+        dropped = sum(inbox.malformed for _, inbox in inboxes)
+        log.info("stopping at t=%.2f s; dropped %d malformed and %d stale commands",
+                 sim.t, dropped, intake.stale)
+        if args.duration and state.t >= args.duration - 1e-9:
+            log.info("reached %.1f s of sim time", state.t)
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = service_parser("python -m services.sim", __doc__.splitlines()[0])
+    parser = service_parser("python -m services.sim", __doc__)
     env = os.environ
     add_world_args(parser, "seed for odometry noise and random starts")
     parser.add_argument("--start", default=env.get("ZENCOMP_START", "default"),
@@ -115,9 +111,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="sim seconds per wall second, 0 = as fast as possible")
     parser.add_argument("--duration", type=float, default=0.0,
                         help="stop after this many sim seconds (0 = run until stopped)")
-    parser.add_argument("--physics-hz", type=int, default=240, help="physics step rate")
-    parser.add_argument("--tick-hz", type=int, default=60, help="publish rate (sim time)")
     parser.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    add_config_flags(parser, SimConfig)
     args = parser.parse_args(argv)
     return run_service(args.log_level, lambda stop: run(args, stop))
 

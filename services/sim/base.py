@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 
 from shared.config import check_numbers
+from shared.robot import Twist
+from shared.schedule import CONTROL_PERIOD_S
 
 SOURCES = ("teleop", "auto")  # highest priority first
 
@@ -26,7 +28,7 @@ class BaseLimits:
     brake_linear_mps2: float = 8.0
     brake_angular_radps2: float = 24.0
     teleop_timeout_s: float = 0.5   # a person's joystick may pause briefly
-    auto_timeout_s: float = 0.25    # 2.5 periods of a 10 Hz controller
+    auto_timeout_s: float = 2.5 * CONTROL_PERIOD_S  # 0.25 s: two and a half periods
 
     def __post_init__(self) -> None:
         check_numbers(self)
@@ -40,18 +42,6 @@ class BaseLimits:
         """Longest time the watchdog brake takes from top speed to standstill."""
         return max(self.max_linear_mps / self.brake_linear_mps2,
                    self.max_angular_radps / self.brake_angular_radps2)
-
-
-@dataclass(frozen=True)
-class Twist:
-    """A planar velocity in the robot frame."""
-
-    vx: float = 0.0
-    vy: float = 0.0
-    wz: float = 0.0
-
-    def is_zero(self) -> bool:
-        return self.vx == 0.0 and self.vy == 0.0 and self.wz == 0.0
 
 
 @dataclass

@@ -12,11 +12,12 @@ from dataclasses import dataclass, field
 
 import pybullet as pb
 
-from services.sim.base import BaseLimits, OmniBase, Twist
+from services.scene import build_scene
+from services.sim.base import BaseLimits, OmniBase
 from services.sim.odometry import Odometry, OdometryNoise
-from services.sim.robot import RobotConfig
-from services.sim.scene import build_scene
+from shared.config import ConfigError, doc
 from shared.geometry import Pose2D, wrap_angle
+from shared.robot import RobotConfig, RobotState, Twist
 from shared.seeding import stream
 from shared.world import World
 
@@ -27,33 +28,20 @@ ROBOT_RGBA = (0.15, 0.35, 0.8, 1.0)
 class SimConfig:
     """Physics and publishing rates plus the robot, base and odometry models."""
 
-    physics_hz: int = 240
-    tick_hz: int = 60
+    physics_hz: int = doc(240, "physics steps per sim second")
+    tick_hz: int = doc(60, "state messages (clock, pose, odom) per sim second")
     robot: RobotConfig = field(default_factory=RobotConfig)
     limits: BaseLimits = field(default_factory=BaseLimits)
     odometry: OdometryNoise = field(default_factory=OdometryNoise)
 
     def __post_init__(self) -> None:
         if self.physics_hz <= 0 or self.tick_hz <= 0 or self.physics_hz % self.tick_hz:
-            raise ValueError(f"physics_hz ({self.physics_hz}) must be a positive multiple "
+            raise ConfigError(f"physics_hz ({self.physics_hz}) must be a positive multiple "
                              f"of tick_hz ({self.tick_hz})")
 
     @property
     def substeps(self) -> int:
         return self.physics_hz // self.tick_hz
-
-
-@dataclass(frozen=True)
-class RobotState:
-    """What one sim tick produced: truth, odometry and a contact that just began."""
-
-    t: float
-    pose: Pose2D
-    velocity: Twist
-    odom_pose: Pose2D
-    odom_velocity: Twist
-    contact_xy: tuple[float, float] | None
-    contacts: int
 
 
 class Simulator:

@@ -1,28 +1,60 @@
-"""The simulator's state as wire messages (pure: builds messages, publishes nothing)."""
+"""The simulator on the wire: its state as messages, and its command inputs as a node.
+
+Pure glue with no Zenoh: the sim service and the lock-step harness both use it, so
+the simulator publishes and obeys the same messages in both.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-from services.sim.simulator import RobotState
+from services.sim.simulator import Simulator
 from shared import keys
 from shared import messages as m
 from shared.keys import Topic
+from shared.robot import RobotState, Twist
+from shared.roles.node import Output
+
+SOURCE_OF_TOPIC = {keys.CMD_TELEOP: "teleop", keys.CMD_AUTO: "auto"}
 
 
-def state_messages(state: RobotState, speed: float, seq: Callable[[Topic], int]
-                   ) -> list[tuple[Topic, m.Message]]:
-    """Clock, ground truth, odometry and (when one began) a contact event."""
+def state_messages(state: RobotState, speed: float,
+                   wanted: Callable[[Topic], bool] = lambda _: True) -> list[Output]:
+    """Clock, ground truth, odometry and (when one began) a contact event; only ``wanted``."""
     t, p, v = state.t, state.pose, state.velocity
-    o, ov = state.odom_pose, state.odom_velocity
-    out: list[tuple[Topic, m.Message]] = [
-        (keys.CLOCK, m.Clock(t=t, seq=seq(keys.CLOCK), speed=speed)),
-        (keys.POSE, m.Pose(t=t, seq=seq(keys.POSE), x=p.x, y=p.y, yaw=p.yaw, vx=v.vx,
-                           vy=v.vy, wz=v.wz)),
-        (keys.ODOM, m.Odometry(t=t, seq=seq(keys.ODOM), x=o.x, y=o.y, yaw=o.yaw, vx=ov.vx,
-                               vy=ov.vy, wz=ov.wz)),
-    ]
-    if state.contact_xy is not None:
-        out.append((keys.CONTACT, m.Contact(t=t, seq=seq(keys.CONTACT), x=state.contact_xy[0],
-                                            y=state.contact_xy[1], count=state.contacts)))
+    out: list[Output] = []
+    if wanted(keys.CLOCK):
+        out.append((keys.CLOCK, m.Clock(t=t, speed=speed)))
+    if wanted(keys.POSE):
+        out.append((keys.POSE, m.Pose(t=t, x=p.x, y=p.y, yaw=p.yaw, vx=v.vx, vy=v.vy,
+                                      wz=v.wz)))
+    if wanted(keys.ODOM):
+        o, ov = state.odom_pose, state.odom_velocity
+        out.append((keys.ODOM, m.Odometry(t=t, x=o.x, y=o.y, yaw=o.yaw, vx=ov.vx, vy=ov.vy,
+                                          wz=ov.wz)))
+    if state.contact_xy is not None and wanted(keys.CONTACT):
+        out.append((keys.CONTACT, m.Contact(t=t, x=state.contact_xy[0], y=state.contact_xy[1],
+                                            count=state.contacts)))
     return out
+
+
+class CommandIntake:
+    """``cmd/teleop`` and ``cmd/auto`` into the simulator's base mux; counts stale ones."""
+
+    name = "sim"
+    inputs = (keys.CMD_TELEOP, keys.CMD_AUTO)
+    latest_only = False  # in order: garbage or a newer command must not hide a good one
+    done = False
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        self.stale = 0
+
+    def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
+        assert isinstance(msg, m.VelocityCommand)
+        if not self.sim.command(SOURCE_OF_TOPIC[topic], Twist(msg.vx, msg.vy, msg.wz), msg.t):
+            self.stale += 1
+        return []
+
+    def close(self) -> None:
+        """The simulator belongs to whoever built it."""

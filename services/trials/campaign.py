@@ -11,39 +11,17 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import sys
-import time
-from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import TextIO
 
-from services.trials.lockstep import TrialSpec, run_trial, trial_seed
-from services.trials.summary import write_summary
+from services.registry import TASKS
+from services.trials.lockstep import run_trial
+from services.trials.progress import Progress
+from services.trials.spec import CampaignSpec, TrialSpec
 from shared.results import JsonLines
 
 log = logging.getLogger("zencomp.campaign")
-
-
-@dataclass(frozen=True)
-class CampaignSpec:
-    """Which trials a campaign holds."""
-
-    worlds: tuple[str, ...]
-    presets: tuple[str, ...] = ("paper",)
-    trials: int = 10
-    seed: int = 1
-    duration_s: float = 180.0
-    task: str = "coverage"
-
-    def __post_init__(self) -> None:
-        if not self.worlds or not self.presets or self.trials < 1 or self.seed < 0:
-            raise ValueError("a campaign needs worlds, presets, trials >= 1 and seed >= 0")
-
-    def trial_specs(self) -> list[TrialSpec]:
-        """Every trial, in a fixed order: world, then preset, then index."""
-        return [TrialSpec(world=w, seed=trial_seed(self.seed, w, i), preset=p,
-                          duration_s=self.duration_s, task=self.task, index=i)
-                for w in self.worlds for p in self.presets for i in range(self.trials)]
 
 
 def _run_one(job: tuple[TrialSpec, str]) -> dict:
@@ -59,35 +37,6 @@ def run_jobs(jobs: list[tuple[TrialSpec, str]], workers: int) -> Iterator[dict]:
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(processes=workers, maxtasksperchild=20) as pool:
         yield from pool.imap_unordered(_run_one, jobs)
-
-
-class Progress:
-    """A one-line progress bar on a terminal stream."""
-
-    def __init__(self, total: int, done: int, stream: TextIO = sys.stderr,
-                 label: Callable[[], str] = lambda: "") -> None:
-        self.total, self.done, self.stream, self.label = total, done, stream, label
-        self.started = time.monotonic()
-        self.new = 0
-
-    def step(self) -> None:
-        self.done += 1
-        self.new += 1
-        self.draw()
-
-    def draw(self) -> None:
-        if not self.stream.isatty() and 0 < self.done < self.total and self.new == 0:
-            return
-        width = 30
-        filled = int(width * self.done / max(1, self.total))
-        rate = self.new / max(1e-9, time.monotonic() - self.started)
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        start, end = ("\r", "") if self.stream.isatty() else ("", "\n")
-        self.stream.write(f"{start}[{'#' * filled}{'.' * (width - filled)}] {self.done}/"
-                          f"{self.total} trials, eta {eta:5.0f} s {self.label()}{end}")
-        if self.done >= self.total and self.stream.isatty():
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def record_results(journal: JsonLines, results: Iterable[dict], seen: set[str],
@@ -119,5 +68,5 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int = 1,
         record_results(journal, run_jobs(jobs, workers), seen, progress)
         by_id = {r["trial_id"]: r for r in journal.records() if r["trial_id"] in wanted}
     results = [by_id[s.trial_id] for s in specs]
-    write_summary(results, out)
+    TASKS.get(spec.task).summary(results, out)
     return results

@@ -9,6 +9,7 @@ import os
 import sys
 from pathlib import Path
 
+from services.registry import CONTROLLERS, TASKS
 from shared.bus import (
     SessionAbortedError,
     StopFlag,
@@ -17,19 +18,18 @@ from shared.bus import (
     options_from_args,
 )
 
-TASKS = ("coverage",)
-PRESET_NAMES = ("paper", "final")  # validated against the controller's presets when run
-
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     env = os.environ
     trial = sub.add_parser("trial", help="run one deterministic lock-step trial",
                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    trial.add_argument("--task", choices=TASKS, default="coverage")
+    trial.add_argument("--task", choices=TASKS.names(), default="coverage")
     trial.add_argument("--world", default="box1")
     trial.add_argument("--seed", type=int, default=0)
-    trial.add_argument("--preset", choices=PRESET_NAMES, default="paper")
-    trial.add_argument("--duration", type=float, default=180.0, help="sim seconds")
+    trial.add_argument("--preset", default=None,
+                       help="the controller's parameter preset (default: its own)")
+    trial.add_argument("--duration", type=float, default=None,
+                       help="sim seconds (default: the task's, 180)")
     trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
     trial.add_argument("--publish", action="store_true",
                        help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
@@ -38,13 +38,15 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
     camp = sub.add_parser("campaign", help="run many randomized trials on worker processes",
                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    camp.add_argument("--task", choices=TASKS, default="coverage")
+    camp.add_argument("--task", choices=TASKS.names(), default="coverage")
     camp.add_argument("--worlds", default=env.get("ZENCOMP_WORLDS_LIST", "simple,box1,box2"))
-    camp.add_argument("--presets", "--preset", default="paper",
-                      help="comma-separated presets, e.g. paper,final")
+    camp.add_argument("--presets", "--preset", default=None,
+                      help="comma-separated presets, e.g. paper,final (default: the "
+                           "controller's own)")
     camp.add_argument("--trials", type=int, default=10, help="trials per world and preset")
     camp.add_argument("--seed", type=int, default=1, help="campaign seed")
-    camp.add_argument("--duration", type=float, default=180.0, help="sim seconds per trial")
+    camp.add_argument("--duration", type=float, default=None,
+                      help="sim seconds per trial (default: the task's, 180)")
     camp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     camp.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/campaign"))
     camp.add_argument("--distributed", action="store_true",
@@ -69,16 +71,25 @@ def _split(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
 
 
+def _defaults(args: argparse.Namespace) -> tuple[str, float]:
+    """The task's controller's default preset and the task's trial length."""
+    task = TASKS.get(args.task)
+    return CONTROLLERS.get(task.controller).default_preset, task.duration_s
+
+
 def run_trial_command(args: argparse.Namespace) -> int:
-    from services.trials.lockstep import TrialSpec, run_trial
+    from services.trials.lockstep import run_trial, trial_parts
+    from services.trials.spec import TrialSpec
     from shared.results import write_json_atomic
-    spec = TrialSpec(world=args.world, seed=args.seed, preset=args.preset,
-                     duration_s=args.duration, task=args.task)
+    preset, duration_s = _defaults(args)
+    spec = TrialSpec(world=args.world, seed=args.seed, preset=args.preset or preset,
+                     duration_s=args.duration or duration_s, task=args.task)
+    trial_parts(spec)  # a bad preset fails here, before any session opens
     out = Path(args.out) if args.out else None
     if args.publish:
         from services.trials.mirror import TrialMirror
         with open_session(options_from_args(args)) as session:
-            result = run_trial(spec, out, TrialMirror(session, args.campaign, spec.trial_id))
+            result = run_trial(spec, out, [TrialMirror(session, args.campaign, spec.trial_id)])
     else:
         result = run_trial(spec, out)
     if out is not None:
@@ -89,17 +100,19 @@ def run_trial_command(args: argparse.Namespace) -> int:
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
-    from services.trials.campaign import CampaignSpec, run_campaign
-    from services.trials.lockstep import TrialSpec
-    from shared.world import load_world
+    from services.trials.campaign import run_campaign
+    from services.trials.lockstep import trial_parts
+    from services.trials.spec import CampaignSpec
+    from shared.world_loader import load_world
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
-    spec = CampaignSpec(worlds=_split(args.worlds), presets=_split(args.presets),
-                        trials=args.trials, seed=args.seed, duration_s=args.duration,
-                        task=args.task)
+    preset, duration_s = _defaults(args)
+    spec = CampaignSpec(worlds=_split(args.worlds), presets=_split(args.presets or preset),
+                        trials=args.trials, seed=args.seed,
+                        duration_s=args.duration or duration_s, task=args.task)
     for world in spec.worlds:  # fail before any worker starts
         load_world(world)
-    for preset in spec.presets:
-        TrialSpec(world=spec.worlds[0], seed=0, preset=preset)
+    for trial in spec.trial_specs()[:: spec.trials]:  # one per world and preset
+        trial_parts(trial)
     out = Path(args.out)
     if args.distributed:
         results = _run_distributed(args, spec, out)
@@ -107,7 +120,8 @@ def run_campaign_command(args: argparse.Namespace) -> int:
             return 1
     else:
         results = run_campaign(spec, out, workers=args.workers)
-    print((out / "summary.md").read_text())
+    if (out / "summary.md").exists():
+        print((out / "summary.md").read_text())
     print(f"{len(results)} trials in {out / 'trials.jsonl'}")
     return 0
 
@@ -121,7 +135,8 @@ def _run_distributed(args: argparse.Namespace, spec, out: Path) -> list[dict] | 
             finished = coordinator.serve(stop)
     except SessionAbortedError:
         return None
-    results = coordinator.write_summary()
+    results = coordinator.results()
+    TASKS.get(spec.task).summary(results, out)
     return results if finished else None
 
 

@@ -18,9 +18,9 @@ from typing import TextIO
 
 import zenoh
 
-from services.trials.campaign import CampaignSpec, Progress
 from services.trials.leases import LeaseBook
-from services.trials.summary import write_summary
+from services.trials.progress import Progress
+from services.trials.spec import CampaignSpec
 from shared import messages as m
 from shared.bus import StopFlag
 from shared.keys import campaign_key
@@ -42,7 +42,7 @@ class Coordinator:
         done = {r["trial_id"] for r in self.journal.records()} & wanted
         self.book = LeaseBook(specs, done, lease_s)
         self.runners: set[str] = set()
-        self._events: deque[tuple[str, str]] = deque()
+        self._events: deque[tuple[bool, str]] = deque()  # (gone, runner)
         self._queries: deque[tuple[str, zenoh.Query]] = deque()
         self._lock = threading.Lock()
         self._wake = threading.Event()
@@ -53,7 +53,7 @@ class Coordinator:
     def _on_liveliness(self, sample: zenoh.Sample) -> None:
         runner = str(sample.key_expr).rsplit("/", 1)[-1]
         with self._lock:
-            self._events.append((str(sample.kind), runner))
+            self._events.append((sample.kind == zenoh.SampleKind.DELETE, runner))
         self._wake.set()
 
     def _queue(self, kind: str):
@@ -65,8 +65,8 @@ class Coordinator:
     def _drain_liveliness(self) -> None:
         with self._lock:
             events, self._events = list(self._events), deque()
-        for kind, runner in events:
-            if "DELETE" in kind:
+        for gone, runner in events:
+            if gone:
                 self.runners.discard(runner)
                 freed = self.book.release_runner(runner)
                 if freed:
@@ -155,8 +155,7 @@ class Coordinator:
             out.append(self._queries.popleft())
         return out
 
-    def write_summary(self) -> list[dict]:
+    def results(self) -> list[dict]:
+        """The recorded results in campaign order (the task writes the summary from them)."""
         by_id = {r["trial_id"]: r for r in JsonLines(self.out / "trials.jsonl").records()}
-        results = [by_id[s.trial_id] for s in self.spec.trial_specs() if s.trial_id in by_id]
-        write_summary(results, self.out)
-        return results
+        return [by_id[s.trial_id] for s in self.spec.trial_specs() if s.trial_id in by_id]

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from services.trials.lockstep import TrialSpec
+from services.trials.spec import TrialSpec
+from shared.config import ConfigError
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class LeaseBook:
 
     def __init__(self, specs: list[TrialSpec], done: set[str], lease_s: float) -> None:
         if lease_s <= 0:
-            raise ValueError(f"lease_s must be > 0, got {lease_s}")
+            raise ConfigError(f"lease_s must be > 0, got {lease_s}")
         self.lease_s = lease_s
         self.specs = {s.trial_id: s for s in specs}
         self.order = [s.trial_id for s in specs]

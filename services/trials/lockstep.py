@@ -1,121 +1,125 @@
-"""One coverage trial in lock-step in one process, composed of the services' own cores.
+"""One trial in lock-step in one process, built from a task's registered parts.
 
-Every 0.1 s of sim time: the LiDAR model casts a scan from the true pose, the
-sweep controller decides, and the simulator runs 0.1 s with that command while the
-evaluator follows the ground truth. Same spec, same result, bit for bit.
+The simulator ticks; each tick's messages are routed in-process to the nodes that
+take them, as the bus would deliver them: sensors sense at their period, the
+controller decides at its period and its command reaches the simulator before the
+next tick, the evaluator follows the ground truth. Sinks (such as the Zenoh mirror)
+see every message. Same spec, same result, bit for bit.
 """
 
 from __future__ import annotations
 
 import time
-import zlib
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from contextlib import ExitStack
+from dataclasses import asdict
 from pathlib import Path
 
-import numpy as np
-
-from services.controller.sweep import PRESETS, Decision, SweepController
-from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
-from services.coverage.render import render_map, write_png_atomic
-from services.lidar.model import LidarConfig, LidarModel
-from services.sim.base import Twist
-from services.sim.simulator import RobotState, SimConfig, Simulator
+from services.registry import CONTROLLERS, SENSORS, TASKS
+from services.sim.simulator import SimConfig, Simulator
+from services.sim.wire import CommandIntake, state_messages
+from services.trials.spec import TrialSpec
+from shared.keys import Topic
+from shared.messages import Message
+from shared.results import write_bytes_atomic
+from shared.roles.controller import Controller, ControllerKind, ControllerNode
+from shared.roles.evaluator import EvaluatorNode
+from shared.roles.node import Node
+from shared.roles.sensor import SensorNode
+from shared.roles.task import Task
+from shared.schedule import CONTROL_PERIOD_S
 from shared.seeding import stream
-from shared.world import load_world
+from shared.world_loader import load_world
 
-CONTROL_PERIOD_S = 0.1
-LIDAR = LidarConfig()  # the sensor every lock-step trial uses
-
-
-@dataclass(frozen=True)
-class TrialSpec:
-    """Everything that determines a trial's outcome."""
-
-    world: str
-    seed: int
-    preset: str = "paper"
-    duration_s: float = 180.0
-    task: str = "coverage"
-    index: int | None = None  # position in a campaign, for a readable id
-
-    def __post_init__(self) -> None:
-        if self.task != "coverage":
-            raise ValueError(f"unknown task {self.task!r}; available: coverage")
-        if self.preset not in PRESETS:
-            raise ValueError(f"unknown preset {self.preset!r}; use one of {sorted(PRESETS)}")
-        if self.duration_s <= 0 or self.seed < 0:
-            raise ValueError("duration_s must be > 0 and seed >= 0")
-
-    @property
-    def trial_id(self) -> str:
-        tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
-        return f"{self.task}-{self.world}-{self.preset}-{tail}"
+Sink = Callable[[Topic, Message], None]
+WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick")
 
 
-def trial_seed(campaign_seed: int, world: str, index: int) -> int:
-    """The seed of trial ``index`` in ``world`` of a campaign (independent of workers)."""
-    seq = np.random.SeedSequence(campaign_seed, spawn_key=(zlib.crc32(world.encode()), index))
-    return int(seq.generate_state(1)[0])
+class Router:
+    """Delivers each message to every node that takes its topic, then their outputs in turn."""
+
+    def __init__(self, nodes: Sequence[Node], sinks: Sequence[Sink] = ()) -> None:
+        self.takers: dict[Topic, list[Node]] = defaultdict(list)
+        for node in nodes:
+            for topic in node.inputs:
+                self.takers[topic].append(node)
+        self.sinks = tuple(sinks)
+        self.cost_s: dict[str, float] = defaultdict(float)
+
+    def wanted(self, topic: Topic) -> bool:
+        """Whether anyone would see a message on ``topic`` (else it need not be made)."""
+        return bool(self.sinks) or topic in self.takers
+
+    def publish(self, topic: Topic, msg: Message) -> None:
+        for sink in self.sinks:
+            sink(topic, msg)
+        for node in self.takers.get(topic, ()):
+            t0 = time.perf_counter()
+            outputs = node.receive(topic, msg)
+            self.cost_s[node.name] += time.perf_counter() - t0
+            for out_topic, out_msg in outputs:
+                self.publish(out_topic, out_msg)
 
 
-Observer = Callable[[RobotState, np.ndarray | None, Decision | None, CoverageEvaluator], None]
+def trial_parts(spec: TrialSpec) -> tuple[Task, ControllerKind]:
+    """The spec's task and controller; a :class:`ConfigError` if the preset is not one of it."""
+    task = TASKS.get(spec.task)
+    kind = CONTROLLERS.get(task.controller)
+    kind.preset(spec.preset)
+    return task, kind
 
 
-def run_trial(spec: TrialSpec, out_dir: Path | None = None,
-              observer: Observer | None = None) -> dict:
-    """Run the trial; returns the JSON-ready result (and writes the PNG map if asked)."""
+def run_trial(spec: TrialSpec, out_dir: Path | None = None, sinks: Sequence[Sink] = ()
+              ) -> dict:
+    """Run the trial with its task's default controller; the JSON-ready result."""
+    task, kind = trial_parts(spec)
+    return run_task(task, kind.make(spec.preset, stream(spec.seed, "controller")), spec,
+                    out_dir, sinks)
+
+
+def run_task(task: Task, controller: Controller, spec: TrialSpec,
+             out_dir: Path | None = None, sinks: Sequence[Sink] = ()) -> dict:
+    """Run ``task`` with ``controller``; writes artefacts to ``out_dir/maps`` if given."""
     wall0 = time.perf_counter()
     world = load_world(spec.world)
     start = world.sample_start(stream(spec.seed, "start"))
-    sim_config = SimConfig()
-    ticks_per_control = round(CONTROL_PERIOD_S * sim_config.tick_hz)
-    controller = SweepController(PRESETS[spec.preset], stream(spec.seed, "controller"))
-    evaluator = CoverageEvaluator(world, start, CoverageConfig(duration_s=spec.duration_s),
-                                  sim_config.robot)
-    timing = {"physics": 0.0, "raycast": 0.0, "controller": 0.0, "evaluator": 0.0}
-    clock = time.perf_counter
-    with Simulator(world, sim_config, seed=spec.seed, start=start) as sim, \
-            LidarModel(world, LIDAR, seed=spec.seed) as lidar:
+    evaluator = task.evaluator(world, spec.duration_s)
+    with ExitStack() as stack:
+        sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
+        nodes: list[Node] = [SensorNode(SENSORS.get(name).make(world, spec.seed))
+                             for name in task.sensors]
+        nodes += [ControllerNode(controller), EvaluatorNode(evaluator, task.service),
+                  CommandIntake(sim)]
+        for node in nodes:
+            stack.callback(node.close)
+        router = Router(nodes, sinks)
         state = sim.observe()
-        evaluator.update(state.t, state.pose)
-        while not evaluator.done:
-            t0 = clock()
-            points = lidar.scan(state.pose)
-            t1 = clock()
-            decision = controller.step(points)
-            t2 = clock()
-            sim.command("auto", Twist(decision.vx, decision.vy, decision.wz), state.t)
-            if observer:
-                observer(state, points, decision, evaluator)
-            for _ in range(ticks_per_control):
-                t3 = clock()
-                state = sim.tick()
-                t4 = clock()
-                evaluator.update(state.t, state.pose)
-                if state.contact_xy is not None and not evaluator.done:
-                    evaluator.add_contacts(1)
-                timing["physics"] += t4 - t3
-                timing["evaluator"] += clock() - t4
-                if observer:
-                    observer(state, None, None, evaluator)
-            timing["raycast"] += t1 - t0
-            timing["controller"] += t2 - t1
+        last_t = spec.duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends
+        while True:
+            t0 = time.perf_counter()
+            messages = state_messages(state, 0.0, router.wanted)
+            router.cost_s["sim"] += time.perf_counter() - t0
+            for topic, msg in messages:
+                router.publish(topic, msg)
+            if evaluator.done or state.t >= last_t:
+                break
+            t0 = time.perf_counter()
+            state = sim.tick()
+            router.cost_s["sim"] += time.perf_counter() - t0
     wall_s = time.perf_counter() - wall0
+    periods = max(1.0, round(state.t / CONTROL_PERIOD_S))
     result = {"trial_id": spec.trial_id, **asdict(spec),
               "start": [round(v, 6) for v in start.to_xyt()], **evaluator.result(),
-              "wall_s": round(wall_s, 3),
-              "real_time_factor": round(evaluator.elapsed_s / wall_s, 2),
-              "cost_ms_per_tick": {k: round(v * 1e3 / max(1, evaluator.elapsed_s * 10), 4)
-                                   for k, v in timing.items()}}
+              "wall_s": round(wall_s, 3), "real_time_factor": round(state.t / wall_s, 2),
+              "cost_ms_per_tick": {k: round(v * 1e3 / periods, 4)
+                                   for k, v in sorted(router.cost_s.items())}}
     if out_dir is not None:
-        title = f"{spec.trial_id}  tiles {result['tiles_pct']:.1f}%  swept " \
-                f"{result['swept_pct']:.1f}%"
-        write_png_atomic(out_dir / "maps" / f"{spec.trial_id}.png", render_map(evaluator, title))
+        for suffix, data in evaluator.artefacts(spec.trial_id).items():
+            write_bytes_atomic(out_dir / "maps" / f"{spec.trial_id}{suffix}", data)
     return result
 
 
 def deterministic_part(result: dict) -> dict:
     """The result without wall-clock fields: equal for equal specs, bit for bit."""
-    return {k: v for k, v in result.items()
-            if k not in ("wall_s", "real_time_factor", "cost_ms_per_tick")}
+    return {k: v for k, v in result.items() if k not in WALL_CLOCK_FIELDS}

@@ -16,10 +16,11 @@ from pathlib import Path
 
 import zenoh
 
-from services.trials.lockstep import TrialSpec, run_trial
+from services.trials.lockstep import run_trial
+from services.trials.spec import TrialSpec
 from shared import messages as m
 from shared.bus import StopFlag
-from shared.keys import campaign_key
+from shared.keys import campaign_key, runner_alive_key
 
 log = logging.getLogger("zencomp.runner")
 QUERY_TIMEOUT_S = 5.0
@@ -69,8 +70,7 @@ class Runner:
     def run(self, stop: StopFlag, exit_when_done: bool = True) -> int:
         token = self.session.liveliness().declare_token(
             campaign_key(self.campaign, f"runners/{self.runner_id}"))
-        health = self.session.liveliness().declare_token(
-            f"zencomp/alive/runners/{self.runner_id}")
+        health = self.session.liveliness().declare_token(runner_alive_key(self.runner_id))
         request = m.LeaseRequest(t=0.0, runner=self.runner_id).to_bytes()
         try:
             while not stop.is_set():

@@ -1,0 +1,83 @@
+"""The coverage task (the original Activity 1): sweep a room, scored from ground truth.
+
+Its evaluator, :class:`CoverageTrial`, wraps :class:`CoverageEvaluator` as an
+evaluator part: it starts the trial at the first pose it is fed, samples poses and
+counts contacts, publishes ``coverage/stats`` once per sim second, and draws the map.
+"""
+
+from __future__ import annotations
+
+from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
+from services.coverage.render import encode_png, render_map
+from services.trials.summary import write_summary
+from shared import keys
+from shared import messages as m
+from shared.geometry import Pose2D
+from shared.roles.node import Output
+from shared.roles.task import Task
+from shared.schedule import TOLERANCE_S
+from shared.world import World
+
+STATS_PERIOD_S = 1.0  # coverage/stats, in sim seconds
+
+
+class CoverageTrial:
+    """The coverage evaluator part: ``sim/pose`` and ``sim/contact`` in, stats out."""
+
+    inputs = (keys.POSE, keys.CONTACT)
+
+    def __init__(self, world: World, config: CoverageConfig) -> None:
+        self.world, self.config = world, config
+        self.ev: CoverageEvaluator | None = None
+        self._next_stats_t = 0.0
+        self._final_sent = False
+
+    @property
+    def done(self) -> bool:
+        return self.ev is not None and self.ev.done
+
+    def feed(self, topic: keys.Topic, msg: m.Message) -> list[Output]:
+        if isinstance(msg, m.Contact):
+            if self.ev is not None and not self.ev.done:
+                self.ev.add_contacts(1)
+            return []
+        if not isinstance(msg, m.Pose) or self._final_sent:
+            return []
+        pose = Pose2D(msg.x, msg.y, msg.yaw)
+        if self.ev is None:  # the trial starts at the first pose
+            self.ev = CoverageEvaluator(self.world, pose, self.config)
+            self._next_stats_t = msg.t
+        self.ev.update(msg.t, pose)
+        if msg.t < self._next_stats_t - TOLERANCE_S and not self.ev.done:
+            return []
+        self._next_stats_t += STATS_PERIOD_S
+        self._final_sent = self.ev.done
+        return [(keys.COVERAGE_STATS, self.stats(msg.t))]
+
+    def stats(self, t: float) -> m.CoverageStats:
+        ev = self.ev
+        assert ev is not None, "no pose received yet"
+        return m.CoverageStats(t=t, elapsed=ev.elapsed_s, remaining=ev.remaining_s,
+                               tiles_pct=ev.tiles_pct, swept_pct=ev.swept_pct,
+                               distance_m=ev.distance_m, contacts=ev.contacts)
+
+    def result(self) -> dict:
+        if self.ev is None:
+            return {"sim_duration_s": 0.0}
+        return self.ev.result()
+
+    def artefacts(self, title: str) -> dict[str, bytes]:
+        if self.ev is None:
+            return {}
+        ev = self.ev
+        return {".png": encode_png(render_map(
+            ev, f"{title}  tiles {ev.tiles_pct:.1f}%  swept {ev.swept_pct:.1f}%"))}
+
+
+def coverage_evaluator(world: World, duration_s: float) -> CoverageTrial:
+    return CoverageTrial(world, CoverageConfig(duration_s=duration_s))
+
+
+COVERAGE = Task(name="coverage", sensors=("lidar",), controller="sweep",
+                evaluator=coverage_evaluator, service="coverage", summary=write_summary,
+                description="sweep a room for 3 minutes; tiles visited and floor swept")

@@ -1,0 +1,116 @@
+"""The mains of the part services: a sensor, the controller, and a task's evaluator.
+
+Each builds its part from the registry and its flags, and hands it to
+:func:`shared.service.serve`; the per-service ``__main__`` modules only name the part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import time
+from pathlib import Path
+
+from services.registry import CONTROLLERS, SENSORS, TASKS
+from shared.bus import StopFlag
+from shared.config import add_config_flags, config_from_flags
+from shared.results import write_bytes_atomic, write_json_atomic
+from shared.roles.controller import ControllerNode
+from shared.roles.evaluator import EvaluatorNode
+from shared.roles.sensor import SensorNode
+from shared.seeding import stream
+from shared.service import add_world_args, run_service, serve, service_parser
+from shared.world_loader import load_world
+
+log = logging.getLogger("zencomp.shells")
+
+
+def sensor_main(name: str, doc: str, argv: list[str] | None = None) -> int:
+    """``python -m services.<sensor>``: the sensor's config as flags, served on the bus."""
+    kind = SENSORS.get(name)
+    parser = service_parser(f"python -m services.{name}", doc)
+    add_world_args(parser, "seed for the sensor's noise")
+    add_config_flags(parser, kind.config)
+    args = parser.parse_args(argv)
+
+    def body(stop: StopFlag) -> None:
+        node = SensorNode(kind.make(load_world(args.world), args.seed,
+                                    config_from_flags(args, kind.config)))
+        try:
+            serve(node, args, stop)
+        finally:
+            node.close()
+
+    return run_service(args.log_level, body)
+
+
+def controller_main(doc: str, argv: list[str] | None = None) -> int:
+    """``python -m services.controller``: a registered controller with a preset."""
+    env = os.environ
+    parser = service_parser("python -m services.controller", doc)
+    parser.add_argument("--behaviour", choices=CONTROLLERS.names(),
+                        default=env.get("ZENCOMP_BEHAVIOUR", CONTROLLERS.names()[0]),
+                        help="which controller (env ZENCOMP_BEHAVIOUR; default %(default)s)")
+    parser.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
+                        help="its parameter preset (env ZENCOMP_PRESET; default: the "
+                             "controller's own)")
+    parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
+                        help="seed for its random choices (env ZENCOMP_SEED)")
+    args = parser.parse_args(argv)
+
+    def body(stop: StopFlag) -> None:
+        kind = CONTROLLERS.get(args.behaviour)
+        preset = args.preset or kind.default_preset
+        node = ControllerNode(kind.make(preset, stream(args.seed, "controller")))
+        log.info("controller %s, preset %s, seed %d", kind.name, preset, args.seed)
+        try:
+            serve(node, args, stop)
+        finally:
+            node.close()
+
+    return run_service(args.log_level, body)
+
+
+def evaluator_main(task_name: str, doc: str, argv: list[str] | None = None) -> int:
+    """``python -m services.<evaluator>``: a task's evaluator live; writes its result at the end."""
+    env = os.environ
+    task = TASKS.get(task_name)
+    parser = service_parser(f"python -m services.{task.service}", doc)
+    add_world_args(parser, "unused; accepted for a uniform command line")
+    parser.add_argument("--duration", type=float,
+                        default=float(env.get("ZENCOMP_DURATION", str(task.duration_s))),
+                        help="trial length in sim seconds (env ZENCOMP_DURATION; default "
+                             "%(default)s)")
+    parser.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/live"),
+                        help="folder for the result files (env ZENCOMP_RESULTS)")
+    parser.add_argument("--name", default=task.service, help="file name of the result")
+    args = parser.parse_args(argv)
+
+    def body(stop: StopFlag) -> None:
+        evaluator = task.evaluator(load_world(args.world), args.duration)
+        node = EvaluatorNode(evaluator, task.service)
+        wall0 = time.monotonic()
+        report = serve(node, args, stop)
+        if node.first_pose is None:
+            log.info("no trial ran: no pose arrived")
+            return
+        p = node.first_pose
+        save(args, {"world": args.world, "robot": args.robot, "complete": evaluator.done,
+                    "start": [p.x, p.y, p.yaw], **evaluator.result(),
+                    "inputs_dropped": report.dropped,
+                    "wall_s": round(time.monotonic() - wall0, 3)},
+             evaluator.artefacts(args.world))
+
+    return run_service(args.log_level, body)
+
+
+def save(args: argparse.Namespace, result: dict, artefacts: dict[str, bytes]) -> None:
+    """The JSON result and the artefacts beside it, each written atomically."""
+    out = Path(args.out)
+    for suffix, data in artefacts.items():
+        write_bytes_atomic(out / f"{args.name}{suffix}", data)
+    write_json_atomic(out / f"{args.name}.json", result)
+    log.info("result -> %s: %s", out / f"{args.name}.json",
+             ", ".join(f"{k} {v}" for k, v in result.items()
+                       if isinstance(v, float) and k.endswith("_pct")))

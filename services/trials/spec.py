@@ -1,0 +1,71 @@
+"""What a trial and a campaign are: specs, ids and seeds (pure; no physics, no images).
+
+The campaign coordinator and its lease book work with these alone, so they load
+neither PyBullet nor OpenCV.
+"""
+
+from __future__ import annotations
+
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from services.registry import TASKS
+from shared.config import ConfigError
+from shared.schedule import TRIAL_DURATION_S
+
+
+@dataclass(frozen=True)
+class TrialSpec:
+    """Everything that determines a trial's outcome.
+
+    The preset is checked against the task's controller when the trial is built
+    (:func:`services.trials.lockstep.check_spec`), which needs the task loaded.
+    """
+
+    world: str
+    seed: int
+    preset: str = "paper"
+    duration_s: float = TRIAL_DURATION_S
+    task: str = "coverage"
+    index: int | None = None  # position in a campaign, for a readable id
+
+    def __post_init__(self) -> None:
+        TASKS.check(self.task)
+        if not self.duration_s > 0 or self.seed < 0:
+            raise ConfigError("duration_s must be > 0 and seed >= 0")
+
+    @property
+    def trial_id(self) -> str:
+        tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
+        return f"{self.task}-{self.world}-{self.preset}-{tail}"
+
+
+def trial_seed(campaign_seed: int, world: str, index: int) -> int:
+    """The seed of trial ``index`` in ``world`` of a campaign (independent of workers)."""
+    seq = np.random.SeedSequence(campaign_seed, spawn_key=(zlib.crc32(world.encode()), index))
+    return int(seq.generate_state(1)[0])
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """Which trials a campaign holds."""
+
+    worlds: tuple[str, ...]
+    presets: tuple[str, ...] = ("paper",)
+    trials: int = 10
+    seed: int = 1
+    duration_s: float = TRIAL_DURATION_S
+    task: str = "coverage"
+
+    def __post_init__(self) -> None:
+        if not self.worlds or not self.presets or self.trials < 1 or self.seed < 0:
+            raise ConfigError("a campaign needs worlds, presets, trials >= 1 and seed >= 0")
+        TASKS.check(self.task)
+
+    def trial_specs(self) -> list[TrialSpec]:
+        """Every trial, in a fixed order: world, then preset, then index."""
+        return [TrialSpec(world=w, seed=trial_seed(self.seed, w, i), preset=p,
+                          duration_s=self.duration_s, task=self.task, index=i)
+                for w in self.worlds for p in self.presets for i in range(self.trials)]

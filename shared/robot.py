@@ -1,0 +1,67 @@
+"""The OmniRobot: its body, the planar velocity it is commanded in, and what the sim reports.
+
+Pure data and geometry, shared by the simulator, the sensors, the evaluators and the
+world checks, so the body is defined once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from shared.config import check_numbers
+from shared.geometry import Pose2D, rectangle_corners
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """OmniRobot body (the original Shadow's collision box) and motor strength."""
+
+    length_m: float = 0.46
+    width_m: float = 0.44
+    height_m: float = 0.71
+    body_offset_x_m: float = 0.041  # the box's centre lies this far ahead of the base frame
+    ground_clearance_m: float = 0.02
+    mass_kg: float = 22.0
+    motor_force_n: float = 2000.0
+    motor_torque_nm: float = 500.0
+
+    def __post_init__(self) -> None:
+        check_numbers(self, nonnegative=(), unchecked=("body_offset_x_m",))
+
+    def footprint(self, pose: Pose2D) -> np.ndarray:
+        """World-frame corners ``(4, 2)`` of the body at ``pose``."""
+        center = pose.transform_points(np.array([[self.body_offset_x_m, 0.0]]))[0]
+        return rectangle_corners(tuple(center), (self.length_m, self.width_m), pose.yaw)
+
+    @property
+    def circumscribed_radius_m(self) -> float:
+        """Farthest point of the body from the base frame's origin (0.349 m by default)."""
+        return math.hypot(abs(self.body_offset_x_m) + self.length_m / 2, self.width_m / 2)
+
+
+@dataclass(frozen=True)
+class Twist:
+    """A planar velocity in the robot frame."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+
+    def is_zero(self) -> bool:
+        return self.vx == 0.0 and self.vy == 0.0 and self.wz == 0.0
+
+
+@dataclass(frozen=True)
+class RobotState:
+    """What one sim tick produced: truth, odometry and a contact that just began."""
+
+    t: float
+    pose: Pose2D
+    velocity: Twist
+    odom_pose: Pose2D
+    odom_velocity: Twist
+    contact_xy: tuple[float, float] | None
+    contacts: int

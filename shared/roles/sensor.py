@@ -1,0 +1,65 @@
+"""The sensor role: senses the simulated world from the true pose, once per period.
+
+A sensor is handed the ground-truth ``sim/pose`` message and returns one message
+(a LiDAR scan, a camera image), stamped with the pose's time. :class:`SensorNode`
+runs it at the first pose of each period, in a lock-step trial and live alike.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from shared import keys
+from shared import messages as m
+from shared.keys import Topic
+from shared.roles.node import Output
+from shared.schedule import PeriodSchedule
+
+
+class Sensor(Protocol):
+    """A sensor model: ``sense`` one message from the robot's true pose."""
+
+    name: str         # its service name, e.g. "lidar"
+    topic: Topic      # the topic its messages go to
+    period_s: float   # sim seconds between two messages
+
+    def sense(self, pose: m.Pose) -> m.Message:
+        """The message the sensor produces with the robot at ``pose`` (stamped ``pose.t``)."""
+        ...
+
+    def close(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class SensorKind:
+    """A registered sensor: its typed config (its service's flags) and how to build it."""
+
+    name: str
+    config: type
+    build: Callable[[Any, Any, int], Sensor]  # (world, config, seed) -> sensor
+
+    def make(self, world: Any, seed: int, config: Any = None) -> Sensor:
+        return self.build(world, config if config is not None else self.config(), seed)
+
+
+class SensorNode:
+    """Drives a :class:`Sensor` from ``sim/pose`` messages."""
+
+    inputs = (keys.POSE,)
+    latest_only = True
+    done = False
+
+    def __init__(self, sensor: Sensor) -> None:
+        self.sensor = sensor
+        self.name = sensor.name
+        self.schedule = PeriodSchedule(sensor.period_s)
+
+    def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
+        if not isinstance(msg, m.Pose) or not self.schedule.due(msg.t):
+            return []
+        return [(self.sensor.topic, self.sensor.sense(msg))]
+
+    def close(self) -> None:
+        self.sensor.close()

@@ -1,0 +1,34 @@
+"""The task role: which sensors, evaluator, default controller and summary make a trial.
+
+A task is data: names of registered parts and two factories. The lock-step harness
+builds a trial from it, ``zencomp up`` starts its services from it, and a campaign
+writes its summary with it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from shared.roles.evaluator import Evaluator
+from shared.schedule import TRIAL_DURATION_S
+from shared.world import World
+
+
+def no_summary(results: list[dict], out: Path) -> None:
+    """For tasks without a campaign summary: the journal alone holds the results."""
+
+
+@dataclass(frozen=True)
+class Task:
+    """One kind of trial."""
+
+    name: str
+    sensors: tuple[str, ...]                          # registered sensor names
+    controller: str                                   # the default registered controller
+    evaluator: Callable[[World, float], Evaluator]    # (world, duration_s) -> evaluator
+    service: str                                      # service that runs the evaluator live
+    summary: Callable[[list[dict], Path], None] = no_summary  # campaign tables and plots
+    duration_s: float = TRIAL_DURATION_S
+    description: str = ""
