@@ -16,8 +16,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from bench.report import emit  # noqa: E402
-from services.trials.campaign import CampaignSpec, run_campaign  # noqa: E402
-from services.trials.lockstep import TrialSpec, run_trial  # noqa: E402
+from services.trials.campaign import run_campaign  # noqa: E402
+from services.trials.lockstep import run_trial  # noqa: E402
+from services.trials.spec import CampaignSpec, TrialSpec  # noqa: E402
+from shared.schedule import TRIAL_DURATION_S  # noqa: E402
 
 
 def main() -> None:
@@ -35,7 +37,7 @@ def main() -> None:
             r = run_trial(TrialSpec(world=args.world, seed=seed, preset=preset))
             rows.append({k: r[k] for k in ("preset", "seed", "wall_s", "real_time_factor",
                                            "cost_ms_per_tick", "tiles_pct")})
-    results: dict = {"world": args.world, "sim_s": 180.0, "trials": rows,
+    results: dict = {"world": args.world, "sim_s": TRIAL_DURATION_S, "trials": rows,
                      "wall_s_max": max(r["wall_s"] for r in rows),
                      "real_time_factor_min": min(r["real_time_factor"] for r in rows)}
     if args.campaign:

@@ -12,6 +12,7 @@ from services.registry import CONTROLLERS, TASKS
 from shared.bus import SessionAbortedError, add_zenoh_args
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
+from shared.schedule import TRIAL_DURATION_S
 from shared.world_loader import available_worlds, resolve_world
 
 
@@ -41,7 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--behaviour", choices=CONTROLLERS.names(),
                     default=env.get("ZENCOMP_BEHAVIOUR"),
                     help="also run this controller and the task's evaluator; the run ends "
-                         "with the trial (--duration, default: the task's, 180 s)")
+                         f"with the trial (--duration, default {TRIAL_DURATION_S:g} s)")
     up.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
                     help="the controller's parameter preset (default: its own)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),

@@ -19,6 +19,7 @@ from typing import TextIO
 
 from services.registry import CONTROLLERS, TASKS
 from shared.config import ConfigError
+from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 
 log = logging.getLogger("zencomp.up")
 
@@ -42,8 +43,8 @@ class UpConfig:
     seed: int = 0
     speed: float = 1.0
     duration_s: float = 0.0
-    robot: str = "r0"
-    listen: str = "tcp/127.0.0.1:7447"
+    robot: str = DEFAULT_ROBOT_ID
+    listen: str = DEFAULT_ROUTER_ENDPOINT
     router: bool = True
     start: str = "default"
     task: str = "coverage"

@@ -34,6 +34,18 @@ class Registry:
                               + f" (known: {', '.join(self.names())})")
         return name
 
+    def add(self, name: str, obj: Any) -> None:
+        """Register an object made at run time (a plug-in, a test's part) under ``name``."""
+        if name in self._targets:
+            raise ConfigError(f"{self.kind} {name!r} is already registered")
+        self._targets[name] = f"<added at run time>:{name}"
+        self._loaded[name] = obj
+
+    def remove(self, name: str) -> None:
+        """Forget an entry added with :meth:`add`."""
+        self._targets.pop(self.check(name))
+        self._loaded.pop(name, None)
+
     def get(self, name: str) -> Any:
         """The registered object, imported on first use."""
         if name not in self._loaded:

@@ -30,9 +30,10 @@ def _f(unit: str, doc: str, default: Any = dataclasses.MISSING) -> Any:
 
 
 def _check_float(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise MessageError(f"field {name!r} must be a number, got {type(value).__name__}")
-    value = float(value)
+    if type(value) is not float:  # the common case costs one test
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise MessageError(f"field {name!r} must be a number, got {type(value).__name__}")
+        value = float(value)
     if not math.isfinite(value):
         raise MessageError(f"field {name!r} must be finite, got {value}")
     return value
@@ -81,17 +82,15 @@ class Message:
     seq: int = _f("", "per-publisher sequence number", 0)
     v: int = _f("", "schema version", SCHEMA_VERSION)
 
-    _kinds: ClassVar[dict[str, str]]
+    _checks: ClassVar[tuple[tuple[str, Any], ...]]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        cls._kinds = {}
+        cls._checks = ()
 
     def __post_init__(self) -> None:
-        kinds = self._field_kinds()
-        for f in dataclasses.fields(self):
-            check = _CHECKS[kinds[f.name]]
-            object.__setattr__(self, f.name, check(f.name, getattr(self, f.name)))
+        for name, check in self._checks or self._field_checks():
+            object.__setattr__(self, name, check(name, getattr(self, name)))
         if self.v != SCHEMA_VERSION:
             raise MessageError(f"{type(self).__name__}: schema version {self.v}, "
                                f"this build reads version {SCHEMA_VERSION}")
@@ -101,13 +100,20 @@ class Message:
         """Hook for cross-field checks in subclasses."""
 
     @classmethod
-    def _field_kinds(cls) -> dict[str, str]:
-        if not cls._kinds:
-            hints = typing.get_type_hints(cls)
-            for f in dataclasses.fields(cls):
-                hint = hints[f.name]
-                cls._kinds[f.name] = "np.ndarray" if hint is np.ndarray else hint.__name__
-        return cls._kinds
+    def _field_checks(cls) -> tuple[tuple[str, Any], ...]:
+        """(field, check) pairs from the type hints, worked out once per class."""
+        hints = typing.get_type_hints(cls)
+        cls._checks = tuple(
+            (f.name, _CHECKS["np.ndarray" if hints[f.name] is np.ndarray
+                             else hints[f.name].__name__])
+            for f in dataclasses.fields(cls))
+        return cls._checks
+
+    @classmethod
+    def field_kinds(cls) -> dict[str, str]:
+        """Field name -> wire kind (float, int, str, bytes or np.ndarray)."""
+        kind_of = {check: kind for kind, check in _CHECKS.items()}
+        return {name: kind_of[check] for name, check in (cls._checks or cls._field_checks())}
 
     def to_dict(self) -> dict[str, Any]:
         """Plain field map as sent on the wire (points as little-endian float32 bytes)."""

@@ -26,7 +26,7 @@ STRATEGIES = {"int": st.integers(min_value=0, max_value=2**63 - 1),
 
 
 def simple_message(cls: type[m.Message]) -> st.SearchStrategy:
-    kinds = cls._field_kinds()
+    kinds = cls.field_kinds()
     fields = {f.name: STRATEGIES[kinds[f.name]] for f in dataclasses.fields(cls) if f.name != "v"}
     return st.builds(cls, **fields)
 

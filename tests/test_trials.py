@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from services.trials.campaign import CampaignSpec, run_campaign
-from services.trials.lockstep import TrialSpec, deterministic_part, run_trial
+from services.trials.lockstep import deterministic_part, run_trial
+from services.trials.spec import TrialSpec
 from tests.conftest import ROOT
 
 SHORT_S = 20.0
@@ -92,3 +93,17 @@ def campaign_reference(out: Path) -> dict[str, dict]:
                         duration_s=10.0)
     results = run_campaign(spec, out, workers=1, stream=io.StringIO())
     return {r["trial_id"]: deterministic_part(json.loads(json.dumps(r))) for r in results}
+
+
+REFERENCE = ROOT / "tests" / "data" / "activity1-reference.jsonl"
+
+
+@pytest.mark.parametrize("line", REFERENCE.read_text().splitlines(),
+                         ids=lambda line: json.loads(line)["trial_id"])
+def test_activity1_trials_match_the_stored_results_bit_for_bit(line: str) -> None:
+    """Two full 180 s trials of the published Activity-1 campaign, stored as it ran them."""
+    stored = json.loads(line)
+    spec = TrialSpec(**{k: stored[k] for k in ("world", "seed", "preset", "duration_s",
+                                                "task", "index")})
+    fresh = json.loads(json.dumps(deterministic_part(run_trial(spec))))
+    assert json.dumps(fresh, sort_keys=True) == line

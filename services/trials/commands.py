@@ -17,6 +17,7 @@ from shared.bus import (
     open_session,
     options_from_args,
 )
+from shared.schedule import TRIAL_DURATION_S
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -29,7 +30,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--preset", default=None,
                        help="the controller's parameter preset (default: its own)")
     trial.add_argument("--duration", type=float, default=None,
-                       help="sim seconds (default: the task's, 180)")
+                       help=f"sim seconds (default: the task's, {TRIAL_DURATION_S:g})")
     trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
     trial.add_argument("--publish", action="store_true",
                        help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
@@ -46,7 +47,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp.add_argument("--trials", type=int, default=10, help="trials per world and preset")
     camp.add_argument("--seed", type=int, default=1, help="campaign seed")
     camp.add_argument("--duration", type=float, default=None,
-                      help="sim seconds per trial (default: the task's, 180)")
+                      help=f"sim seconds per trial (default: the task's, {TRIAL_DURATION_S:g})")
     camp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     camp.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/campaign"))
     camp.add_argument("--distributed", action="store_true",
