@@ -70,7 +70,7 @@ TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TEL
 
 CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",
                    "report": "queryable: TrialReport -> TrialAck",
-                   "runners/<runner>": "liveliness token of each live runner"}
+                   "runners/<runner>": "liveliness token: held by each live runner"}
 
 
 def campaign_key(campaign: str, leaf: str) -> str:
@@ -126,5 +126,14 @@ def key_table_markdown() -> str:
             left = (f"| {head} | {topic.message.__name__} | {topic.publisher} " if i == 0
                     else "| | | ")
             lines.append(f"{left}| `{name}` | {unit} | {doc} |")
-    lines.append("")
+    lines += ["", "## Presence, campaigns and mirrored trials", "",
+              "| key | kind | meaning |", "|---|---|---|",
+              f"| `{alive_key('<id>', '<service>')}` | liveliness token | held by each running "
+              "service (sim, lidar, controller, coverage, ...) |",
+              f"| `{runner_alive_key('<runner>')}` | liveliness token | held by each campaign "
+              "runner (health checks) |"]
+    lines += [f"| `{campaign_key('<name>', leaf)}` | {what.split(':')[0]} | "
+              f"{what.split(': ', 1)[-1]} |" for leaf, what in CAMPAIGN_LEAVES.items()]
+    lines += [f"| `{trial_prefix('<campaign>', '<trial>')}robot/<id>/...` | mirror | the "
+              "messages of a lock-step trial run with `zencomp trial --publish` |", ""]
     return "\n".join(lines)

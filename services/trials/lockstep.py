@@ -87,12 +87,13 @@ def run_task(task: Task, controller: Controller, spec: TrialSpec,
     evaluator = task.evaluator(world, spec.duration_s)
     with ExitStack() as stack:
         sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
-        nodes: list[Node] = [SensorNode(SENSORS.get(name).make(world, spec.seed))
-                             for name in task.sensors]
-        nodes += [ControllerNode(controller), EvaluatorNode(evaluator, task.service),
-                  CommandIntake(sim)]
-        for node in nodes:
-            stack.callback(node.close)
+        nodes: list[Node] = []
+        for name in task.sensors:
+            nodes.append(SensorNode(SENSORS.get(name).make(world, spec.seed)))
+            stack.callback(nodes[-1].close)
+        control = ControllerNode(controller)
+        stack.callback(control.close)
+        nodes += [control, EvaluatorNode(evaluator, task.service), CommandIntake(sim)]
         router = Router(nodes, sinks)
         state = sim.observe()
         last_t = spec.duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends

@@ -8,8 +8,8 @@ with the pacing message's time, and optional state messages.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
@@ -48,7 +48,7 @@ class ControllerKind:
 
     name: str
     presets: Mapping[str, Any]
-    build: Any  # Callable[[params, np.random.Generator], Controller]
+    build: Callable[[Any, np.random.Generator], Controller]  # (preset params, rng)
     default_preset: str
     summary: str = ""
 
@@ -63,22 +63,20 @@ class ControllerKind:
         return self.presets[name]
 
 
-@dataclass
 class ControllerNode:
     """Drives a :class:`Controller`: keeps the latest inputs, steps when paced."""
 
-    controller: Controller
-    name: str = "controller"
     latest_only = True
     done = False
-    latest: dict[Topic, m.Message] = field(default_factory=dict)
 
-    def __post_init__(self) -> None:
-        if not self.controller.inputs:
-            raise ConfigError(f"{type(self.controller).__name__}.inputs is empty; "
+    def __init__(self, controller: Controller, name: str = "controller") -> None:
+        if not controller.inputs:
+            raise ConfigError(f"{type(controller).__name__}.inputs is empty; "
                               "name at least the topic that paces it")
-        self.schedule = PeriodSchedule(self.controller.period_s)
-        pacing, *others = self.controller.inputs
+        self.controller, self.name = controller, name
+        self.schedule = PeriodSchedule(controller.period_s)
+        self.latest: dict[Topic, m.Message] = {}
+        pacing, *others = controller.inputs
         self.inputs = (*others, pacing)  # at equal times the other inputs arrive first
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:

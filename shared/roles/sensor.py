@@ -16,6 +16,7 @@ from shared import messages as m
 from shared.keys import Topic
 from shared.roles.node import Output
 from shared.schedule import PeriodSchedule
+from shared.world import World
 
 
 class Sensor(Protocol):
@@ -38,9 +39,10 @@ class SensorKind:
 
     name: str
     config: type
-    build: Callable[[Any, Any, int], Sensor]  # (world, config, seed) -> sensor
+    build: Callable[[World, Any, int], Sensor]  # (world, config, seed) -> sensor
 
-    def make(self, world: Any, seed: int, config: Any = None) -> Sensor:
+    def make(self, world: World, seed: int, config: Any = None) -> Sensor:
+        """The sensor in ``world`` with its noise seeded; ``config`` defaults to the config's."""
         return self.build(world, config if config is not None else self.config(), seed)
 
 
