@@ -74,8 +74,8 @@ class UpConfig:
         specs += [ServiceSpec(sensor, common) for sensor in task.sensors]
         if self.behaviour:  # an autonomous trial: it ends when the evaluator does
             preset = ("--preset", self.preset) if self.preset else ()
-            specs.append(ServiceSpec("controller", (*connect, "--behaviour", self.behaviour,
-                                                    *preset, "--seed", str(self.seed))))
+            specs.append(ServiceSpec("controller", (*common, "--behaviour", self.behaviour,
+                                                    *preset)))
             specs.append(ServiceSpec(task.service, (
                 *common, "--duration", str(self.duration_s or task.duration_s),
                 "--out", self.results)))

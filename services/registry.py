@@ -56,10 +56,18 @@ class Registry:
 
 TASKS = Registry("task", {
     "coverage": "services.coverage.task:COVERAGE",
+    "localise-static": "services.localiser.task:STATIC",
+    "localise-moving": "services.localiser.task:MOVING",
+    "localise-closed": "services.localiser.task:CLOSED",
 })
 SENSORS = Registry("sensor", {
     "lidar": "services.lidar.sensor:LIDAR",
 })
 CONTROLLERS = Registry("controller", {
     "sweep": "services.controller.sweep:SWEEP",
+    "idle": "services.controller.waypoints:IDLE",
+    "waypoints": "services.controller.waypoints:WAYPOINTS",
+})
+ESTIMATORS = Registry("estimator", {
+    "localiser": "services.localiser.node:LOCALISER",
 })

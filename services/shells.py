@@ -55,14 +55,14 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
                         help="its parameter preset (env ZENCOMP_PRESET; default: the "
                              "controller's own)")
-    parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),
-                        help="seed for its random choices (env ZENCOMP_SEED)")
+    add_world_args(parser, "seed for its random choices")
     args = parser.parse_args(argv)
 
     def body(stop: StopFlag) -> None:
         kind = CONTROLLERS.get(args.behaviour)
         preset = args.preset or kind.default_preset
-        node = ControllerNode(kind.make(preset, stream(args.seed, "controller")))
+        node = ControllerNode(kind.make(preset, stream(args.seed, "controller"),
+                                        load_world(args.world)))
         log.info("controller %s, preset %s, seed %d", kind.name, preset, args.seed)
         try:
             serve(node, args, stop)

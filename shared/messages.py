@@ -24,7 +24,7 @@ class MessageError(ValueError):
     """A payload or field value that does not form a valid message."""
 
 
-def _f(unit: str, doc: str, default: Any = dataclasses.MISSING) -> Any:
+def wire_field(unit: str, doc: str, default: Any = dataclasses.MISSING) -> Any:
     """A message field with its unit and a one-line description (for the key table)."""
     return field(default=default, metadata={"unit": unit, "doc": doc})
 
@@ -78,9 +78,9 @@ _CHECKS = {"float": _check_float, "int": _check_int, "str": _check_str, "bytes":
 class Message:
     """Base of every wire message: common header fields, validation and msgpack codec."""
 
-    t: float = _f("s", "sim time the data refers to")
-    seq: int = _f("", "per-publisher sequence number", 0)
-    v: int = _f("", "schema version", SCHEMA_VERSION)
+    t: float = wire_field("s", "sim time the data refers to")
+    seq: int = wire_field("", "per-publisher sequence number", 0)
+    v: int = wire_field("", "schema version", SCHEMA_VERSION)
 
     _checks: ClassVar[tuple[tuple[str, Any], ...]]
 
@@ -161,19 +161,19 @@ class Message:
 class Clock(Message):
     """Simulation clock tick."""
 
-    speed: float = _f("", "sim seconds per wall second; 0 = as fast as possible")
+    speed: float = wire_field("", "sim seconds per wall second; 0 = as fast as possible")
 
 
 @dataclass(frozen=True, kw_only=True)
 class Pose(Message):
     """Ground-truth pose in the world frame and velocity in the robot frame."""
 
-    x: float = _f("m", "position x, world frame")
-    y: float = _f("m", "position y, world frame")
-    yaw: float = _f("rad", "heading, counter-clockwise from world x, in [-pi, pi)")
-    vx: float = _f("m/s", "forward velocity, robot frame")
-    vy: float = _f("m/s", "leftward velocity, robot frame")
-    wz: float = _f("rad/s", "yaw rate, counter-clockwise")
+    x: float = wire_field("m", "position x, world frame")
+    y: float = wire_field("m", "position y, world frame")
+    yaw: float = wire_field("rad", "heading, counter-clockwise from world x, in [-pi, pi)")
+    vx: float = wire_field("m/s", "forward velocity, robot frame")
+    vy: float = wire_field("m/s", "leftward velocity, robot frame")
+    wz: float = wire_field("rad/s", "yaw rate, counter-clockwise")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -185,96 +185,88 @@ class Odometry(Pose):
 class Contact(Message):
     """The robot's body began touching a wall or obstacle."""
 
-    x: float = _f("m", "contact point x, world frame")
-    y: float = _f("m", "contact point y, world frame")
-    count: int = _f("", "contacts begun since the start")
+    x: float = wire_field("m", "contact point x, world frame")
+    y: float = wire_field("m", "contact point y, world frame")
+    count: int = wire_field("", "contacts begun since the start")
 
 
 @dataclass(frozen=True, kw_only=True)
 class VelocityCommand(Message):
     """Desired base velocity in the robot frame."""
 
-    vx: float = _f("m/s", "forward velocity")
-    vy: float = _f("m/s", "leftward velocity")
-    wz: float = _f("rad/s", "yaw rate, counter-clockwise")
+    vx: float = wire_field("m/s", "forward velocity")
+    vy: float = wire_field("m/s", "leftward velocity")
+    wz: float = wire_field("rad/s", "yaw rate, counter-clockwise")
 
 
 @dataclass(frozen=True, kw_only=True)
 class ControllerState(Message):
     """What an autonomous controller decided on its latest input."""
 
-    state: str = _f("", "behaviour state, e.g. SPIRAL, TURN, FORWARD, FOLLOW_WALL")
-    vx: float = _f("m/s", "commanded forward velocity")
-    vy: float = _f("m/s", "commanded leftward velocity")
-    wz: float = _f("rad/s", "commanded yaw rate")
+    state: str = wire_field("", "behaviour state, e.g. SPIRAL, TURN, FORWARD, FOLLOW_WALL")
+    vx: float = wire_field("m/s", "commanded forward velocity")
+    vy: float = wire_field("m/s", "commanded leftward velocity")
+    wz: float = wire_field("rad/s", "commanded yaw rate")
 
 
 @dataclass(frozen=True, kw_only=True)
 class CoverageStats(Message):
     """Progress of a coverage trial, from ground truth."""
 
-    elapsed: float = _f("s", "sim time since the trial started")
-    remaining: float = _f("s", "sim time left in the trial")
-    tiles_pct: float = _f("%", "0.5 m tiles visited by the robot centre, of all room tiles")
-    swept_pct: float = _f("%", "floor swept by the footprint, of the reachable free floor")
-    distance_m: float = _f("m", "distance travelled by the robot centre")
-    contacts: int = _f("", "contacts with walls or boxes so far")
-
-
-@dataclass(frozen=True, kw_only=True)
-class LeaseRequest(Message):
-    """A campaign runner asking the coordinator for work (query payload)."""
-
-    runner: str = _f("", "runner id, unique per process")
-
-
-@dataclass(frozen=True, kw_only=True)
-class TrialLease(Message):
-    """The coordinator's answer: a trial to run, or wait, or done."""
-
-    status: str = _f("", "trial, wait or done")
-    lease_id: str = _f("", "id of this lease; empty unless status is trial")
-    trial_json: str = _f("", "the trial spec as JSON; empty unless status is trial")
-    lease_s: float = _f("s", "wall time after which the trial is handed out again")
-
-
-@dataclass(frozen=True, kw_only=True)
-class TrialReport(Message):
-    """A runner's finished trial (query payload)."""
-
-    trial_id: str = _f("", "trial id")
-    lease_id: str = _f("", "the lease it ran under")
-    runner: str = _f("", "runner id")
-    result_json: str = _f("", "the trial result as JSON")
-    map_png: bytes = _f("", "the trial's PNG map")
-
-
-@dataclass(frozen=True, kw_only=True)
-class TrialAck(Message):
-    """The coordinator's receipt for a report: recorded, or why not."""
-
-    trial_id: str = _f("", "trial id")
-    accepted: int = _f("", "1 if this report was recorded, 0 if it was a duplicate or unknown")
-    reason: str = _f("", "why a report was not recorded")
+    elapsed: float = wire_field("s", "sim time since the trial started")
+    remaining: float = wire_field("s", "sim time left in the trial")
+    tiles_pct: float = wire_field("%", "0.5 m tiles visited by the robot centre, of all room tiles")
+    swept_pct: float = wire_field("%", "floor swept by the footprint, of the reachable free floor")
+    distance_m: float = wire_field("m", "distance travelled by the robot centre")
+    contacts: int = wire_field("", "contacts with walls or boxes so far")
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
-class LidarScan(Message):
+class ArrayMessage(Message):
+    """A message holding arrays: equal when its wire form is equal."""
+
+    def __eq__(self, other: object) -> bool:
+        return type(other) is type(self) and self.to_dict() == other.to_dict()
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LidarScan(ArrayMessage):
     """One 3D LiDAR sweep: hit points in the robot frame (z up from the floor)."""
 
-    n: int = _f("", "number of points")
-    points: np.ndarray = _f("m", "n*3 little-endian float32, x y z per point, robot frame")
-    layers: int = _f("", "number of vertical layers of the sensor")
-    range_max: float = _f("m", "maximum range of the sensor")
+    n: int = wire_field("", "number of points")
+    points: np.ndarray = wire_field("m", "n*3 little-endian float32, x y z per point, robot frame")
+    layers: int = wire_field("", "number of vertical layers of the sensor")
+    range_max: float = wire_field("m", "maximum range of the sensor")
 
     def _validate(self) -> None:
         if self.n != len(self.points):
             raise MessageError(f"LidarScan: n={self.n} but {len(self.points)} points given")
 
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, LidarScan):
-            return NotImplemented
-        mine, theirs = self.to_dict(), other.to_dict()
-        return mine == theirs
 
-    __hash__ = None  # type: ignore[assignment]
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LocaliserPose(ArrayMessage):
+    """The localiser's pose estimate for one scan (world frame), stamped with the scan's t."""
+
+    x: float = wire_field("m", "estimated position x, world frame")
+    y: float = wire_field("m", "estimated position y, world frame")
+    yaw: float = wire_field("rad", "estimated heading")
+    valid: int = wire_field("", "1 if a correction was accepted on this scan")
+    ambiguous: int = wire_field("", "1 if other poses explain the scan as well (room symmetry)")
+    alternatives: np.ndarray = wire_field("m, m, rad", "n*3 float32: x y yaw of the other poses")
+    matches: int = wire_field("", "corner pairs used")
+    max_match_error_m: float = wire_field("m", "largest matched-pair distance after the update")
+    residual_m: float = wire_field("m", "mean distance of the matched pairs after the update")
+    solve_ms: float = wire_field("ms", "time the localiser took for this scan (wall clock)")
+
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class LocaliserFeatures(ArrayMessage):
+    """What the localiser saw on one scan, robot frame, for viewers."""
+
+    lines: np.ndarray = wire_field("m", "2n*3 float32: the two endpoints (x y 0) of each wall line")
+    corners: np.ndarray = wire_field("m", "n*3 float32: detected corners (x y 0)")
+    model: np.ndarray = wire_field("m", "n*3 float32: the map's corners as the estimate sees them")
+    pairs: np.ndarray = wire_field("", "n*3 float32: (corner index, model index, distance m)")

@@ -80,7 +80,7 @@ class StopBeforeWall:
     inputs = (GAP,)
     period_s = 0.1
 
-    def __init__(self, params: float, rng: np.random.Generator) -> None:
+    def __init__(self, params: float, rng: np.random.Generator, world: World) -> None:
         self.stop_gap_m = params
 
     def step(self, t: float, latest: Mapping[Topic, m.Message]) -> Decision:
@@ -169,7 +169,8 @@ def test_toy_task_runs_live_through_serve(toy_registered, services) -> None:
     world = load_world("simple")
     evaluator = LastPose(world, 6.0)
     nodes = [SensorNode(SENSORS.get("toygap").make(world, 0)),
-             ControllerNode(CONTROLLERS.get("toy").make("one-metre", np.random.default_rng(0)))]
+             ControllerNode(CONTROLLERS.get("toy").make("one-metre", np.random.default_rng(0),
+                                                       world))]
     stop = StopFlag()
     threads = [threading.Thread(target=serve, args=(node, bus_args(endpoint), stop))
                for node in nodes]

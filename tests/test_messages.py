@@ -12,14 +12,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from shared import campaign_messages as cm
 from shared import keys
 from shared import messages as m
 
 FINITE = st.floats(allow_nan=False, allow_infinity=False, width=64)
 INTS = st.integers(min_value=0, max_value=2**63 - 1)
 SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand,
-                m.ControllerState, m.CoverageStats, m.LeaseRequest, m.TrialLease,
-                m.TrialReport, m.TrialAck]
+                m.ControllerState, m.CoverageStats, cm.LeaseRequest, cm.TrialLease,
+                cm.TrialReport, cm.TrialAck]
 STRATEGIES = {"int": st.integers(min_value=0, max_value=2**63 - 1),
               "float": st.floats(allow_nan=False, allow_infinity=False, width=64),
               "str": st.text(max_size=20), "bytes": st.binary(max_size=40)}

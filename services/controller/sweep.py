@@ -210,8 +210,9 @@ class SweepPlugin:
     inputs = (keys.SCAN,)
     period_s = CONTROL_PERIOD_S
 
-    def __init__(self, params: SweepParams, rng: np.random.Generator) -> None:
-        self.fsm = SweepController(params, rng)
+    def __init__(self, params: SweepParams, rng: np.random.Generator, world: object = None
+                 ) -> None:
+        self.fsm = SweepController(params, rng)  # reactive: it needs no map
 
     def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
         c = self.fsm.step(latest[keys.SCAN].points)

@@ -21,6 +21,7 @@ import zenoh
 from services.trials.leases import LeaseBook
 from services.trials.progress import Progress
 from services.trials.spec import CampaignSpec
+from shared import campaign_messages as cm
 from shared import messages as m
 from shared.bus import StopFlag
 from shared.keys import campaign_key
@@ -77,26 +78,26 @@ class Coordinator:
 
     def _answer_lease(self, query: zenoh.Query, key: str) -> None:
         try:
-            request = m.LeaseRequest.from_bytes(query.payload.to_bytes() if query.payload
+            request = cm.LeaseRequest.from_bytes(query.payload.to_bytes() if query.payload
                                                 else b"")
         except m.MessageError as exc:
             query.reply_err(str(exc).encode())
             return
         lease = self.book.grant(request.runner, time.monotonic())
         if lease is not None:
-            reply = m.TrialLease(t=0.0, status="trial", lease_id=lease.lease_id,
+            reply = cm.TrialLease(t=0.0, status="trial", lease_id=lease.lease_id,
                                  trial_json=json.dumps(lease.trial.__dict__),
                                  lease_s=self.book.lease_s)
             log.debug("lease %s -> %s", lease.lease_id, request.runner)
         else:
             status = "done" if self.book.finished else "wait"
-            reply = m.TrialLease(t=0.0, status=status, lease_id="", trial_json="",
+            reply = cm.TrialLease(t=0.0, status=status, lease_id="", trial_json="",
                                  lease_s=self.book.lease_s)
         query.reply(key, reply.to_bytes())
 
     def _answer_report(self, query: zenoh.Query, key: str) -> None:
         try:
-            report = m.TrialReport.from_bytes(query.payload.to_bytes() if query.payload
+            report = cm.TrialReport.from_bytes(query.payload.to_bytes() if query.payload
                                               else b"")
             result = json.loads(report.result_json)
         except (m.MessageError, ValueError) as exc:
@@ -112,7 +113,7 @@ class Coordinator:
             self.progress.step()
         else:
             log.info("report for %s from %s ignored: %s", report.trial_id, report.runner, reason)
-        query.reply(key, m.TrialAck(t=0.0, trial_id=report.trial_id, accepted=int(accepted),
+        query.reply(key, cm.TrialAck(t=0.0, trial_id=report.trial_id, accepted=int(accepted),
                                     reason=reason).to_bytes())
 
     def serve(self, stop: StopFlag) -> bool:

@@ -10,13 +10,13 @@ see every message. Same spec, same result, bit for bit.
 from __future__ import annotations
 
 import time
-from collections import defaultdict
+from collections import defaultdict, deque
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack
 from dataclasses import asdict
 from pathlib import Path
 
-from services.registry import CONTROLLERS, SENSORS, TASKS
+from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import CommandIntake, state_messages
 from services.trials.spec import TrialSpec
@@ -33,7 +33,7 @@ from shared.seeding import stream
 from shared.world_loader import load_world
 
 Sink = Callable[[Topic, Message], None]
-WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick")
+WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing")
 
 
 class Router:
@@ -52,44 +52,63 @@ class Router:
         return bool(self.sinks) or topic in self.takers
 
     def publish(self, topic: Topic, msg: Message) -> None:
-        for sink in self.sinks:
-            sink(topic, msg)
-        for node in self.takers.get(topic, ()):
-            t0 = time.perf_counter()
-            outputs = node.receive(topic, msg)
-            self.cost_s[node.name] += time.perf_counter() - t0
-            for out_topic, out_msg in outputs:
-                self.publish(out_topic, out_msg)
+        """Deliver ``msg``, then what it caused, in order: every node sees a message
+        before anything made in reply to it (as on the bus, where a reply comes later)."""
+        queue = deque([(topic, msg)])
+        while queue:
+            topic, msg = queue.popleft()
+            for sink in self.sinks:
+                sink(topic, msg)
+            for node in self.takers.get(topic, ()):
+                t0 = time.perf_counter()
+                queue.extend(node.receive(topic, msg))
+                self.cost_s[node.name] += time.perf_counter() - t0
 
 
-def trial_parts(spec: TrialSpec) -> tuple[Task, ControllerKind]:
-    """The spec's task and controller; a :class:`ConfigError` if the preset is not one of it."""
+def trial_parts(spec: TrialSpec) -> tuple[Task, ControllerKind, str]:
+    """The task, its controller and the controller's preset; checks the spec's preset.
+
+    The spec's preset selects the controller's parameters, or those of the estimator the
+    task names in ``preset_of`` (the localiser's); a :class:`ConfigError` if it has none.
+    """
     task = TASKS.get(spec.task)
     kind = CONTROLLERS.get(task.controller)
-    kind.preset(spec.preset)
-    return task, kind
+    if task.preset_of == "controller":
+        kind.preset(spec.preset)
+        return task, kind, spec.preset
+    ESTIMATORS.get(task.preset_of).preset(spec.preset)
+    return task, kind, task.controller_preset or kind.default_preset
 
 
 def run_trial(spec: TrialSpec, out_dir: Path | None = None, sinks: Sequence[Sink] = ()
               ) -> dict:
     """Run the trial with its task's default controller; the JSON-ready result."""
-    task, kind = trial_parts(spec)
-    return run_task(task, kind.make(spec.preset, stream(spec.seed, "controller")), spec,
-                    out_dir, sinks)
+    return run_task(TASKS.get(spec.task), spec, out_dir, sinks)
 
 
-def run_task(task: Task, controller: Controller, spec: TrialSpec,
-             out_dir: Path | None = None, sinks: Sequence[Sink] = ()) -> dict:
-    """Run ``task`` with ``controller``; writes artefacts to ``out_dir/maps`` if given."""
+def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
+             sinks: Sequence[Sink] = (), controller: Controller | None = None) -> dict:
+    """Run ``task`` (with its default controller unless one is given).
+
+    Writes artefacts to ``out_dir/maps`` if given.
+    """
     wall0 = time.perf_counter()
     world = load_world(spec.world)
     start = world.sample_start(stream(spec.seed, "start"))
+    if controller is None:
+        _, kind, preset = trial_parts(spec)
+        controller = kind.make(preset, stream(spec.seed, "controller"), world)
     evaluator = task.evaluator(world, spec.duration_s)
     with ExitStack() as stack:
         sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
         nodes: list[Node] = []
         for name in task.sensors:
             nodes.append(SensorNode(SENSORS.get(name).make(world, spec.seed)))
+            stack.callback(nodes[-1].close)
+        for name in task.estimators:
+            kind = ESTIMATORS.get(name)
+            preset = spec.preset if task.preset_of == name else kind.default_preset
+            nodes.append(kind.make(world, preset, stream(spec.seed, name), start))
             stack.callback(nodes[-1].close)
         control = ControllerNode(controller)
         stack.callback(control.close)

@@ -18,6 +18,7 @@ import zenoh
 
 from services.trials.lockstep import run_trial
 from services.trials.spec import TrialSpec
+from shared import campaign_messages as cm
 from shared import messages as m
 from shared.bus import StopFlag
 from shared.keys import campaign_key, runner_alive_key
@@ -52,15 +53,15 @@ class Runner:
         self.ran = 0
         self._tmp = Path(tempfile.mkdtemp(prefix="zencomp-runner-"))
 
-    def _report(self, lease: m.TrialLease, result: dict, stop: StopFlag) -> None:
+    def _report(self, lease: cm.TrialLease, result: dict, stop: StopFlag) -> None:
         png = self._tmp / "maps" / f"{result['trial_id']}.png"
-        report = m.TrialReport(t=0.0, trial_id=result["trial_id"], lease_id=lease.lease_id,
+        report = cm.TrialReport(t=0.0, trial_id=result["trial_id"], lease_id=lease.lease_id,
                                runner=self.runner_id, result_json=json.dumps(result),
                                map_png=png.read_bytes() if png.exists() else b"")
         png.unlink(missing_ok=True)
         key = campaign_key(self.campaign, "report")
         while not stop.is_set():  # until the coordinator has it (it may be restarting)
-            ack = _ask(self.session, key, report.to_bytes(), m.TrialAck)
+            ack = _ask(self.session, key, report.to_bytes(), cm.TrialAck)
             if ack is not None:
                 if not ack.accepted:
                     log.info("trial %s not recorded: %s", ack.trial_id, ack.reason)
@@ -71,11 +72,11 @@ class Runner:
         token = self.session.liveliness().declare_token(
             campaign_key(self.campaign, f"runners/{self.runner_id}"))
         health = self.session.liveliness().declare_token(runner_alive_key(self.runner_id))
-        request = m.LeaseRequest(t=0.0, runner=self.runner_id).to_bytes()
+        request = cm.LeaseRequest(t=0.0, runner=self.runner_id).to_bytes()
         try:
             while not stop.is_set():
                 lease = _ask(self.session, campaign_key(self.campaign, "lease"), request,
-                             m.TrialLease)
+                             cm.TrialLease)
                 if lease is None or lease.status == "wait":
                     stop.wait(0.25)
                     continue

@@ -21,6 +21,7 @@ from shared.keys import Topic
 from shared.robot import Twist
 from shared.roles.node import Output
 from shared.schedule import PeriodSchedule
+from shared.world import World
 
 
 @dataclass(frozen=True)
@@ -48,13 +49,13 @@ class ControllerKind:
 
     name: str
     presets: Mapping[str, Any]
-    build: Callable[[Any, np.random.Generator], Controller]  # (preset params, rng)
+    build: Callable[[Any, np.random.Generator, World], Controller]  # (params, rng, world)
     default_preset: str
     summary: str = ""
 
-    def make(self, preset: str, rng: np.random.Generator) -> Controller:
+    def make(self, preset: str, rng: np.random.Generator, world: World) -> Controller:
         """The controller with the named preset's parameters and its own random stream."""
-        return self.build(self.preset(preset), rng)
+        return self.build(self.preset(preset), rng, world)
 
     def preset(self, name: str) -> Any:
         if name not in self.presets:

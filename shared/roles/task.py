@@ -32,3 +32,6 @@ class Task:
     summary: Callable[[list[dict], Path], None] = no_summary  # campaign tables and plots
     duration_s: float = TRIAL_DURATION_S
     description: str = ""
+    estimators: tuple[str, ...] = ()                  # registered estimators (a localiser)
+    preset_of: str = "controller"                     # the part a trial's preset selects
+    controller_preset: str | None = None              # when the preset selects an estimator
