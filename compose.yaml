@@ -24,6 +24,8 @@ x-service: &service
     ZENCOMP_PRESET: ${ZENCOMP_PRESET:-paper}
     ZENCOMP_DURATION: ${ZENCOMP_DURATION:-180}
     ZENCOMP_CAMPAIGN: ${ZENCOMP_CAMPAIGN:-compose}
+    ZENCOMP_ESTIMATOR_PRESET: ${ZENCOMP_LOCALISER_PRESET:-robust}
+    ZENCOMP_INITIAL: ${ZENCOMP_INITIAL:-start}
     ZENCOMP_RESULTS: /results
   volumes:
     - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
@@ -68,6 +70,12 @@ services:
     depends_on: *after_router
     command: ["python", "-m", "services.controller"]
     environment: {<<: *env, ZENCOMP_SERVICE: controller}
+
+  localiser:
+    <<: *service
+    depends_on: *after_router
+    command: ["python", "-m", "services.localiser"]
+    environment: {<<: *env, ZENCOMP_SERVICE: localiser}
 
   coverage:
     <<: *service

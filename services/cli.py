@@ -45,6 +45,9 @@ def _parser() -> argparse.ArgumentParser:
                          f"with the trial (--duration, default {TRIAL_DURATION_S:g} s)")
     up.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
                     help="the controller's parameter preset (default: its own)")
+    up.add_argument("--localiser", action="store_true",
+                    help="also run the corner localiser (from the start pose; with --start "
+                         "random it searches for the pose)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
                     help="where the evaluator's result files go")
 
@@ -99,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
                           duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
                           router=not args.no_router, start=args.start, task=args.task,
+                          localiser=args.localiser,
                           behaviour=args.behaviour, preset=args.preset, results=args.results)
     except ConfigError as exc:
         print(f"zencomp up: {exc}", file=sys.stderr)

@@ -50,6 +50,7 @@ class UpConfig:
     task: str = "coverage"
     behaviour: str | None = None
     preset: str | None = None
+    localiser: bool = False
     results: str = "results/live"
     grace_s: float = 3.0
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
@@ -68,17 +69,23 @@ class UpConfig:
         if self.router:
             specs.append(ServiceSpec("router", ("--listen", self.listen)))
         sim_duration = 0.0 if self.behaviour else self.duration_s
-        specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed), "--start",
-                                         self.start, "--duration", str(sim_duration))))
+        specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed),
+                                         f"--start={self.start}", "--duration",
+                                         str(sim_duration))))
         task = TASKS.get(self.task)
         specs += [ServiceSpec(sensor, common) for sensor in task.sensors]
+        estimators = set(task.estimators if self.behaviour else ())
+        estimators |= {"localiser"} if self.localiser else set()
+        initial = {"default": "start", "random": "unknown"}.get(self.start, self.start)
+        specs += [ServiceSpec(name, (*common, f"--initial={initial}"))
+                  for name in sorted(estimators)]
         if self.behaviour:  # an autonomous trial: it ends when the evaluator does
             preset = ("--preset", self.preset) if self.preset else ()
             specs.append(ServiceSpec("controller", (*common, "--behaviour", self.behaviour,
                                                     *preset)))
             specs.append(ServiceSpec(task.service, (
-                *common, "--duration", str(self.duration_s or task.duration_s),
-                "--out", self.results)))
+                *common, "--task", task.name,
+                "--duration", str(self.duration_s or task.duration_s), "--out", self.results)))
         return [ServiceSpec(s.name, s.args + self.extra.get(s.name, ())) for s in specs]
 
 

@@ -12,15 +12,17 @@ import os
 import time
 from pathlib import Path
 
-from services.registry import CONTROLLERS, SENSORS, TASKS
+from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from shared.bus import StopFlag
-from shared.config import add_config_flags, config_from_flags
+from shared.config import ConfigError, add_config_flags, config_from_flags
+from shared.geometry import Pose2D
 from shared.results import write_bytes_atomic, write_json_atomic
 from shared.roles.controller import ControllerNode
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.sensor import SensorNode
 from shared.seeding import stream
 from shared.service import add_world_args, run_service, serve, service_parser
+from shared.world import World
 from shared.world_loader import load_world
 
 log = logging.getLogger("zencomp.shells")
@@ -72,11 +74,54 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     return run_service(args.log_level, body)
 
 
-def evaluator_main(task_name: str, doc: str, argv: list[str] | None = None) -> int:
-    """``python -m services.<evaluator>``: a task's evaluator live; writes its result at the end."""
+def initial_pose(world: World, spec: str) -> Pose2D | None:
+    """``start`` (the world's start pose), ``unknown`` (None: search) or ``x,y,yaw``."""
+    if spec == "start":
+        return world.start.pose
+    if spec == "unknown":
+        return None
+    try:
+        return Pose2D.from_xyt(tuple(float(v) for v in spec.split(",")))
+    except ValueError as exc:
+        raise ConfigError(f"--initial {spec!r}: use start, unknown or x,y,yaw") from exc
+
+
+def estimator_main(name: str, doc: str, argv: list[str] | None = None) -> int:
+    """``python -m services.<estimator>``: a registered estimator with a preset, live."""
     env = os.environ
-    task = TASKS.get(task_name)
-    parser = service_parser(f"python -m services.{task.service}", doc)
+    kind = ESTIMATORS.get(name)
+    parser = service_parser(f"python -m services.{name}", doc)
+    add_world_args(parser, "seed for its random sampling")
+    parser.add_argument("--preset", default=env.get("ZENCOMP_ESTIMATOR_PRESET",
+                                                    kind.default_preset),
+                        help=f"parameter preset: {', '.join(kind.presets)} "
+                             "(env ZENCOMP_ESTIMATOR_PRESET; default %(default)s)")
+    parser.add_argument("--initial", default=env.get("ZENCOMP_INITIAL", "start"),
+                        help="initial estimate: start (the world's start pose), unknown "
+                             "(search) or x,y,yaw (env ZENCOMP_INITIAL; default %(default)s)")
+    args = parser.parse_args(argv)
+
+    def body(stop: StopFlag) -> None:
+        world = load_world(args.world)
+        node = kind.live(world, args.preset, stream(args.seed, name),
+                         initial_pose(world, args.initial))
+        log.info("%s: preset %s, initial %s", name, args.preset, args.initial)
+        serve(node, args, stop)
+
+    return run_service(args.log_level, body)
+
+
+def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int:
+    """``python -m services.<service>``: the evaluator of a task it serves, live.
+
+    Writes the result and artefacts when the trial ends or the service is stopped.
+    """
+    env = os.environ
+    tasks = [name for name in TASKS.names() if TASKS.get(name).service == service]
+    parser = service_parser(f"python -m services.{service}", doc)
+    parser.add_argument("--task", choices=tasks, default=env.get("ZENCOMP_TASK", tasks[0]),
+                        help="which task's trial (env ZENCOMP_TASK; default %(default)s)")
+    task = TASKS.get(parser.parse_known_args(argv)[0].task)
     add_world_args(parser, "unused; accepted for a uniform command line")
     parser.add_argument("--duration", type=float,
                         default=float(env.get("ZENCOMP_DURATION", str(task.duration_s))),
@@ -84,12 +129,12 @@ def evaluator_main(task_name: str, doc: str, argv: list[str] | None = None) -> i
                              "%(default)s)")
     parser.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/live"),
                         help="folder for the result files (env ZENCOMP_RESULTS)")
-    parser.add_argument("--name", default=task.service, help="file name of the result")
+    parser.add_argument("--name", default=service, help="file name of the result")
     args = parser.parse_args(argv)
 
     def body(stop: StopFlag) -> None:
         evaluator = task.evaluator(load_world(args.world), args.duration)
-        node = EvaluatorNode(evaluator, task.service)
+        node = EvaluatorNode(evaluator, service)
         wall0 = time.monotonic()
         report = serve(node, args, stop)
         if node.first_pose is None:

@@ -72,7 +72,7 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
         stack.run("up", "-d")
         with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
             listen = Listener(session)
-            for leaf in ("lidar/scan", "sim/pose", "coverage/stats"):
+            for leaf in ("lidar/scan", "sim/pose", "coverage/stats", "localiser/pose"):
                 listen.wait(leaf, 90)
             deadline = time.monotonic() + 30
             while not moving(listen.of("sim/pose")[-1][1]) and time.monotonic() < deadline:

@@ -42,6 +42,7 @@ class LocaliserConfig:
     min_matches: int = 2
     max_match_error_m: float = math.inf  # a solve whose worst pair is farther is refused
     use_odometry: bool = False
+    align_heading: bool = False          # turn the estimate so the walls lie along the room
     range_max_m: float = 12.0
     bin_rad: float = 0.01
     isolation_radius_m: float = 0.2
@@ -61,7 +62,8 @@ class LocaliserConfig:
 SEED = LocaliserConfig()
 ROBUST = replace(SEED, lines=LineConfig(min_points=20, refits=2),
                  corners=CornerConfig(nms_radius_m=0.3), gate_m=2.0, use_consensus=True,
-                 solver="rigid", normal_equations=False, iterations=2, use_odometry=True)
+                 solver="rigid", normal_equations=False, iterations=2, use_odometry=True,
+                 align_heading=True)
 PRESETS = {"seed": SEED, "robust": ROBUST}
 
 
@@ -100,6 +102,22 @@ def symmetric_poses(pose: Pose2D, rooms: tuple[Room, ...]) -> tuple[Pose2D, ...]
     turns = (math.pi / 2, math.pi, -math.pi / 2) if square else (math.pi,)
     c = Pose2D(*room.center, 0.0)
     return tuple(c.compose(Pose2D(0, 0, a)).compose(c.inverse()).compose(pose) for a in turns)
+
+
+def aligned_heading(pose: Pose2D, lines: tuple[Segment, ...], rooms: tuple[Room, ...]
+                    ) -> Pose2D:
+    """``pose`` turned so the measured lines best run along the room's axes.
+
+    A wall's direction is known up to quarter turns, so the heading error is fixed
+    modulo 90 degrees: a support-weighted circular mean of four times each line's
+    misalignment. Right whenever the estimate's heading is within 45 degrees.
+    """
+    room = min(rooms, key=lambda r: math.dist(r.center, (pose.x, pose.y)))
+    angles = np.array([math.atan2(s.direction[1], s.direction[0]) for s in lines])
+    weights = np.array([s.inliers for s in lines], dtype=float)
+    off = 4.0 * (pose.yaw + angles - room.yaw_rad)
+    error = math.atan2(float(weights @ np.sin(off)), float(weights @ np.cos(off))) / 4.0
+    return Pose2D(pose.x, pose.y, wrap_angle(pose.yaw - error))
 
 
 class Localiser:
@@ -145,6 +163,8 @@ class Localiser:
             if not found:
                 return Estimate(None, False, features=Features(lines, corners))
             self.pose, self.ambiguous = found[0], len(found) > 1
+        if cfg.align_heading and lines:
+            self.pose = aligned_heading(self.pose, lines, self.rooms)
         valid, model = False, np.zeros((0, 2))
         rows = cols = np.zeros(0, int)
         for _ in range(cfg.iterations):

@@ -89,4 +89,10 @@ def build(world: World, config: LocaliserConfig, rng: np.random.Generator,
     return LocaliserNode(Localiser(world.rooms, config, rng, initial))
 
 
-LOCALISER = EstimatorKind("localiser", PRESETS, build, default_preset="robust")
+def build_live(world: World, config: LocaliserConfig, rng: np.random.Generator,
+               initial: Pose2D | None) -> LocaliserNode:
+    return LocaliserNode(Localiser(world.rooms, config, rng, initial))
+
+
+LOCALISER = EstimatorKind("localiser", PRESETS, build, default_preset="robust",
+                          build_live=build_live)

@@ -47,7 +47,7 @@ def render_trajectories(world: World, track: list[tuple[float, ...]],
 
 COLUMNS = [
     ("trials", "trials"), ("valid_rate", "valid rate"),
-    ("converged_0.5m_s", "t < 0.5 m (s)"), ("converged_0.05m_s", "t < 5 cm (s)"),
+    ("converged_50cm_s", "t < 0.5 m (s)"), ("converged_5cm_s", "t < 5 cm (s)"),
     ("converged_pos_err_m.mean", "err mean (cm)"), ("converged_pos_err_m.p95", "err p95 (cm)"),
     ("converged_pos_err_m.max", "err max (cm)"),
     ("converged_yaw_err_deg.mean", "yaw mean (°)"),
@@ -79,10 +79,12 @@ def summarize(results: list[dict]) -> list[dict]:
         for path, _ in COLUMNS[1:]:
             values = np.array([_get(r, path) for r in rs])
             ok = values[np.isfinite(values)]
-            agg = ok.max() if path.endswith(".max") else ok.mean() if len(ok) else math.nan
-            row[path] = float(agg) * (100 if path in CENTIMETRES else 1) if len(ok) else math.nan
-        row["never_converged"] = sum(_get(r, "converged_0.05m_s") != _get(r, "converged_0.05m_s")
-                                     for r in rs)
+            if not len(ok):
+                row[path] = math.nan
+                continue
+            agg = ok.max() if path.endswith(".max") else ok.mean()
+            row[path] = float(agg) * (100 if path in CENTIMETRES else 1)
+        row["never_converged"] = sum(r.get("converged_5cm_s") is None for r in rs)
         rows.append(row)
     return rows
 

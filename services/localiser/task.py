@@ -100,8 +100,8 @@ class LocaliseTrial:
         conv = {}
         for limit in CONVERGED_M:
             hit = next((r[0] for r in s if r[1] < limit), None)
-            conv[f"converged_{limit:g}m_s"] = None if hit is None else round(hit, 4)
-        loose, tight = (conv[f"converged_{limit:g}m_s"] for limit in CONVERGED_M)
+            conv[f"converged_{round(limit * 100)}cm_s"] = None if hit is None else round(hit, 4)
+        loose, tight = conv["converged_50cm_s"], conv["converged_5cm_s"]
         after = [r for r in s if tight is not None and r[0] >= tight]
         lost, above = 0, False
         for r in s:
@@ -137,7 +137,7 @@ class LocaliseTrial:
 def _task(mode: str, controller: str, duration_s: float, **kw: object) -> Task:
     closed = mode == "closed"
     return Task(name=f"localise-{mode}", sensors=("lidar",), controller=controller,
-                evaluator=lambda world, d: LocaliseTrial(world, d, closed), service="locscore",
+                evaluator=lambda world, d: LocaliseTrial(world, d, closed), service="accuracy",
                 summary=write_localise_summary, duration_s=duration_s,
                 estimators=("localiser",), preset_of="localiser", **kw)
 

@@ -25,8 +25,9 @@ class EstimatorKind:
 
     name: str
     presets: Mapping[str, Any]
-    build: Callable[[World, Any, np.random.Generator, Pose2D | None], Node]
+    build: Callable[[World, Any, np.random.Generator, Pose2D | None], Node]  # in a trial
     default_preset: str
+    build_live: Callable[[World, Any, np.random.Generator, Pose2D | None], Node] | None = None
 
     def preset(self, name: str) -> Any:
         if name not in self.presets:
@@ -38,3 +39,9 @@ class EstimatorKind:
              start: Pose2D | None) -> Node:
         """The node; ``start`` is the true start pose in a trial (None live)."""
         return self.build(world, self.preset(preset), rng, start)
+
+    def live(self, world: World, preset: str, rng: np.random.Generator,
+             initial: Pose2D | None) -> Node:
+        """The node for a live run, from a given initial estimate (None: unknown)."""
+        build = self.build_live or self.build
+        return build(world, self.preset(preset), rng, initial)
