@@ -118,6 +118,9 @@ def plot_errors(results: list[dict]) -> np.ndarray:
         cv2.line(img, px(0, err), px(t_max, err), (225, 225, 225), 1)
         cv2.putText(img, label, (8, px(0, err)[1] + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
                     (60, 60, 60), 1, cv2.LINE_AA)
+    for t in np.linspace(0, t_max, 7):
+        cv2.putText(img, f"{t:.0f} s", (px(t, 1e-3)[0] - 15, h - bottom + 20),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.45, (60, 60, 60), 1, cv2.LINE_AA)
     cv2.putText(img, "position error over sim time (mean over trials, log scale)", (left, 25),
                 cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
     palette = [(200, 90, 30), (40, 150, 40), (30, 30, 200), (150, 60, 150), (0, 150, 200),
