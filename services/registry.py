@@ -62,6 +62,7 @@ TASKS = Registry("task", {
 })
 SENSORS = Registry("sensor", {
     "lidar": "services.lidar.sensor:LIDAR",
+    "camera": "services.camera.sensor:CAMERA",
 })
 CONTROLLERS = Registry("controller", {
     "sweep": "services.controller.sweep:SWEEP",

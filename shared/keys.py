@@ -64,13 +64,15 @@ CONTROLLER_STATE = Topic("controller/state", m.ControllerState, "controller",
 COVERAGE_STATS = Topic("coverage/stats", m.CoverageStats, "coverage",
                        "coverage trial progress, 1 Hz of sim time")
 
+CAMERA_IMAGE = Topic("camera/image", m.CameraImage, "camera",
+                     "360-degree colour panorama, stamped with the pose it was rendered from")
 LOCALISER_POSE = Topic("localiser/pose", m.LocaliserPose, "localiser",
                        "pose estimate from LiDAR corners, per scan")
 LOCALISER_FEATURES = Topic("localiser/features", m.LocaliserFeatures, "localiser",
                            "lines, corners, model corners and matches of each scan")
 
 TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP,
-                             CONTROLLER_STATE, COVERAGE_STATS, LOCALISER_POSE,
+                             CONTROLLER_STATE, COVERAGE_STATS, CAMERA_IMAGE, LOCALISER_POSE,
                              LOCALISER_FEATURES)
 
 

@@ -270,3 +270,21 @@ class LocaliserFeatures(ArrayMessage):
     corners: np.ndarray = wire_field("m", "n*3 float32: detected corners (x y 0)")
     model: np.ndarray = wire_field("m", "n*3 float32: the map's corners as the estimate sees them")
     pairs: np.ndarray = wire_field("", "n*3 float32: (corner index, model index, distance m)")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraImage(Message):
+    """One 360-degree colour panorama; the centre column looks along the robot's x axis."""
+
+    width: int = wire_field("px", "image width (360 degrees)")
+    height: int = wire_field("px", "image height")
+    encoding: str = wire_field("", "jpeg, or bgr8 (height*width*3 bytes, row major)")
+    data: bytes = wire_field("", "the encoded image")
+
+    def _validate(self) -> None:
+        if self.width <= 0 or self.height <= 0 or self.encoding not in ("jpeg", "bgr8"):
+            raise MessageError("CameraImage: width and height must be > 0 and encoding "
+                               "jpeg or bgr8")
+        if self.encoding == "bgr8" and len(self.data) != self.width * self.height * 3:
+            raise MessageError(f"CameraImage: bgr8 needs {self.width * self.height * 3} "
+                               f"bytes, got {len(self.data)}")

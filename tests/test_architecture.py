@@ -18,7 +18,8 @@ SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
           "services.trials.commands", "services.trials.coordinator", "services.trials.runner",
           "services.health", "services.shells"}
 # Modules that are the simulator, the scene builder or a sensor model and may drive PyBullet.
-PHYSICS = {"services.scene", "services.sim.simulator", "services.lidar.model"}
+PHYSICS = {"services.scene", "services.sim.simulator", "services.lidar.model",
+           "services.camera.model"}
 
 
 def module_name(path: Path) -> str:

@@ -133,3 +133,41 @@ def test_topic_for_key_and_robot_ids() -> None:
     assert keys.SCAN.key("r7") == "robot/r7/lidar/scan"
     with pytest.raises(ValueError):
         keys.robot_key("r/*", "odom")
+
+
+@st.composite
+def images(draw) -> m.CameraImage:
+    w, h = draw(st.integers(1, 8)), draw(st.integers(1, 8))
+    if draw(st.booleans()):
+        return m.CameraImage(t=draw(FINITE), width=w, height=h, encoding="bgr8",
+                             data=draw(st.binary(min_size=w * h * 3, max_size=w * h * 3)))
+    return m.CameraImage(t=draw(FINITE), width=w, height=h, encoding="jpeg",
+                         data=draw(st.binary(max_size=40)))
+
+
+def triples(draw, n: int) -> np.ndarray:
+    coords = draw(st.lists(st.floats(-100, 100, width=32), min_size=3 * n, max_size=3 * n))
+    return np.array(coords, dtype=np.float32).reshape(n, 3)
+
+
+@st.composite
+def localiser_messages(draw) -> m.Message:
+    if draw(st.booleans()):
+        return m.LocaliserFeatures(t=draw(FINITE), lines=triples(draw, 2 * draw(st.integers(0, 4))),
+                                   corners=triples(draw, draw(st.integers(0, 4))),
+                                   model=triples(draw, 4), pairs=triples(draw, 2))
+    return m.LocaliserPose(t=draw(FINITE), x=draw(FINITE), y=draw(FINITE), yaw=draw(FINITE),
+                           valid=draw(st.integers(0, 1)), ambiguous=draw(st.integers(0, 1)),
+                           alternatives=triples(draw, draw(st.integers(0, 3))),
+                           matches=draw(st.integers(0, 8)), max_match_error_m=draw(FINITE),
+                           residual_m=draw(FINITE), solve_ms=draw(FINITE))
+
+
+@given(st.one_of(images(), localiser_messages()))
+def test_round_trip_image_and_localiser_messages(msg: m.Message) -> None:
+    assert type(msg).from_bytes(msg.to_bytes()) == msg
+
+
+def test_a_raw_image_of_the_wrong_size_is_refused() -> None:
+    with pytest.raises(m.MessageError, match="bgr8 needs 12 bytes"):
+        m.CameraImage(t=0.0, width=2, height=2, encoding="bgr8", data=b"\x00" * 11)
