@@ -66,10 +66,12 @@ class CameraModel:
     def __init__(self, world: World, config: CameraConfig | None = None) -> None:
         self.config = cfg = config or CameraConfig()
         self.view_w = cfg.width_px // VIEWS
+        self.focal_px = (self.view_w / 2) / math.tan(math.pi / 4)  # 90 degrees across
         half_v = math.tan(cfg.vertical_fov_rad / 2)
-        # each view must see the panorama's top row at its edges (1 / cos 45 deg taller)
-        self.view_h = int(math.ceil(cfg.height_px * math.sqrt(2)))
-        self.view_fov_deg = math.degrees(2 * math.atan(half_v * math.sqrt(2)))
+        # square pixels; each view must reach the panorama's top row at its edges, where
+        # a column's elevation is 1 / cos 45 degrees steeper in the pinhole image
+        self.view_h = 2 * int(math.ceil(self.focal_px * half_v * math.sqrt(2)))
+        self.view_fov_deg = math.degrees(2 * math.atan((self.view_h / 2) / self.focal_px))
         self._map_x, self._map_y = self._remap_tables(half_v)
         self.client = pb.connect(pb.DIRECT)
         build_scene(self.client, world)
@@ -84,11 +86,10 @@ class CameraModel:
         view = np.mod(np.round(az / (math.pi / 2)), VIEWS).astype(int)  # 0 ahead, 1 left...
         rel = az - view * (math.pi / 2)
         rel = (rel + math.pi) % (2 * math.pi) - math.pi
-        fx = (self.view_w / 2) / math.tan(math.pi / 4)
-        x = self.view_w / 2 - fx * np.tan(rel) + view * self.view_w - 0.5
+        f = self.focal_px
+        x = self.view_w / 2 - f * np.tan(rel) + view * self.view_w - 0.5
         tan_el = half_v * (1 - 2 * (np.arange(cfg.height_px) + 0.5) / cfg.height_px)
-        fy = (self.view_h / 2) / (half_v * math.sqrt(2))
-        y = self.view_h / 2 - fy * tan_el[:, None] / np.cos(rel)[None, :] - 0.5
+        y = self.view_h / 2 - f * tan_el[:, None] / np.cos(rel)[None, :] - 0.5
         return (np.broadcast_to(x, (cfg.height_px, cfg.width_px)).astype(np.float32),
                 y.astype(np.float32))
 
