@@ -37,8 +37,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="endpoint of the router every service connects to")
     up.add_argument("--no-router", action="store_true",
                     help="do not start a router (one is already running at --zenoh-listen)")
-    up.add_argument("--task", choices=TASKS.names(), default="coverage",
-                    help="whose sensors run, and whose evaluator with --behaviour")
+    up.add_argument("--task", choices=TASKS.names(), default=None,
+                    help="whose sensors run, and whose evaluator with --behaviour (default: "
+                         "the task of the behaviour, e.g. doors for doors; else coverage)")
     up.add_argument("--behaviour", choices=CONTROLLERS.names(),
                     default=env.get("ZENCOMP_BEHAVIOUR"),
                     help="also run this controller and the task's evaluator; the run ends "

@@ -47,7 +47,7 @@ class UpConfig:
     listen: str = DEFAULT_ROUTER_ENDPOINT
     router: bool = True
     start: str = "default"
-    task: str = "coverage"
+    task: str | None = None  # default: the task whose controller is the behaviour, or coverage
     behaviour: str | None = None
     preset: str | None = None
     localiser: bool = False
@@ -58,6 +58,9 @@ class UpConfig:
     def __post_init__(self) -> None:
         if self.speed < 0 or self.duration_s < 0:
             raise ConfigError("speed and duration must be >= 0")
+        if self.task is None:
+            mine = [t for t in TASKS.names() if TASKS.get(t).controller == self.behaviour]
+            object.__setattr__(self, "task", mine[0] if mine else "coverage")
         TASKS.check(self.task)
         if self.behaviour is not None and self.preset is not None:
             CONTROLLERS.get(CONTROLLERS.check(self.behaviour)).preset(self.preset)

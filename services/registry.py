@@ -59,6 +59,7 @@ TASKS = Registry("task", {
     "localise-static": "services.localiser.task:STATIC",
     "localise-moving": "services.localiser.task:MOVING",
     "localise-closed": "services.localiser.task:CLOSED",
+    "doors": "services.doors.task:DOORS",
 })
 SENSORS = Registry("sensor", {
     "lidar": "services.lidar.sensor:LIDAR",
@@ -68,6 +69,7 @@ CONTROLLERS = Registry("controller", {
     "sweep": "services.controller.sweep:SWEEP",
     "idle": "services.controller.waypoints:IDLE",
     "waypoints": "services.controller.waypoints:WAYPOINTS",
+    "doors": "services.controller.doors:DOORS",
 })
 ESTIMATORS = Registry("estimator", {
     "localiser": "services.localiser.node:LOCALISER",

@@ -86,11 +86,22 @@ def run_trial(spec: TrialSpec, out_dir: Path | None = None, sinks: Sequence[Sink
     return run_task(TASKS.get(spec.task), spec, out_dir, sinks)
 
 
+def _demand(controller: Controller, topic: Topic, on: bool) -> Callable[[], bool] | None:
+    """Whether the controller wants ``topic`` now, for controllers that say so."""
+    wants = getattr(controller, "wants", None)
+    if not on or wants is None or topic not in controller.inputs:
+        return None
+    return lambda: wants(topic)
+
+
 def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
-             sinks: Sequence[Sink] = (), controller: Controller | None = None) -> dict:
+             sinks: Sequence[Sink] = (), controller: Controller | None = None,
+             on_demand: bool = True) -> dict:
     """Run ``task`` (with its default controller unless one is given).
 
-    Writes artefacts to ``out_dir/maps`` if given.
+    With ``on_demand``, a sensor whose controller says it does not want its messages
+    right now (``wants(topic)``) skips its work; controllers that say so must not
+    depend on what they said they did not want. Writes artefacts to ``out_dir/maps``.
     """
     wall0 = time.perf_counter()
     world = load_world(spec.world)
@@ -103,7 +114,8 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
         sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
         nodes: list[Node] = []
         for name in task.sensors:
-            nodes.append(SensorNode(SENSORS.get(name).make(world, spec.seed)))
+            sensor = SENSORS.get(name).make(world, spec.seed)
+            nodes.append(SensorNode(sensor, _demand(controller, sensor.topic, on_demand)))
             stack.callback(nodes[-1].close)
         for name in task.estimators:
             kind = ESTIMATORS.get(name)

@@ -53,13 +53,16 @@ class SensorNode:
     latest_only = True
     done = False
 
-    def __init__(self, sensor: Sensor) -> None:
+    def __init__(self, sensor: Sensor, wanted: Callable[[], bool] | None = None) -> None:
         self.sensor = sensor
         self.name = sensor.name
         self.schedule = PeriodSchedule(sensor.period_s)
+        self.wanted = wanted  # in one process: skip the work when no one would look
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if not isinstance(msg, m.Pose) or not self.schedule.due(msg.t):
+            return []
+        if self.wanted is not None and not self.wanted():
             return []
         return [(self.sensor.topic, self.sensor.sense(msg))]
 

@@ -1,0 +1,101 @@
+"""Pictures and tables of door trials: the path on the map, a success table with intervals."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from services.coverage.render import encode_png
+from shared.results import write_bytes_atomic
+from shared.world import World
+
+PX_PER_M = 60
+
+
+def render_door_trial(world: World, path: list[tuple[float, float]], title: str) -> bytes:
+    """PNG: walls, boxes, the door, the patches and the robot's path."""
+    corners = np.vstack([poly for _, poly in world.obstacles()])
+    lo, hi = corners.min(axis=0) - 0.3, corners.max(axis=0) + 0.3
+    w, h = (int(v) for v in np.ceil((hi - lo) * PX_PER_M))
+    img = np.full((h + 30, w, 3), 255, np.uint8)
+
+    def px(x: float, y: float) -> tuple[int, int]:
+        return int((x - lo[0]) * PX_PER_M), int(h + 30 - (y - lo[1]) * PX_PER_M)
+
+    for _, poly in world.obstacles():
+        cv2.fillConvexPoly(img, np.array([px(x, y) for x, y in poly], np.int32), (60, 60, 60))
+    for door in world.doors:
+        d = np.array([math.cos(door.yaw_rad), math.sin(door.yaw_rad)]) * door.width_m / 2
+        c = np.array(door.center)
+        cv2.line(img, px(*(c - d)), px(*(c + d)), (0, 160, 255), 3)
+    for patch in world.patches:
+        colour = tuple(int(255 * v) for v in patch.rgb[::-1])
+        cv2.circle(img, px(patch.center[0], patch.center[1]), 8, colour, -1)
+    if len(path) > 1:
+        cv2.polylines(img, [np.array([px(x, y) for x, y in path], np.int32)], False,
+                      (160, 60, 0), 2, cv2.LINE_AA)
+        cv2.circle(img, px(*path[0]), 6, (0, 160, 0), -1)
+    cv2.putText(img, title, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1,
+                cv2.LINE_AA)
+    return encode_png(img)
+
+
+def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a success rate."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize(results: list[dict]) -> list[dict]:
+    groups: dict[tuple[str, str], list[dict]] = defaultdict(list)
+    for r in results:
+        groups[(r["world"], r["preset"])].append(r)
+    rows = []
+    for (world, preset), rs in groups.items():
+        ok = [r for r in rs if r["success"]]
+        lo, hi = wilson(len(ok), len(rs))
+        legs = {}
+        for a, b, name in ((None, "reached_B", "to_B_s"), ("reached_B", "back_in_A", "cross_s"),
+                           ("back_in_A", "reached_A", "to_A_s")):
+            values = [r["milestones_s"][b] - (r["milestones_s"][a] if a else 0.0) for r in ok]
+            legs[name] = float(np.mean(values)) if values else math.nan
+        clearances = [r["crossing_clearance_m"] for r in rs
+                      if r["crossing_clearance_m"] is not None]
+        rows.append({"world": world, "preset": preset, "trials": len(rs), "successes": len(ok),
+                     "success_rate": len(ok) / len(rs), "ci95_low": lo, "ci95_high": hi, **legs,
+                     "contacts": sum(r["contacts"] for r in rs),
+                     "min_crossing_clearance_m": min(clearances) if clearances else math.nan,
+                     "failures": "; ".join(sorted({r["failure"].split(" after")[0]
+                                                   for r in rs if r["failure"]}))})
+    return rows
+
+
+def write_door_summary(results: list[dict], out: Path) -> None:
+    """summary.md and summary.csv in ``out``."""
+    rows = summarize(results)
+    lines = ["| world | preset | trials | success (95 % CI) | to B (s) | B -> A (s) "
+             "| to A centre (s) | contacts | min clearance crossing (m) | failures |",
+             "|" + "---|" * 10]
+    for r in rows:
+        lines.append(f"| {r['world']} | {r['preset']} | {r['trials']} | {r['successes']} "
+                     f"({100 * r['ci95_low']:.0f}-{100 * r['ci95_high']:.0f} %) "
+                     f"| {r['to_B_s']:.1f} | {r['cross_s']:.1f} | {r['to_A_s']:.1f} "
+                     f"| {r['contacts']} | {r['min_crossing_clearance_m']:.3f} "
+                     f"| {r['failures'] or '-'} |")
+    text = "# Door campaign\n\n" + "\n".join(lines) + "\n"
+    write_bytes_atomic(out / "summary.md", text.encode())
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["world"])
+    writer.writeheader()
+    writer.writerows(rows)
+    write_bytes_atomic(out / "summary.csv", buf.getvalue().encode())
