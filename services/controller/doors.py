@@ -93,12 +93,14 @@ class DoorCrosser:
         """Camera images matter only while turning toward the patch (so a trial renders less)."""
         return topic != keys.CAMERA_IMAGE or self.state == "TURN"
 
-    def _see(self, latest: Mapping[keys.Topic, m.Message]):
-        """Doors and the room centre (from the walls, without what the door lets through)."""
+    def _see(self, latest: Mapping[keys.Topic, m.Message], need_centre: bool):
+        """Doors, and the room centre from the walls (without what the door lets through)."""
         p = self.p
         pts = preprocess(np.asarray(latest[keys.SCAN].points, float), 12.0, 0.01, 0.2, "planar")
         doors = detect_doors(pts, p.doors)
         door = doors[0] if doors else None
+        if not need_centre:
+            return door, None
         walls = drop_seen_through(pts, door) if door is not None else pts
         return door, room_centre(extract_lines(walls, p.lines, self.rng))
 
@@ -116,8 +118,10 @@ class DoorCrosser:
     def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
         p = self.p
         door = centre = None
-        if self.state in ("IDLE", "GOTO_ROOM_CENTER", "GOTO_DOOR"):
-            door, centre = self._see(latest)
+        if self.state in ("IDLE", "GOTO_ROOM_CENTER"):
+            door, centre = self._see(latest, need_centre=True)
+        elif self.state == "GOTO_DOOR":
+            door, _ = self._see(latest, need_centre=False)
         odom = latest.get(keys.ODOM)
         heading = odom.yaw if odom is not None else 0.0
         cmd = Twist()
@@ -143,6 +147,7 @@ class DoorCrosser:
                 if np.hypot(*target) >= p.centre_tol_m:
                     cmd = motion_law(target, p)
                 else:  # face through the door: its normal pointing away from the room
+                    _, centre = self._see(latest, need_centre=True)
                     inward = centre if centre is not None else -door.centre
                     out = -door.normal_toward(inward)
                     self.heading_goal = wrap_angle(heading + math.atan2(out[1], out[0]))

@@ -80,8 +80,41 @@ def summarize(results: list[dict]) -> list[dict]:
     return rows
 
 
+def plot_times(results: list[dict]) -> np.ndarray:
+    """Each successful trial's milestone times (sorted by the total), one line per preset."""
+    w, h, left, bottom, top = 900, 420, 70, 50, 40
+    img = np.full((h, w, 3), 255, np.uint8)
+    groups: dict[str, list[dict]] = defaultdict(list)
+    for r in results:
+        if r["success"]:
+            groups[f"{r['world']} {r['preset']}"].append(r["milestones_s"])
+    t_max = max((ms["reached_A"] for g in groups.values() for ms in g), default=1.0)
+    n_max = max((len(g) for g in groups.values()), default=1)
+
+    def px(k: float, t: float) -> tuple[int, int]:
+        return (int(left + (w - left - 20) * k / max(1, n_max - 1)),
+                int(h - bottom - (h - bottom - top) * t / t_max))
+
+    for t in np.linspace(0, t_max, 6):
+        cv2.line(img, px(0, t), px(n_max - 1, t), (225, 225, 225), 1)
+        cv2.putText(img, f"{t:.0f} s", (8, px(0, t)[1] + 5), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
+                    (60, 60, 60), 1, cv2.LINE_AA)
+    cv2.putText(img, "milestone times per trial (sorted): reached B, back in A, reached A",
+                (left, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (20, 20, 20), 1, cv2.LINE_AA)
+    palette = [(200, 90, 30), (30, 30, 200), (40, 150, 40), (150, 60, 150)]
+    for g, (name, rows) in enumerate(groups.items()):
+        rows = sorted(rows, key=lambda ms: ms["reached_A"])
+        colour = palette[g % len(palette)]
+        for milestone in ("reached_B", "back_in_A", "reached_A"):
+            line = np.array([px(k, ms[milestone]) for k, ms in enumerate(rows)], np.int32)
+            cv2.polylines(img, [line], False, colour, 2, cv2.LINE_AA)
+        cv2.putText(img, name, (w - 250, top + 20 + 18 * g), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                    colour, 1, cv2.LINE_AA)
+    return img
+
+
 def write_door_summary(results: list[dict], out: Path) -> None:
-    """summary.md and summary.csv in ``out``."""
+    """summary.md, summary.csv and times.png in ``out``."""
     rows = summarize(results)
     lines = ["| world | preset | trials | success (95 % CI) | to B (s) | B -> A (s) "
              "| to A centre (s) | contacts | min clearance crossing (m) | failures |",
@@ -99,3 +132,4 @@ def write_door_summary(results: list[dict], out: Path) -> None:
     writer.writeheader()
     writer.writerows(rows)
     write_bytes_atomic(out / "summary.csv", buf.getvalue().encode())
+    write_bytes_atomic(out / "times.png", encode_png(plot_times(results)))

@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
-import numpy as np
-
 from services.doors.report import render_door_trial, write_door_summary
 from shared import keys
 from shared import messages as m
@@ -52,9 +50,10 @@ class DoorTrial:
 
     def _room_of(self, pose: Pose2D) -> int | None:
         for k, room in enumerate(self.world.rooms[:2]):
-            local = Pose2D(*room.center, room.yaw_rad).inverse().transform_points(
-                np.array([[pose.x, pose.y]]))[0]
-            if abs(local[0]) <= room.size_m[0] / 2 and abs(local[1]) <= room.size_m[1] / 2:
+            dx, dy = pose.x - room.center[0], pose.y - room.center[1]
+            c, s = math.cos(room.yaw_rad), math.sin(room.yaw_rad)
+            if abs(c * dx + s * dy) <= room.size_m[0] / 2 and \
+                    abs(-s * dx + c * dy) <= room.size_m[1] / 2:
                 return k
         return None
 
