@@ -156,6 +156,6 @@ def save(args: argparse.Namespace, result: dict, artefacts: dict[str, bytes]) ->
     for suffix, data in artefacts.items():
         write_bytes_atomic(out / f"{args.name}{suffix}", data)
     write_json_atomic(out / f"{args.name}.json", result)
-    log.info("result -> %s: %s", out / f"{args.name}.json",
-             ", ".join(f"{k} {v}" for k, v in result.items()
-                       if isinstance(v, float) and k.endswith("_pct")))
+    scalars = [f"{k} {v}" for k, v in result.items()
+               if isinstance(v, bool | float) and k not in ("wall_s", "complete")]
+    log.info("result -> %s: %s", out / f"{args.name}.json", ", ".join(scalars[:6]))

@@ -91,6 +91,15 @@ def test_turn_ends_when_the_patch_is_centred_and_ignores_old_images(sensors) -> 
     assert fsm.state == "GOTO_DOOR"
 
 
+def test_goto_door_searches_by_turning_when_no_door_is_in_view(sensors) -> None:
+    fsm = crosser("GOTO_DOOR")
+    walls_only = inputs(sensors, Pose2D(*A, 0.0), image=False)
+    walls_only[keys.SCAN] = m.LidarScan(t=1.0, n=0, points=np.zeros((0, 3), np.float32),
+                                        layers=3, range_max=12.0)
+    cmd = fsm.step(1.0, walls_only).command
+    assert fsm.state == "GOTO_DOOR" and cmd.wz == -FINAL.search_radps and cmd.vx == 0.0
+
+
 @pytest.mark.parametrize("room, yaw", [(0, math.pi / 2), (0, -math.pi / 2), (1, math.pi / 2),
                                        (1, -math.pi / 2)])
 def test_the_orient_target_faces_out_of_the_room(sensors, room: int, yaw: float) -> None:
