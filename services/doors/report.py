@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections import defaultdict
 from pathlib import Path
@@ -12,7 +10,8 @@ import cv2
 import numpy as np
 
 from services.coverage.render import encode_png
-from shared.results import write_bytes_atomic
+from services.plan_image import FloorPlan
+from shared.results import write_bytes_atomic, write_csv_atomic
 from shared.world import World
 
 PX_PER_M = 60
@@ -20,30 +19,19 @@ PX_PER_M = 60
 
 def render_door_trial(world: World, path: list[tuple[float, float]], title: str) -> bytes:
     """PNG: walls, boxes, the door, the patches and the robot's path."""
-    corners = np.vstack([poly for _, poly in world.obstacles()])
-    lo, hi = corners.min(axis=0) - 0.3, corners.max(axis=0) + 0.3
-    w, h = (int(v) for v in np.ceil((hi - lo) * PX_PER_M))
-    img = np.full((h + 30, w, 3), 255, np.uint8)
-
-    def px(x: float, y: float) -> tuple[int, int]:
-        return int((x - lo[0]) * PX_PER_M), int(h + 30 - (y - lo[1]) * PX_PER_M)
-
-    for _, poly in world.obstacles():
-        cv2.fillConvexPoly(img, np.array([px(x, y) for x, y in poly], np.int32), (60, 60, 60))
+    plan = FloorPlan(world, PX_PER_M)
     for door in world.doors:
         d = np.array([math.cos(door.yaw_rad), math.sin(door.yaw_rad)]) * door.width_m / 2
         c = np.array(door.center)
-        cv2.line(img, px(*(c - d)), px(*(c + d)), (0, 160, 255), 3)
+        cv2.line(plan.img, plan.px(*(c - d)), plan.px(*(c + d)), (0, 160, 255), 3)
     for patch in world.patches:
         colour = tuple(int(255 * v) for v in patch.rgb[::-1])
-        cv2.circle(img, px(patch.center[0], patch.center[1]), 8, colour, -1)
+        cv2.circle(plan.img, plan.px(patch.center[0], patch.center[1]), 8, colour, -1)
     if len(path) > 1:
-        cv2.polylines(img, [np.array([px(x, y) for x, y in path], np.int32)], False,
-                      (160, 60, 0), 2, cv2.LINE_AA)
-        cv2.circle(img, px(*path[0]), 6, (0, 160, 0), -1)
-    cv2.putText(img, title, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1,
-                cv2.LINE_AA)
-    return encode_png(img)
+        cv2.polylines(plan.img, [plan.polygon(path)], False, (160, 60, 0), 2, cv2.LINE_AA)
+        cv2.circle(plan.img, plan.px(*path[0]), 6, (0, 160, 0), -1)
+    plan.title(title)
+    return encode_png(plan.img)
 
 
 def wilson(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -127,9 +115,5 @@ def write_door_summary(results: list[dict], out: Path) -> None:
                      f"| {r['failures'] or '-'} |")
     text = "# Door campaign\n\n" + "\n".join(lines) + "\n"
     write_bytes_atomic(out / "summary.md", text.encode())
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["world"])
-    writer.writeheader()
-    writer.writerows(rows)
-    write_bytes_atomic(out / "summary.csv", buf.getvalue().encode())
+    write_csv_atomic(out / "summary.csv", rows)
     write_bytes_atomic(out / "times.png", encode_png(plot_times(results)))

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from collections import defaultdict
 from pathlib import Path
@@ -12,37 +10,27 @@ import cv2
 import numpy as np
 
 from services.coverage.render import encode_png
-from shared.results import write_bytes_atomic
+from services.plan_image import FloorPlan
+from shared.results import write_bytes_atomic, write_csv_atomic
 from shared.world import World
 
 PX_PER_M = 60
 COLOURS = {"truth": (40, 150, 40), "estimate": (30, 30, 220), "odom": (150, 150, 150),
-           "obstacle": (60, 60, 60), "goal": (200, 90, 30), "text": (20, 20, 20)}  # BGR
+           "goal": (200, 90, 30)}  # BGR
 
 
 def render_trajectories(world: World, track: list[tuple[float, ...]],
                         goals: list[tuple[float, float]], title: str) -> bytes:
     """PNG: walls and boxes, the true (green), estimated (red) and odometry (grey) paths."""
-    corners = np.vstack([poly for _, poly in world.obstacles()])
-    lo, hi = corners.min(axis=0) - 0.3, corners.max(axis=0) + 0.3
-    w, h = (int(v) for v in np.ceil((hi - lo) * PX_PER_M))
-    img = np.full((h + 30, w, 3), 255, np.uint8)
-
-    def px(x: float, y: float) -> tuple[int, int]:
-        return int((x - lo[0]) * PX_PER_M), int(h + 30 - (y - lo[1]) * PX_PER_M)
-
-    for _, poly in world.obstacles():
-        cv2.fillConvexPoly(img, np.array([px(x, y) for x, y in poly], np.int32),
-                           COLOURS["obstacle"])
+    plan = FloorPlan(world, PX_PER_M)
     for gx, gy in goals:
-        cv2.drawMarker(img, px(gx, gy), COLOURS["goal"], cv2.MARKER_CROSS, 14, 2)
+        cv2.drawMarker(plan.img, plan.px(gx, gy), COLOURS["goal"], cv2.MARKER_CROSS, 14, 2)
     for cols, colour in (((4, 5), "odom"), ((0, 1), "truth"), ((2, 3), "estimate")):
         if len(track) > 1:
-            line = np.array([px(r[cols[0]], r[cols[1]]) for r in track], np.int32)
-            cv2.polylines(img, [line], False, COLOURS[colour], 2, cv2.LINE_AA)
-    cv2.putText(img, f"{title}  (green truth, red estimate, grey odometry)", (8, 20),
-                cv2.FONT_HERSHEY_SIMPLEX, 0.5, COLOURS["text"], 1, cv2.LINE_AA)
-    return encode_png(img)
+            line = plan.polygon([(r[cols[0]], r[cols[1]]) for r in track])
+            cv2.polylines(plan.img, [line], False, COLOURS[colour], 2, cv2.LINE_AA)
+    plan.title(f"{title}  (green truth, red estimate, grey odometry)")
+    return encode_png(plan.img)
 
 
 COLUMNS = [
@@ -144,9 +132,5 @@ def write_localise_summary(results: list[dict], out: Path) -> None:
             "truth at each scan; odometry error: dead reckoning from the true start.\n\n"
             + markdown_table(rows))
     write_bytes_atomic(out / "summary.md", text.encode())
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["task"])
-    writer.writeheader()
-    writer.writerows(rows)
-    write_bytes_atomic(out / "summary.csv", buf.getvalue().encode())
+    write_csv_atomic(out / "summary.csv", rows)
     write_bytes_atomic(out / "error_over_time.png", encode_png(plot_errors(results)))

@@ -6,8 +6,6 @@ so its figure sits beside our maximum as well as our mean.
 
 from __future__ import annotations
 
-import csv
-import io
 import statistics
 from collections import defaultdict
 from pathlib import Path
@@ -16,7 +14,7 @@ import cv2
 import numpy as np
 
 from services.coverage.render import write_png_atomic
-from shared.results import write_bytes_atomic
+from shared.results import write_bytes_atomic, write_csv_atomic
 
 PAPER_BEST_TILES_PCT = {"simple": 70.0, "box1": 67.0, "box2": 59.0}
 METRICS = ("tiles_pct", "swept_pct", "distance_m", "contacts")
@@ -72,11 +70,7 @@ def write_summary(results: list[dict], out: Path) -> None:
             "free floor. Paper: best run reported by the original paper.\n\n"
             + markdown_table(rows))
     write_bytes_atomic(out / "summary.md", text.encode())
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]) if rows else ["world"])
-    writer.writeheader()
-    writer.writerows(rows)
-    write_bytes_atomic(out / "summary.csv", buf.getvalue().encode())
+    write_csv_atomic(out / "summary.csv", rows)
     write_png_atomic(out / "coverage_over_time.png", plot_over_time(results))
 
 
