@@ -4,9 +4,9 @@ The panorama is cropped to the original's region of interest (an eighth of the w
 off each side, a quarter of the height off top and bottom), thresholded in HSV, and
 the blob's centroid decides: found if enough pixels match, centred if the centroid
 lies within a tenth of the ROI's width of its middle, and on which side it lies.
-The original's minimum pixel counts (1000 for red, 200 for green) belong to an image
-size that was not recorded; they are kept here as fractions of the ROI with the same
-5 : 1 ratio.
+The original's minimum pixel counts (1000 for red, 200 for green) were counted in the
+ROI of its 1920 x 960 panorama (1440 x 480 pixels); they are kept here as those
+fractions of the ROI, so they mean the same at any image size.
 """
 
 from __future__ import annotations
@@ -31,7 +31,8 @@ class HsvRange:
 
 COLOURS = {"red": HsvRange(((0, 10), (160, 179)), 100, 100),
            "green": HsvRange(((40, 80),), 50, 50)}
-MIN_FRACTION = {"red": 0.01, "green": 0.002}  # of the ROI, the original's 1000 : 200
+ORIGINAL_ROI_PX = 1440 * 480  # the ROI of the original's 1920 x 960 panorama
+MIN_FRACTION = {"red": 1000 / ORIGINAL_ROI_PX, "green": 200 / ORIGINAL_ROI_PX}
 
 
 @dataclass(frozen=True)
