@@ -58,6 +58,8 @@ CMD_AUTO = Topic("cmd/auto", m.VelocityCommand, "autonomous controllers",
                  "velocity command, lower priority")
 CMD_TELEOP = Topic("cmd/teleop", m.VelocityCommand, "joystick, keyboard, any client",
                    "velocity command, overrides cmd/auto while fresh")
+CMD_ESTOP = Topic("cmd/estop", m.EmergencyStop, "teleop, any client",
+                  "emergency stop, latched until released; wins over every command")
 
 CONTROLLER_STATE = Topic("controller/state", m.ControllerState, "controller",
                          "state and command of the autonomous controller, per scan")
@@ -71,7 +73,7 @@ LOCALISER_POSE = Topic("localiser/pose", m.LocaliserPose, "localiser",
 LOCALISER_FEATURES = Topic("localiser/features", m.LocaliserFeatures, "localiser",
                            "lines, corners, model corners and matches of each scan")
 
-TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP,
+TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP, CMD_ESTOP,
                              CONTROLLER_STATE, COVERAGE_STATS, CAMERA_IMAGE, LOCALISER_POSE,
                              LOCALISER_FEATURES)
 

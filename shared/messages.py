@@ -200,6 +200,13 @@ class VelocityCommand(Message):
 
 
 @dataclass(frozen=True, kw_only=True)
+class EmergencyStop(Message):
+    """Latch or release the base's emergency stop."""
+
+    engaged: int = wire_field("", "1: brake to zero and ignore every command; 0: release")
+
+
+@dataclass(frozen=True, kw_only=True)
 class ControllerState(Message):
     """What an autonomous controller decided on its latest input."""
 

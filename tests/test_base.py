@@ -89,3 +89,18 @@ def test_stamped_commands_older_than_the_timeout_are_ignored() -> None:
     assert not base.command("teleop", Twist(1.0, 0.0, 0.0), now_s=10.0, stamp_s=9.4)
     assert base.command("teleop", Twist(0.0, 1.0, 0.0), now_s=10.0, stamp_s=0.0)  # unstamped
     assert base.active_source(10.0) == "teleop"
+
+
+def test_emergency_stop_latches_until_released_and_then_waits_for_a_command() -> None:
+    base = OmniBase()
+    run(base, 0.0, 1.0, cmd=Twist(1.0, 0.0, 1.0))
+    assert base.setpoint.vx > 0.9
+    base.emergency_stop(True)
+    trace = run(base, 1.0, 0.5, cmd=Twist(1.0, 0.0, 1.0))  # commands keep coming
+    assert trace[-1][1] == Twist(0.0, 0.0, 0.0)
+    stopped_at = next(t for t, sp in trace if sp.is_zero())
+    assert stopped_at - 1.0 <= base.limits.stop_time_s + 1e-9
+    base.emergency_stop(False)
+    assert base.target(1.6) == Twist()  # released, but nothing fresh yet
+    trace = run(base, 1.6, 1.0, cmd=Twist(0.5, 0.0, 0.0))
+    assert trace[-1][1] == Twist(0.5, 0.0, 0.0)

@@ -150,3 +150,29 @@ def test_services_waiting_for_a_missing_router_still_stop_on_sigterm(services) -
         assert svc.alive()
         took = svc.terminate()
         assert took < 3.0 and svc.proc.returncode == 0, svc.output()
+
+
+def test_emergency_stop_holds_the_robot_whatever_teleop_sends(stack) -> None:
+    with zenoh.open(client_config(stack["endpoint"])) as session:
+        watch = Watcher(session, "robot/r0/**")
+        watch.wait("robot/r0/sim/clock", 1)
+
+        def now() -> float:
+            return watch.get("robot/r0/sim/clock")[-1]["t"]
+
+        stop_on = {"v": 1, "t": 0.0, "seq": 0, "engaged": 1}
+        driver = threading.Thread(target=send_commands,
+                                  args=(session, "robot/r0/cmd/teleop", 0.5, 3.0, now))
+        driver.start()
+        time.sleep(1.0)
+        assert watch.get("robot/r0/sim/pose")[-1]["vx"] > 0.4
+        session.put("robot/r0/cmd/estop", msgpack.packb(stop_on))
+        engaged_t = now()
+        driver.join()
+        held = [p for p in watch.get("robot/r0/sim/pose") if p["t"] > engaged_t + 0.3]
+        assert held and all(abs(p["vx"]) < 1e-3 for p in held)  # teleop kept sending
+        session.put("robot/r0/cmd/estop", msgpack.packb({**stop_on, "engaged": 0}))
+        time.sleep(0.3)
+        send_commands(session, "robot/r0/cmd/teleop", 0.5, 1.0, now)
+        assert watch.get("robot/r0/sim/pose")[-1]["vx"] > 0.3
+        watch.sub.undeclare()

@@ -65,6 +65,7 @@ class OmniBase:
 
     limits: BaseLimits = field(default_factory=BaseLimits)
     setpoint: Twist = field(default_factory=Twist)
+    stopped: bool = False  # emergency stop: brake and ignore every source until released
     _latest: dict[str, _Latest] = field(default_factory=dict)
 
     def command(self, source: str, twist: Twist, now_s: float,
@@ -97,8 +98,17 @@ class OmniBase:
         wz = max(-lim.max_angular_radps, min(lim.max_angular_radps, twist.wz))
         return Twist(twist.vx * scale, twist.vy * scale, wz)
 
+    def emergency_stop(self, engaged: bool) -> None:
+        """Latch (True) or release (False) the emergency stop; releasing keeps the base still
+        until a source sends a new command."""
+        if engaged != self.stopped:
+            self._latest.clear()
+        self.stopped = engaged
+
     def active_source(self, now_s: float) -> str | None:
-        """The highest-priority source whose last command is still fresh."""
+        """The highest-priority source whose last command is still fresh (none while stopped)."""
+        if self.stopped:
+            return None
         for source in SOURCES:
             latest = self._latest.get(source)
             if latest is not None and now_s - latest.received_t < self.limits.timeout_s(source):

@@ -99,6 +99,10 @@ class Simulator:
         """Feed a command from ``source`` ("teleop" or "auto") now; False if it was stale."""
         return self.base.command(source, twist, self.t, stamp_s)
 
+    def emergency_stop(self, engaged: bool) -> None:
+        """Latch or release the base's emergency stop."""
+        self.base.emergency_stop(engaged)
+
     def forget_source(self, source: str) -> None:
         """The publisher of ``source`` is gone (its liveliness token vanished)."""
         self.base.forget(source)

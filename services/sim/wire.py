@@ -39,10 +39,10 @@ def state_messages(state: RobotState, speed: float,
 
 
 class CommandIntake:
-    """``cmd/teleop`` and ``cmd/auto`` into the simulator's base mux; counts stale ones."""
+    """``cmd/estop``, ``cmd/teleop`` and ``cmd/auto`` into the base; counts stale ones."""
 
     name = "sim"
-    inputs = (keys.CMD_TELEOP, keys.CMD_AUTO)
+    inputs = (keys.CMD_ESTOP, keys.CMD_TELEOP, keys.CMD_AUTO)
     latest_only = False  # in order: garbage or a newer command must not hide a good one
     done = False
 
@@ -51,6 +51,9 @@ class CommandIntake:
         self.stale = 0
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
+        if isinstance(msg, m.EmergencyStop):
+            self.sim.emergency_stop(bool(msg.engaged))
+            return []
         assert isinstance(msg, m.VelocityCommand)
         if not self.sim.command(SOURCE_OF_TOPIC[topic], Twist(msg.vx, msg.vy, msg.wz), msg.t):
             self.stale += 1
