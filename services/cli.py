@@ -1,4 +1,4 @@
-"""The ``zencomp`` command line: ``up``, ``keys``, ``echo``, ``trial`` and ``campaign``."""
+"""The ``zencomp`` command line: up, keys, echo, teleop, trial, campaign, runner, health."""
 
 from __future__ import annotations
 
@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     echo.add_argument("key", help="key expression, e.g. robot/r0/sim/pose or robot/r0/**")
     echo.add_argument("--count", type=int, default=0, help="stop after N messages (0 = never)")
     add_zenoh_args(echo)
+    teleop = sub.add_parser("teleop", help="drive the robot from this terminal (W/A/S/D/Q/E)")
+    teleop.add_argument("--robot", default=env.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
+    add_zenoh_args(teleop)
     health = sub.add_parser("health", help="exit 0 if a service is up on the bus (for Docker)")
     health.add_argument("--service", default=env.get("ZENCOMP_SERVICE", ""),
                         help="service whose liveliness token must be visible (env "
@@ -83,6 +86,15 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(sig, lambda *_: stop.set())
         try:
             return echo(args, stop)
+        except SessionAbortedError:
+            return 0
+    if args.command == "teleop":
+        from services.teleop import run as run_teleop
+        stop = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        try:
+            return run_teleop(args, stop)
         except SessionAbortedError:
             return 0
     if args.command == "health":
