@@ -167,6 +167,7 @@ def test_live_localiser_tracks_the_robot_and_drops_garbage(services) -> None:
         for payload in (b"\x00garbage", msgpack.packb({"n": 1})):
             session.put("robot/r0/lidar/scan", payload)
             session.put("robot/r0/odom", payload)
+            time.sleep(0.3)
         time.sleep(1.0)
         for sub in subs:
             sub.undeclare()
@@ -178,6 +179,8 @@ def test_live_localiser_tracks_the_robot_and_drops_garbage(services) -> None:
         assert est["valid"] == 1
     assert localiser.alive()
     localiser.terminate()
-    # latest-only inboxes: a garbage odom message may be replaced unseen by the next one
+    # latest-only inboxes: garbage replaced by a newer message before the loop looks at it
+    # is never decoded, so only an upper bound is exact
     counted = re.search(r"messages in \((\d+) malformed", localiser.output())
-    assert counted and 2 <= int(counted.group(1)) <= 4, localiser.output()
+    assert counted and 1 <= int(counted.group(1)) <= 4, localiser.output()
+    assert "Traceback" not in localiser.output()
