@@ -8,6 +8,7 @@ about twice as fast as boxes with identical hits.
 from __future__ import annotations
 
 import math
+from typing import Self
 
 import numpy as np
 import pybullet as pb
@@ -96,3 +97,21 @@ def build_mesh_scene(client: int, world: World, floor: bool = True) -> int:
                                   indices=indices, flags=pb.GEOM_FORCE_CONCAVE_TRIMESH,
                                   physicsClientId=client)
     return pb.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, physicsClientId=client)
+
+
+class OwnClient:
+    """A DIRECT PyBullet client that belongs to one sensor model; closed with it."""
+
+    def __init__(self) -> None:
+        self.client = pb.connect(pb.DIRECT)
+
+    def close(self) -> None:
+        if self.client >= 0:
+            pb.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

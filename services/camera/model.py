@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import pybullet as pb
 
-from services.scene import build_scene
+from services.scene import OwnClient, build_scene
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.world import World
@@ -60,7 +60,7 @@ def column_azimuth(config: CameraConfig) -> np.ndarray:
     return math.pi - 2.0 * math.pi * u / config.width_px
 
 
-class CameraModel:
+class CameraModel(OwnClient):
     """Renders panoramas (BGR, ``height x width x 3`` uint8) from ground-truth poses."""
 
     def __init__(self, world: World, config: CameraConfig | None = None) -> None:
@@ -73,7 +73,7 @@ class CameraModel:
         self.view_h = 2 * int(math.ceil(self.focal_px * half_v * math.sqrt(2)))
         self.view_fov_deg = math.degrees(2 * math.atan((self.view_h / 2) / self.focal_px))
         self._map_x, self._map_y = self._remap_tables(half_v)
-        self.client = pb.connect(pb.DIRECT)
+        super().__init__()
         build_scene(self.client, world)
         self._proj = pb.computeProjectionMatrixFOV(
             fov=self.view_fov_deg, aspect=self.view_w / self.view_h, nearVal=cfg.near_m,
@@ -109,14 +109,3 @@ class CameraModel:
             strips.append(np.reshape(rgba, (self.view_h, self.view_w, 4))[:, :, 2::-1])
         return cv2.remap(np.hstack(strips), self._map_x, self._map_y, cv2.INTER_LINEAR,
                          borderMode=cv2.BORDER_REPLICATE)
-
-    def close(self) -> None:
-        if self.client >= 0:
-            pb.disconnect(physicsClientId=self.client)
-            self.client = -1
-
-    def __enter__(self) -> CameraModel:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

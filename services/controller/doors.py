@@ -96,7 +96,7 @@ class DoorCrosser:
     def _see(self, latest: Mapping[keys.Topic, m.Message], need_centre: bool):
         """Doors, and the room centre from the walls (without what the door lets through)."""
         p = self.p
-        pts = preprocess(np.asarray(latest[keys.SCAN].points, float), 12.0, 0.01, 0.2, "planar")
+        pts = preprocess(np.asarray(latest[keys.SCAN].points, float), metric="planar")
         doors = detect_doors(pts, p.doors)
         door = doors[0] if doors else None
         if not need_centre:

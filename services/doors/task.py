@@ -14,6 +14,7 @@ from collections import defaultdict
 from services.doors.report import render_door_trial, write_door_summary
 from shared import keys
 from shared import messages as m
+from shared.config import ConfigError
 from shared.geometry import Pose2D
 from shared.robot import RobotConfig
 from shared.roles.node import Output
@@ -32,7 +33,8 @@ class DoorTrial:
 
     def __init__(self, world: World, duration_s: float) -> None:
         if len(world.rooms) < 2:
-            raise ValueError(f"{world.name}: the door task needs two [[rooms]]")
+            raise ConfigError(f"{world.name}: the door task needs two [[rooms]]; use a world "
+                              "with both rooms, such as two_rooms")
         self.world, self.duration_s = world, duration_s
         self.robot = RobotConfig()
         self.t0 = self.t = None

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
-from services.scene import build_mesh_scene
+from services.scene import OwnClient, build_mesh_scene
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.schedule import CONTROL_PERIOD_S
@@ -80,7 +80,7 @@ class LidarConfig:
                         axis=-1).reshape(-1, 3)
 
 
-class LidarModel:
+class LidarModel(OwnClient):
     """Casts one sweep per call to :meth:`scan` from a given ground-truth pose."""
 
     def __init__(self, world: World, config: LidarConfig | None = None, seed: int = 0) -> None:
@@ -88,7 +88,7 @@ class LidarModel:
         self._rng = stream(seed, "lidar")
         self._dirs = self.config.directions()
         self._mount = np.array([self.config.mount_x_m, 0.0, self.config.mount_z_m])
-        self.client = pb.connect(pb.DIRECT)
+        super().__init__()
         build_mesh_scene(self.client, world)
 
     def scan(self, pose: Pose2D) -> np.ndarray:
@@ -112,14 +112,3 @@ class LidarModel:
         points = self._mount + dist[keep, None] * self._dirs[keep]
         points = points[points[:, 2] >= cfg.min_point_z_m]
         return points.astype(np.float32)
-
-    def close(self) -> None:
-        if self.client >= 0:
-            pb.disconnect(physicsClientId=self.client)
-            self.client = -1
-
-    def __enter__(self) -> LidarModel:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
