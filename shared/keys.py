@@ -63,6 +63,8 @@ CMD_ESTOP = Topic("cmd/estop", m.EmergencyStop, "teleop, any client",
 
 CONTROLLER_STATE = Topic("controller/state", m.ControllerState, "controller",
                          "state and command of the autonomous controller, per scan")
+CONTROLLER_MARKERS = Topic("controller/markers", m.ControllerMarkers, "controller",
+                            "what the controller sees and aims at (door, room centre, target)")
 COVERAGE_STATS = Topic("coverage/stats", m.CoverageStats, "coverage",
                        "coverage trial progress, 1 Hz of sim time")
 
@@ -74,8 +76,8 @@ LOCALISER_FEATURES = Topic("localiser/features", m.LocaliserFeatures, "localiser
                            "lines, corners, model corners and matches of each scan")
 
 TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP, CMD_ESTOP,
-                             CONTROLLER_STATE, COVERAGE_STATS, CAMERA_IMAGE, LOCALISER_POSE,
-                             LOCALISER_FEATURES)
+                             CONTROLLER_STATE, CONTROLLER_MARKERS, COVERAGE_STATS, CAMERA_IMAGE,
+                             LOCALISER_POSE, LOCALISER_FEATURES)
 
 
 CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",

@@ -111,7 +111,7 @@ def test_keys_and_messages_are_defined_once() -> None:
             for root in ("robot/", "zencomp/", "trials/"):
                 assert f'"{root}' not in text and f"'{root}" not in text, \
                     f"{name} spells a {root} key"
-            if name != "shared.messages":
+            if name != "shared.wire":
                 assert "msgpack" not in imports_of(path), f"{name} packs msgpack itself"
 
 

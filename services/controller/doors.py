@@ -16,8 +16,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from services.camera.sensor import decode_image
-from services.doors.door_detector import DoorConfig, detect_doors, drop_seen_through
-from services.doors.patch import PatchConfig, detect_patch
+from services.doors.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
+from services.doors.patch import PatchConfig, PatchResult, detect_patch
 from services.doors.room_centre import room_centre
 from services.localiser.lines import LineConfig, extract_lines
 from shared import keys
@@ -84,10 +84,11 @@ class DoorCrosser:
         self.cross_t0 = self.turn_t0 = 0.0
         self.bad_images = 0  # images whose data did not decode
 
-    def _say(self, t: float, cmd: Twist) -> Decision:
+    def _say(self, t: float, cmd: Twist, seen: dict) -> Decision:
         msg = m.ControllerState(t=t, state=f"{self.state} {self.room}", vx=cmd.vx, vy=cmd.vy,
                                 wz=cmd.wz)
-        return Decision(cmd, ((keys.CONTROLLER_STATE, msg),))
+        return Decision(cmd, ((keys.CONTROLLER_STATE, msg),
+                              (keys.CONTROLLER_MARKERS, markers(t, **seen))))
 
     def wants(self, topic: keys.Topic) -> bool:
         """Camera images matter only while turning toward the patch (so a trial renders less)."""
@@ -117,7 +118,7 @@ class DoorCrosser:
 
     def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
         p = self.p
-        door = centre = None
+        door = centre = target = patch = None
         if self.state in ("IDLE", "GOTO_ROOM_CENTER"):
             door, centre = self._see(latest, need_centre=True)
         elif self.state == "GOTO_DOOR":
@@ -131,13 +132,13 @@ class DoorCrosser:
             if np.hypot(*centre) < p.centre_tol_m:
                 self.state, self.turn_t0 = "TURN", t
             else:
-                cmd = motion_law(centre, p)
+                target, cmd = centre, motion_law(centre, p)
         elif self.state == "TURN":
-            seen = self._patch(latest.get(keys.CAMERA_IMAGE))
-            if seen is not None and seen.found and seen.centred:
+            patch = self._patch(latest.get(keys.CAMERA_IMAGE))
+            if patch is not None and patch.found and patch.centred:
                 self.state = "GOTO_DOOR"
             else:  # toward the patch's side; without a patch, clockwise (the original's +1)
-                direction = seen.direction if seen is not None else 1
+                direction = patch.direction if patch is not None else 1
                 cmd = Twist(0.0, 0.0, -p.turn_radps * direction)
         elif self.state == "GOTO_DOOR":
             if door is None:
@@ -163,7 +164,23 @@ class DoorCrosser:
                 cmd = Twist(p.cross_mps, 0.0, 0.0)
             else:
                 self.state, self.room, self.heading_goal = "GOTO_ROOM_CENTER", self.room + 1, None
-        return self._say(t, cmd)
+        return self._say(t, cmd, {"door": door, "centre": centre, "target": target,
+                                  "patch": patch})
+
+
+def markers(t: float, door: Door | None, centre: np.ndarray | None,
+            target: np.ndarray | None, patch: PatchResult | None) -> m.ControllerMarkers:
+    """The door, room centre, target and patch box of one step, for viewers."""
+    named = [(n, p) for n, p in (("centre", centre), ("target", target)) if p is not None]
+    points = np.array([[*p[:2], 0.0] for _, p in named]).reshape(-1, 3)
+    segment = (np.array([[*door.p1[:2], 0.0], [*door.p2[:2], 0.0]]) if door is not None
+               else np.zeros((0, 3)))
+    boxes = np.zeros((0, 3))
+    if patch is not None and patch.found:
+        x, y, w, h = patch.box
+        boxes = np.array([[x, y, 0.0], [x + w, y + h, 0.0]])
+    return m.ControllerMarkers(t=t, points=points, labels=",".join(n for n, _ in named),
+                               segments=segment, image_boxes=boxes)
 
 
 DOORS = ControllerKind("doors", PRESETS, DoorCrosser, default_preset="final",
