@@ -24,13 +24,14 @@ def _parser() -> argparse.ArgumentParser:
 
     up = sub.add_parser("up", help="run the router and all services as local processes",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    up.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
+    up.add_argument("--world", default=env.get("ZENCOMP_WORLD", "box1"),
                     help=f"world name or .toml path ({', '.join(available_worlds())})")
     up.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")))
     up.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),
                     help="sim seconds per wall second, 0 = as fast as possible")
     up.add_argument("--duration", type=float, default=0.0,
-                    help="stop after this many sim seconds (0 = until Ctrl-C)")
+                    help="stop after this many sim seconds (0: a trial's own length, then "
+                         "stay up while the viewer runs; with no behaviour, until Ctrl-C)")
     up.add_argument("--start", default="default", help="start pose: default, random or x,y,yaw")
     up.add_argument("--robot", default=env.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
     up.add_argument("--zenoh-listen", default=DEFAULT_ROUTER_ENDPOINT,
@@ -40,10 +41,11 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--task", choices=TASKS.names(), default=None,
                     help="whose sensors run, and whose evaluator with --behaviour (default: "
                          "the task of the behaviour, e.g. doors for doors; else coverage)")
-    up.add_argument("--behaviour", choices=CONTROLLERS.names(),
-                    default=env.get("ZENCOMP_BEHAVIOUR"),
-                    help="also run this controller and the task's evaluator; the run ends "
-                         f"with the trial (--duration, default {TRIAL_DURATION_S:g} s)")
+    up.add_argument("--behaviour", choices=[*CONTROLLERS.names(), "none"],
+                    default=env.get("ZENCOMP_BEHAVIOUR", "sweep"),
+                    help="the controller, run with the task's evaluator as a trial of "
+                         f"--duration (default {TRIAL_DURATION_S:g} s); none: a bare robot to "
+                         "drive by hand")
     up.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
                     help="the controller's parameter preset (default: its own)")
     up.add_argument("--localiser", action="store_true",
@@ -51,6 +53,12 @@ def _parser() -> argparse.ArgumentParser:
                          "random it searches for the pose)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
                     help="where the evaluator's result files go")
+    up.add_argument("--no-viewer", action="store_true",
+                    help="do not serve the web view (without it, the run ends with its trial)")
+    up.add_argument("--viewer-bind", default=env.get("ZENCOMP_VIEWER_BIND", "127.0.0.1"),
+                    help="address the web view is served on")
+    up.add_argument("--viewer-port", type=int,
+                    default=int(env.get("ZENCOMP_VIEWER_PORT", "8080")))
 
     keys = sub.add_parser("keys", help="print the key table with fields and units")
     keys.add_argument("--markdown", action="store_true", help="Markdown, as in docs/keys.md")
@@ -115,8 +123,10 @@ def main(argv: list[str] | None = None) -> int:
         config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
                           duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
                           router=not args.no_router, start=args.start, task=args.task,
-                          localiser=args.localiser,
-                          behaviour=args.behaviour, preset=args.preset, results=args.results)
+                          localiser=args.localiser, results=args.results,
+                          behaviour=None if args.behaviour == "none" else args.behaviour,
+                          preset=args.preset, viewer=not args.no_viewer,
+                          viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)
     except ConfigError as exc:
         print(f"zencomp up: {exc}", file=sys.stderr)
         return 2

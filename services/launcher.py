@@ -39,7 +39,7 @@ class ServiceSpec:
 class UpConfig:
     """What ``zencomp up`` starts and how."""
 
-    world: str = "simple"
+    world: str = "box1"
     seed: int = 0
     speed: float = 1.0
     duration_s: float = 0.0
@@ -48,9 +48,12 @@ class UpConfig:
     router: bool = True
     start: str = "default"
     task: str | None = None  # default: the task whose controller is the behaviour, or coverage
-    behaviour: str | None = None
+    behaviour: str | None = "sweep"  # None: a bare robot to drive by hand
     preset: str | None = None
     localiser: bool = False
+    viewer: bool = True
+    viewer_bind: str = "127.0.0.1"
+    viewer_port: int = 8080
     results: str = "results/live"
     grace_s: float = 3.0
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
@@ -58,6 +61,8 @@ class UpConfig:
     def __post_init__(self) -> None:
         if self.speed < 0 or self.duration_s < 0:
             raise ConfigError("speed and duration must be >= 0")
+        if not 0 <= self.viewer_port < 65536:
+            raise ConfigError(f"viewer port {self.viewer_port}: use 0 to 65535")
         if self.task is None:
             mine = [t for t in TASKS.names() if TASKS.get(t).controller == self.behaviour]
             object.__setattr__(self, "task", mine[0] if mine else "coverage")
@@ -89,7 +94,21 @@ class UpConfig:
             specs.append(ServiceSpec(task.service, (
                 *common, "--task", task.name,
                 "--duration", str(self.duration_s or task.duration_s), "--out", self.results)))
+        if self.viewer:
+            specs.append(ServiceSpec("viewer", (*common, "--bind", self.viewer_bind,
+                                                "--port", str(self.viewer_port))))
         return [ServiceSpec(s.name, s.args + self.extra.get(s.name, ())) for s in specs]
+
+    @property
+    def stays_up(self) -> bool:
+        """Whether the stack outlives its trial: with the viewer on and no --duration."""
+        return self.viewer and self.duration_s == 0
+
+    def viewer_url(self) -> str | None:
+        if not self.viewer:
+            return None
+        host = "127.0.0.1" if self.viewer_bind in ("0.0.0.0", "::") else self.viewer_bind
+        return f"http://{host}:{self.viewer_port}/"
 
 
 def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock) -> None:
@@ -129,13 +148,25 @@ class Launcher:
             self.out.flush()
 
     def wait(self, stop: threading.Event) -> int:
-        """Block until stop is set or a child exits; returns the first failing code."""
+        """Block until stop is set or a child exits; returns the first failing code.
+
+        A trial's evaluator that finishes cleanly ends the run, unless the stack
+        stays up for the viewer (then the robot goes on and the page stays live).
+        """
+        evaluator = TASKS.get(self.config.task).service if self.config.behaviour else None
+        watched = dict(self.children)
         while not stop.wait(0.2):
-            for name, proc in self.children.items():
+            for name, proc in list(watched.items()):
                 code = proc.poll()
-                if code is not None:
-                    self.status(f"{name} exited with code {code}")
-                    return code
+                if code is None:
+                    continue
+                self.status(f"{name} exited with code {code}")
+                if code == 0 and name == evaluator and self.config.stays_up:
+                    self.status(f"trial finished, results in {self.config.results}; the "
+                                "robot stays up for the viewer, Ctrl-C to stop")
+                    del watched[name]
+                    continue
+                return code
         return 0
 
     def stop(self) -> None:
@@ -174,6 +205,8 @@ def run_up(config: UpConfig) -> int:
         launcher.start()
         launcher.status(f"world {config.world}, robot {config.robot}, router {config.listen};"
                         " Ctrl-C to stop")
+        if (url := config.viewer_url()) is not None:
+            launcher.status(f"viewer: open {url} (drive with W/S A/D Q/E, STOP or Esc)")
         code = launcher.wait(stop)
     finally:
         launcher.stop()

@@ -21,12 +21,11 @@ from dataclasses import dataclass, field
 from shared import keys
 from shared import messages as m
 from shared.bus import Bus, open_session, options_from_args
-from shared.robot import Twist
+from shared.robot import TELEOP_FAST, TELEOP_SLOW, Twist
 
 HOLD_S = 0.6        # longer than a terminal's first auto-repeat delay
 PERIOD_S = 0.1      # commands at 10 Hz while a key is held
-SLOW = (0.3, 0.8)   # m/s, rad/s
-FAST = (0.8, 2.0)
+SLOW, FAST = TELEOP_SLOW, TELEOP_FAST
 MOTION = {"w": (1, 0, 0), "s": (-1, 0, 0), "a": (0, 1, 0), "d": (0, -1, 0),
           "q": (0, 0, 1), "e": (0, 0, -1)}
 

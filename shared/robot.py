@@ -42,6 +42,11 @@ class RobotConfig:
         return math.hypot(abs(self.body_offset_x_m) + self.length_m / 2, self.width_m / 2)
 
 
+# hand-driving speeds (linear m/s, yaw rad/s) shared by every teleop front end
+TELEOP_SLOW = (0.3, 0.8)
+TELEOP_FAST = (0.8, 2.0)
+
+
 @dataclass(frozen=True)
 class Twist:
     """A planar velocity in the robot frame."""

@@ -33,8 +33,8 @@ def test_keys_lists_every_topic_with_units() -> None:
 
 def test_up_runs_everything_and_stops_by_itself_with_duration() -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    up = zencomp("up", "--world", "box1", "--duration", "3", "--speed", "2",
-                 "--zenoh-listen", endpoint)
+    up = zencomp("up", "--world", "box1", "--behaviour", "none", "--no-viewer", "--duration",
+                 "3", "--speed", "2", "--zenoh-listen", endpoint)
     echo = zencomp("echo", "robot/r0/lidar/scan", "--count", "2", "--connect", endpoint)
     echo_out, _ = echo.communicate(timeout=30)
     out, _ = up.communicate(timeout=30)
@@ -50,7 +50,7 @@ def test_up_runs_everything_and_stops_by_itself_with_duration() -> None:
 
 def test_up_stops_all_services_within_3_s_of_sigterm() -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    up = zencomp("up", "--zenoh-listen", endpoint)
+    up = zencomp("up", "--zenoh-listen", endpoint, "--viewer-port", str(free_port()))
     echo = zencomp("echo", "robot/r0/sim/clock", "--count", "1", "--connect", endpoint)
     echo.communicate(timeout=30)  # everything is up once a clock tick arrives
     t0 = time.monotonic()

@@ -27,7 +27,8 @@ from shared.world import World
 from shared.world_loader import load_world
 
 log = logging.getLogger("zencomp.sim")
-SOURCE_OF_SERVICE = {"controller": "auto", "teleop": "teleop", "joystick": "teleop"}
+SOURCE_OF_SERVICE = {"controller": "auto", "teleop": "teleop", "joystick": "teleop",
+                     "viewer": "teleop"}
 
 
 class DepartureWatch:

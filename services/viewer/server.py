@@ -1,0 +1,183 @@
+"""The viewer's shell: bus samples into the feed, frames out to pages over WebSocket.
+
+One asyncio loop serves the page's static files and the WebSocket on one port.
+Zenoh callbacks only queue raw samples; the loop decodes them at display rate.
+Each page has its own sender that always sends the newest frame and skips the
+ones it was too slow for, so a page that never reads holds up nobody but itself.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import itertools
+import json
+import logging
+import mimetypes
+import time
+from collections import deque
+from dataclasses import dataclass
+from http import HTTPStatus
+from pathlib import Path
+
+import zenoh
+from websockets.asyncio.server import ServerConnection, serve
+from websockets.datastructures import Headers
+from websockets.exceptions import ConnectionClosed
+from websockets.http11 import Request, Response
+
+from services.viewer.feed import ViewFeed
+from services.viewer.page_teleop import Command, Estop, PageTeleop
+from shared import keys
+from shared import messages as m
+from shared.bus import Bus, StopFlag
+
+log = logging.getLogger("zencomp.viewer")
+STATIC = Path(__file__).with_name("static")
+QUEUE_MAX = 8192  # samples waiting for the loop; beyond it the oldest are dropped and counted
+
+
+@dataclass(frozen=True)
+class Listen:
+    """Where the page is served."""
+
+    bind: str = "127.0.0.1"
+    port: int = 8080
+
+
+class SampleQueue:
+    """What the Zenoh callbacks hand to the loop: raw samples and liveliness changes."""
+
+    def __init__(self, session: zenoh.Session, robot: str) -> None:
+        self.samples: deque[tuple[str, bytes, float]] = deque(maxlen=QUEUE_MAX)
+        self.presence: deque[tuple[str, bool]] = deque()
+        self.dropped = 0
+        self._subs = [
+            session.declare_subscriber(keys.robot_key(robot, "**"), self._on_sample),
+            session.liveliness().declare_subscriber(keys.alive_key(robot, "*"),
+                                                    self._on_token, history=True)]
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:
+        if len(self.samples) == QUEUE_MAX:
+            self.dropped += 1
+        self.samples.append((str(sample.key_expr), sample.payload.to_bytes(), time.monotonic()))
+
+    def _on_token(self, sample: zenoh.Sample) -> None:
+        name = str(sample.key_expr).rsplit("/", 1)[-1]
+        self.presence.append((name, sample.kind != zenoh.SampleKind.DELETE))
+
+    def drain_into(self, feed: ViewFeed) -> None:
+        while self.presence:
+            feed.service(*self.presence.popleft())
+        while self.samples:
+            key, payload, arrived_s = self.samples.popleft()
+            feed.take(key, payload, arrived_s)
+
+    def close(self) -> None:
+        for sub in self._subs:
+            sub.undeclare()
+
+
+def _static_response(path: str) -> Response:
+    name = "index.html" if path in ("/", "/index.html") else path.lstrip("/")
+    file = (STATIC / name).resolve()
+    if STATIC.resolve() not in file.parents or not file.is_file():
+        body, ctype, status = b"not found\n", "text/plain; charset=utf-8", HTTPStatus.NOT_FOUND
+    else:
+        body, status = file.read_bytes(), HTTPStatus.OK
+        ctype = mimetypes.guess_type(file.name)[0] or "application/octet-stream"
+        ctype += "; charset=utf-8" if ctype.startswith("text/") else ""
+    headers = Headers([("Content-Type", ctype), ("Content-Length", str(len(body))),
+                       ("Cache-Control", "no-cache"), ("Connection", "close")])
+    return Response(status.value, status.phrase, headers, body)
+
+
+class Viewer:
+    """The feed, the pages and the teleop gate, on one asyncio loop."""
+
+    def __init__(self, bus: Bus, feed: ViewFeed, teleop: PageTeleop) -> None:
+        self.bus, self.feed, self.teleop = bus, feed, teleop
+        self.queue = SampleQueue(bus.session, bus.robot_id)
+        self.frame_text = ""
+        self.frame_no = 0
+        self.new_frame = asyncio.Event()
+        self.pages = 0
+        self.frames_sent = 0
+        self._ids = itertools.count(1)
+
+    def process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        if request.path == "/ws" and "upgrade" in request.headers.get("Connection", "").lower():
+            return None
+        return _static_response(request.path.split("?", 1)[0])
+
+    def _apply(self, out: Command | Estop | None) -> None:
+        t = self.feed.sim_t
+        if isinstance(out, Command):
+            self.bus.publish(keys.CMD_TELEOP, m.VelocityCommand(
+                t=t, vx=out.twist.vx, vy=out.twist.vy, wz=out.twist.wz))
+        elif isinstance(out, Estop):
+            self.bus.publish(keys.CMD_ESTOP, m.EmergencyStop(t=t, engaged=int(out.engaged)))
+
+    async def _send_frames(self, ws: ServerConnection) -> None:
+        trail_sent, camera_sent, sent_no = 0, 0, 0
+        while True:
+            while self.frame_no == sent_no:
+                self.new_frame.clear()
+                await self.new_frame.wait()
+            sent_no = self.frame_no
+            await ws.send(self.frame_text)
+            extra: dict = {"type": "extra"}
+            trail = self.feed.trail_since(trail_sent)
+            if trail:
+                extra["trail_from"], extra["trail"] = trail_sent, trail
+                trail_sent += len(trail)
+            if self.feed.camera_seq != camera_sent:
+                extra["camera"] = self.feed.camera()
+                camera_sent = self.feed.camera_seq
+            if len(extra) > 1:
+                await ws.send(json.dumps(extra))
+            self.frames_sent += 1
+
+    async def handler(self, ws: ServerConnection) -> None:
+        page = next(self._ids)
+        self.pages += 1
+        sender = asyncio.create_task(self._send_frames(ws))
+        try:
+            hello = {**self.feed.hello(), "limits": self.teleop.limits(), "page": page}
+            await ws.send(json.dumps(hello))
+            async for text in ws:
+                self._apply(self.teleop.handle(page, text, time.monotonic()))
+        except ConnectionClosed:
+            pass
+        finally:
+            self._apply(self.teleop.disconnect(page))
+            sender.cancel()
+            self.pages -= 1
+
+    def _build_frame(self) -> None:
+        self.queue.drain_into(self.feed)
+        now = time.monotonic()
+        self._apply(self.teleop.tick(now))
+        frame = self.feed.frame(now)
+        frame["viewer"] = {"pages": self.pages, "dropped": self.queue.dropped,
+                           "page_malformed": self.teleop.malformed,
+                           "unknown_keys": self.feed.unknown}
+        self.frame_text = json.dumps(frame)
+        self.frame_no += 1
+        self.new_frame.set()
+
+    async def run(self, listen: Listen, stop: StopFlag) -> None:
+        period_s = 1.0 / self.feed.config.rate_hz
+        logging.getLogger("websockets").setLevel(logging.WARNING)  # a line per request is noise
+        async with serve(self.handler, listen.bind, listen.port,
+                         process_request=self.process_request, max_size=2**16,
+                         write_limit=2**16) as server:
+            port = server.sockets[0].getsockname()[1]
+            log.info("viewer at http://%s:%d/", listen.bind, port)
+            next_s = time.monotonic()
+            while not stop.is_set():
+                self._build_frame()
+                next_s += period_s
+                await asyncio.sleep(max(0.0, next_s - time.monotonic()))
+                next_s = max(next_s, time.monotonic() - period_s)
+        self._apply(self.teleop.disconnect_all())
+        self.queue.close()

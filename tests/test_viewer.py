@@ -1,0 +1,192 @@
+"""The web view's cores (feed, page teleop) and its WebSocket server, without a browser."""
+
+from __future__ import annotations
+
+import base64
+import contextlib
+import json
+import math
+import socket
+import time
+
+import numpy as np
+import pytest
+import zenoh
+from hypothesis import given
+from hypothesis import strategies as st
+from websockets.sync.client import connect
+
+from services.viewer.feed import FeedConfig, ViewFeed, b64_points
+from services.viewer.page_teleop import Command, Estop, PageTeleop
+from shared import keys
+from shared import messages as m
+from shared.config import ConfigError
+from shared.world_loader import load_world
+from tests.conftest import client_config, free_port
+
+BOX1 = load_world("box1")
+
+
+def pose(t: float, x: float, y: float = 0.0, seq: int = 0) -> bytes:
+    return m.Pose(t=t, x=x, y=y, yaw=0.0, vx=0.0, vy=0.0, wz=0.0).to_bytes(seq=seq)
+
+
+# ---- page teleop ---------------------------------------------------------------------
+
+def test_page_commands_are_clamped_to_the_teleop_limits() -> None:
+    gate = PageTeleop()
+    out = gate.handle(1, json.dumps({"op": "cmd", "vx": 9.0, "vy": -9.0, "wz": 99}), 0.0)
+    assert isinstance(out, Command)
+    lin, ang = gate.config.max_linear_mps, gate.config.max_angular_radps
+    assert (out.twist.vx, out.twist.vy, out.twist.wz) == (lin, -lin, ang)
+    assert gate.handle(1, '{"op": "estop", "engaged": true}', 0.0) == Estop(True)
+
+
+@pytest.mark.parametrize("text", [
+    "not json", "[1, 2]", '{"op": "fly"}', '{"op": "cmd", "vx": 1}',
+    '{"op": "cmd", "vx": NaN, "vy": 0, "wz": 0}', '{"op": "cmd", "vx": true, "vy": 0, "wz": 0}',
+    '{"op": "cmd", "vx": "1", "vy": 0, "wz": 0}', '{"op": "estop", "engaged": 1}',
+    '{"op": "cmd", "vx": 0, "vy": 0, "wz": 0, "pad": "' + "x" * 600 + '"}', b"\xff\xfe"])
+def test_malformed_page_messages_are_counted_and_make_nothing(text) -> None:
+    gate = PageTeleop()
+    assert gate.handle(1, text, 0.0) is None
+    assert gate.malformed == 1 and not gate.driving
+
+
+def test_a_page_that_goes_quiet_or_away_while_driving_is_stopped() -> None:
+    gate = PageTeleop()
+    drive = '{"op": "cmd", "vx": 0.3, "vy": 0, "wz": 0}'
+    gate.handle(1, drive, 0.0)
+    assert gate.tick(0.2) is None  # still within hold_s
+    stop = gate.tick(0.01 + gate.config.hold_s)
+    assert isinstance(stop, Command) and stop.twist.is_zero()
+    assert gate.tick(5.0) is None  # the stop is sent once
+    gate.handle(2, drive, 1.0)
+    stop = gate.disconnect(2)
+    assert isinstance(stop, Command) and stop.twist.is_zero()
+    assert gate.disconnect(3) is None  # a page that never drove gets no stop
+    gate.handle(4, drive, 2.0)
+    gate.handle(4, '{"op": "cmd", "vx": 0, "vy": 0, "wz": 0}', 2.1)
+    assert gate.disconnect(4) is None  # released already
+
+
+# ---- feed ----------------------------------------------------------------------------
+
+def test_feed_counts_sequence_gaps_malformed_and_unknown_keys() -> None:
+    feed = ViewFeed(BOX1)
+    key = keys.POSE.key("r0")
+    for seq in (0, 1, 2, 5, 6):  # 3 and 4 were lost
+        feed.take(key, pose(seq * 0.1, 0.0, seq=seq), now_s=seq * 0.1)
+    feed.take(key, b"\x93garbage", now_s=0.7)
+    feed.take("robot/r0/nobody/knows", b"", now_s=0.7)
+    stats = {k["key"]: k for k in feed.frame(0.7)["keys"]}
+    assert stats[key]["gaps"] == 2 and stats[key]["malformed"] == 1
+    assert stats[key]["count"] == 6 and feed.unknown == 1
+    feed.take(key, pose(1.0, 0.0, seq=0), now_s=1.0)  # a restarted sim counts from 0
+    assert {k["key"]: k for k in feed.frame(1.0)["keys"]}[key]["gaps"] == 2
+
+
+def test_feed_thins_lidar_points_and_marks_visited_tiles() -> None:
+    feed = ViewFeed(BOX1, FeedConfig(points_max=100))
+    pts = np.column_stack([np.linspace(0, 5, 720), np.zeros(720), np.ones(720)])
+    feed.take(keys.SCAN.key("r0"), m.LidarScan(t=0.1, n=720, points=pts, layers=3,
+                                                 range_max=10.0).to_bytes(), 0.0)
+    for i, x in enumerate(np.arange(-4.0, 4.01, 0.01)):
+        feed.take(keys.POSE.key("r0"), pose(i * 0.01, float(x), 0.1, seq=i), 0.0)
+    frame = feed.frame(0.0)
+    xy = np.frombuffer(base64.b64decode(frame["scan"]["xy"]), "<f4").reshape(-1, 2)
+    assert len(xy) == 100 and xy[0, 0] == 0 and xy[-1, 0] == 5  # the ends survive
+    grid = feed.tiles[0]
+    expected = {grid.tile_of(float(x), 0.1) for x in np.arange(-4.0, 4.01, 0.01)} - {None}
+    assert {(r, c) for _, r, c in frame["tiles"]} == expected
+    steps = np.diff(np.array(feed.trail), axis=0)
+    assert np.all(np.hypot(*steps.T) >= feed.config.trail_step_m - 1e-3)
+
+
+@given(st.lists(st.tuples(st.floats(-50, 50), st.floats(-50, 50), st.floats(-5, 5)),
+                min_size=1, max_size=300), st.integers(1, 400))
+def test_b64_points_round_trip_keeps_at_most_the_limit(points, limit) -> None:
+    arr = np.array(points, dtype="<f4")
+    back = np.frombuffer(base64.b64decode(b64_points(arr, 2, limit)), "<f4").reshape(-1, 2)
+    assert len(back) == min(len(arr), limit)
+    assert {tuple(p) for p in back} <= {tuple(p) for p in arr[:, :2]}
+
+
+def test_feed_config_is_validated() -> None:
+    with pytest.raises(ConfigError, match="rate_hz"):
+        FeedConfig(rate_hz=0)
+
+
+# ---- the server, with real processes ----------------------------------------------------
+
+@pytest.fixture
+def viewer(services, router):
+    port = free_port()
+    common = ("--connect", router, "--world", "box1")
+    services("sim", *common)
+    services("lidar", *common)
+    services("viewer", *common, "--port", str(port))
+    url = f"ws://127.0.0.1:{port}/ws"
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            with connect(url, open_timeout=2) as ws:
+                ws.recv(timeout=5)
+            return router, url
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
+def frames_of(ws, n: int, timeout_s: float = 20.0) -> list[dict]:
+    out: list[dict] = []
+    deadline = time.monotonic() + timeout_s
+    while len(out) < n:
+        msg = json.loads(ws.recv(timeout=max(0.01, deadline - time.monotonic())))
+        if msg["type"] == "frame":
+            out.append(msg)
+    return out
+
+
+@pytest.mark.integration
+def test_ten_pages_and_a_page_that_never_reads_all_keep_the_feed(viewer) -> None:
+    _, url = viewer
+    stuck = socket.create_connection(("127.0.0.1", int(url.split(":")[2].split("/")[0])))
+    stuck.sendall(b"GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                  b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13"
+                  b"\r\n\r\n")  # and never reads a byte
+    with contextlib.ExitStack() as stack:
+        stack.callback(stuck.close)
+        pages = [stack.enter_context(connect(url, max_size=2**22)) for _ in range(10)]
+        time.sleep(3.0)  # the stuck page's buffers fill meanwhile
+        for ws in pages:
+            got = frames_of(ws, 20)
+            assert got[-1]["t"] > got[0]["t"]  # live, not a stale backlog
+            assert "scan" in got[-1] and got[-1]["scan"]["n"] > 100
+        assert got[-1]["viewer"]["pages"] >= 11
+
+
+@pytest.mark.integration
+def test_page_commands_reach_the_bus_and_a_closed_page_stops(viewer) -> None:
+    router, url = viewer
+    seen: list[m.VelocityCommand] = []
+    with zenoh.open(client_config(router)) as session:
+        sub = session.declare_subscriber(keys.CMD_TELEOP.key("r0"), lambda s: seen.append(
+            m.VelocityCommand.from_bytes(s.payload.to_bytes())))
+        time.sleep(0.5)
+        with connect(url, max_size=2**22) as ws:
+            for text in ("garbage", '{"op": "cmd"}', "[]"):
+                ws.send(text)
+            ws.send(json.dumps({"op": "cmd", "vx": 5.0, "vy": 0.0, "wz": 0.0}))
+            deadline = time.monotonic() + 5
+            while not seen and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert seen and seen[0].vx == pytest.approx(0.8)  # clamped to the fast limit
+        deadline = time.monotonic() + 5
+        while len(seen) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        sub.undeclare()
+    assert len(seen) == 2 and math.hypot(seen[1].vx, seen[1].vy) == 0 and seen[1].wz == 0
+    with connect(url, max_size=2**22) as probe:
+        assert frames_of(probe, 1)[0]["viewer"]["page_malformed"] == 3
