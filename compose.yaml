@@ -1,5 +1,6 @@
-# zencomp as containers: `docker compose up` runs the robot stack; any Zenoh client on this
-# host reaches the router at tcp/127.0.0.1:7447. Campaigns (profile "trials"):
+# zencomp as containers: `docker compose up` runs the robot stack and the web view at
+# http://127.0.0.1:8080/; any Zenoh client on this host reaches the router at
+# tcp/127.0.0.1:7447. Campaigns (profile "trials"):
 #   docker compose --profile trials up --scale runner=2 --exit-code-from campaign router runner campaign
 # Settings come from the environment (see the README); results land in ./results.
 x-service: &service
@@ -85,6 +86,14 @@ services:
     volumes:
       - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results
+
+  viewer:
+    <<: *service
+    depends_on: *after_router
+    command: ["python", "-m", "services.viewer", "--bind", "0.0.0.0", "--port", "8080"]
+    environment: {<<: *env, ZENCOMP_SERVICE: viewer}
+    ports:
+      - "${ZENCOMP_VIEWER_BIND:-127.0.0.1}:${ZENCOMP_VIEWER_PORT:-8080}:8080"
 
   runner:
     <<: *service

@@ -7,6 +7,7 @@ screenshot, collect console errors and uncaught exceptions, close the page.
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import os
 import shutil
@@ -32,7 +33,8 @@ class Page:
     """One DevTools page target."""
 
     def __init__(self, ws_url: str) -> None:
-        self.ws = connect(ws_url, max_size=2**26, open_timeout=10)
+        self._stack = contextlib.ExitStack()
+        self.ws = self._stack.enter_context(connect(ws_url, max_size=2**26, open_timeout=10))
         self._id = 0
         self.errors: list[str] = []
         for domain in ("Page", "Runtime", "Log"):
@@ -107,7 +109,7 @@ class Page:
         return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR)
 
     def close(self) -> None:
-        self.ws.close()
+        self._stack.close()
 
 
 class Chromium:

@@ -7,6 +7,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from tests.conftest import free_port
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -39,7 +41,9 @@ class Stack:
         self.base = [*compose_command(), "-p", project, "-f", str(ROOT / "compose.yaml")]
         results.mkdir(parents=True, exist_ok=True)
         results.chmod(0o777)  # the containers write as the unprivileged user 10001
+        self.viewer_port = free_port()
         self.env = {**os.environ, "ZENCOMP_ROUTER_PORT": str(port),
+                    "ZENCOMP_VIEWER_PORT": str(self.viewer_port),
                     "ZENCOMP_RESULTS_DIR": str(results), **env}
 
     def run(self, *args: str, timeout_s: float = 300, check: bool = True

@@ -12,10 +12,12 @@ import os
 import subprocess
 import threading
 import time
+import urllib.request
 
 import msgpack
 import pytest
 import zenoh
+from websockets.sync.client import connect
 
 from services.trials.campaign import CampaignSpec, run_campaign
 from services.trials.lockstep import deterministic_part
@@ -97,6 +99,13 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
                 time.sleep(0.2)
             assert any(moving(p) for _, p in listen.of("sim/pose", since=t_start))
             listen.sub.undeclare()
+        page = f"http://127.0.0.1:{stack.viewer_port}/"
+        with urllib.request.urlopen(page, timeout=10) as resp:
+            assert b"zencomp viewer" in resp.read()
+        with connect(page.replace("http", "ws") + "ws", max_size=2**22) as ws:
+            frames = [json.loads(ws.recv(timeout=20)) for _ in range(3)]
+        services = next(f for f in frames if f["type"] == "frame")["services"]
+        assert {"sim", "lidar", "controller", "viewer"} <= set(services)
     finally:
         t0 = time.monotonic()
         stack.run("down", "-t", "3", check=False)

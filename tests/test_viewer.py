@@ -14,6 +14,7 @@ import pytest
 import zenoh
 from hypothesis import given
 from hypothesis import strategies as st
+from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from services.viewer.feed import FeedConfig, ViewFeed, b64_points
@@ -190,3 +191,13 @@ def test_page_commands_reach_the_bus_and_a_closed_page_stops(viewer) -> None:
     assert len(seen) == 2 and math.hypot(seen[1].vx, seen[1].vy) == 0 and seen[1].wz == 0
     with connect(url, max_size=2**22) as probe:
         assert frames_of(probe, 1)[0]["viewer"]["page_malformed"] == 3
+
+
+@pytest.mark.integration
+def test_another_sites_page_may_not_open_the_feed(viewer) -> None:
+    _, url = viewer
+    with pytest.raises(InvalidStatus, match="403"):
+        connect(url, origin="http://evil.example")
+    host = url.split("/")[2]
+    with connect(url, origin=f"http://{host}") as ws:  # the page's own origin
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"

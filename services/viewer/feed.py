@@ -31,7 +31,7 @@ from shared.world import World
 class FeedConfig:
     """How much the page is sent."""
 
-    rate_hz: float = doc(20.0, "frames per second sent to each page")
+    rate_hz: float = doc(25.0, "frames per second sent to each page")
     points_max: int = doc(1500, "LiDAR points per frame at most (evenly thinned)")
     trail_step_m: float = doc(0.02, "distance between stored trail points")
     error_window_s: float = doc(15.0, "sim seconds of localiser error in the plot")
@@ -97,6 +97,7 @@ class ViewFeed:
         self._camera_jpeg: tuple[int, str] | None = None
         self.unknown = 0  # samples on keys outside the key table
         self.sim_t = 0.0  # the newest sim time seen
+        self.recent_poses: deque[m.Pose] = deque(maxlen=256)  # to draw a scan where it was taken
 
     def take(self, key: str, payload: bytes, now_s: float) -> None:
         """One received sample: decoded, counted and folded into the view."""
@@ -129,6 +130,7 @@ class ViewFeed:
             self.camera_seq += 1
 
     def _pose(self, pose: m.Pose) -> None:
+        self.recent_poses.append(pose)
         if not self.trail or math.dist(self.trail[-1], (pose.x, pose.y)) >= \
                 self.config.trail_step_m:
             self.trail.append([round(pose.x, 3), round(pose.y, 3)])
@@ -177,6 +179,9 @@ class ViewFeed:
         if (scan := get(keys.SCAN)) is not None:
             out["scan"] = {"t": scan.t, "n": scan.n, "range_max": scan.range_max,
                            "xy": b64_points(scan.points, 2, self.config.points_max)}
+            if self.recent_poses:  # the truth when the scan was taken, not the newest
+                at = min(self.recent_poses, key=lambda p: abs(p.t - scan.t))
+                out["scan"]["pose"] = {"x": at.x, "y": at.y, "yaw": at.yaw}
         if (est := get(keys.LOCALISER_POSE)) is not None:
             out["localiser"] = {"x": est.x, "y": est.y, "yaw": est.yaw, "valid": est.valid,
                                 "ambiguous": est.ambiguous, "matches": est.matches,

@@ -18,6 +18,7 @@ from collections import deque
 from dataclasses import dataclass
 from http import HTTPStatus
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import zenoh
 from websockets.asyncio.server import ServerConnection, serve
@@ -51,10 +52,12 @@ class SampleQueue:
         self.samples: deque[tuple[str, bytes, float]] = deque(maxlen=QUEUE_MAX)
         self.presence: deque[tuple[str, bool]] = deque()
         self.dropped = 0
-        self._subs = [
-            session.declare_subscriber(keys.robot_key(robot, "**"), self._on_sample),
-            session.liveliness().declare_subscriber(keys.alive_key(robot, "*"),
-                                                    self._on_token, history=True)]
+        # every key of the table but the clock: a subscriber makes its publisher send, and
+        # nothing else listens to the clock (sim time comes with every other message)
+        self._subs = [session.declare_subscriber(topic.key(robot), self._on_sample)
+                      for topic in keys.TOPICS if topic is not keys.CLOCK]
+        self._subs.append(session.liveliness().declare_subscriber(
+            keys.alive_key(robot, "*"), self._on_token, history=True))
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if len(self.samples) == QUEUE_MAX:
@@ -105,9 +108,14 @@ class Viewer:
         self._ids = itertools.count(1)
 
     def process_request(self, connection: ServerConnection, request: Request) -> Response | None:
-        if request.path == "/ws" and "upgrade" in request.headers.get("Connection", "").lower():
-            return None
-        return _static_response(request.path.split("?", 1)[0])
+        if request.path != "/ws" or "upgrade" not in request.headers.get("Connection", "").lower():
+            return _static_response(request.path.split("?", 1)[0])
+        origin = request.headers.get("Origin")
+        if origin is not None and urlsplit(origin).netloc != request.headers.get("Host"):
+            # another site's page in the user's browser may not drive the robot
+            log.warning("refused a WebSocket from origin %s", origin)
+            return connection.respond(HTTPStatus.FORBIDDEN, "cross-origin WebSocket refused\n")
+        return None
 
     def _apply(self, out: Command | Estop | None) -> None:
         t = self.feed.sim_t
@@ -140,17 +148,19 @@ class Viewer:
     async def handler(self, ws: ServerConnection) -> None:
         page = next(self._ids)
         self.pages += 1
-        sender = asyncio.create_task(self._send_frames(ws))
+        sender = None
         try:
             hello = {**self.feed.hello(), "limits": self.teleop.limits(), "page": page}
-            await ws.send(json.dumps(hello))
+            await ws.send(json.dumps(hello))  # before any frame: the page resets on hello
+            sender = asyncio.create_task(self._send_frames(ws))
             async for text in ws:
                 self._apply(self.teleop.handle(page, text, time.monotonic()))
         except ConnectionClosed:
             pass
         finally:
             self._apply(self.teleop.disconnect(page))
-            sender.cancel()
+            if sender is not None:
+                sender.cancel()
             self.pages -= 1
 
     def _build_frame(self) -> None:

@@ -4,7 +4,7 @@
 const $ = id => document.getElementById(id);
 const state = { world: null, grids: [], frame: null, scanXY: null, trail: [], swept: 0,
                 image: null, limits: { slow: [0.3, 0.8], fast: [0.8, 2.0] }, estop: false };
-const stats = { frames: 0, drawn: 0, fps: 0, messages: 0, sent: 0 };
+const stats = { frames: 0, drawn: 0, fps: 0, messages: 0, sent: 0, drawTimes: [] };
 const view = new WorldView($("world"));
 const staticLayer = document.createElement("canvas"), sweptLayer = document.createElement("canvas");
 let socket = null, dirty = false;
@@ -75,7 +75,7 @@ function render() {
     ctx.stroke(); ctx.lineWidth = 1;
   }
   const robot = state.world.robot;
-  if (f.pose && state.scanXY) drawScanWorld(ctx, view, state.scanXY, f.pose);
+  if (f.pose && state.scanXY) drawScanWorld(ctx, view, state.scanXY, f.scan.pose || f.pose);
   if (f.odom) drawRobot(ctx, view, robot, f.odom, COLOURS.odom, true);
   if (f.localiser) drawRobot(ctx, view, robot, f.localiser, COLOURS.estimate, true);
   if (f.pose) drawRobot(ctx, view, robot, f.pose, COLOURS.robot, false);
@@ -113,11 +113,15 @@ function hud(f) {
 function frameLoop() {
   stats.frames++;
   pollGamepad();
-  if (dirty && state.world && state.frame) { render(); dirty = false; stats.drawn++; }
+  if (dirty && state.world && state.frame) {
+    render(); dirty = false; stats.drawn++;
+    const now = performance.now(), times = stats.drawTimes;
+    times.push(now); while (times.length && times[0] < now - 2000) times.shift();
+    stats.fps = times.length > 1 ? 1000 * (times.length - 1) / (now - times[0]) : 0;
+  }
   requestAnimationFrame(frameLoop);
 }
 
-setInterval(() => { stats.fps = stats.drawn - (stats.lastDrawn || 0); stats.lastDrawn = stats.drawn; }, 1000);
 window.addEventListener("resize", layout);
 
 // ---- teleoperation -------------------------------------------------------------------
