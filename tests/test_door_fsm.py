@@ -23,6 +23,7 @@ from services.trials.spec import TrialSpec
 from shared import keys
 from shared import messages as m
 from shared.geometry import Pose2D
+from shared.roles.plugin import Observation
 from shared.world_loader import load_world
 from tests.conftest import client_config, free_port
 
@@ -49,6 +50,11 @@ def inputs(sensors, pose: Pose2D, t: float = 1.0, image: bool = True) -> dict:
     return out
 
 
+def step(fsm: DoorCrosser, t: float, latest: dict):
+    """One period of the FSM, as the plug-in harness calls it."""
+    return fsm.step(Observation(t, latest))
+
+
 def crosser(state: str, **attrs) -> DoorCrosser:
     fsm = DoorCrosser(FINAL, np.random.default_rng(0), WORLD)
     fsm.state = state
@@ -59,16 +65,16 @@ def crosser(state: str, **attrs) -> DoorCrosser:
 
 def test_idle_starts_toward_the_room_centre(sensors) -> None:
     fsm = crosser("IDLE")
-    fsm.step(1.0, inputs(sensors, Pose2D(1.2, -4.3, 2.0)))
+    step(fsm, 1.0, inputs(sensors, Pose2D(1.2, -4.3, 2.0)))
     assert fsm.state == "GOTO_ROOM_CENTER"
-    cmd = fsm.step(1.1, inputs(sensors, Pose2D(1.2, -4.3, 2.0))).command
+    cmd = step(fsm, 1.1, inputs(sensors, Pose2D(1.2, -4.3, 2.0)))
     bearing = math.remainder(math.atan2(A[1] + 4.3, A[0] - 1.2) - 2.0, 2 * math.pi)
     assert cmd.vx > 0.0 and math.copysign(1, cmd.wz) == math.copysign(1, bearing)
 
 
 def test_at_the_centre_it_starts_turning(sensors) -> None:
     fsm = crosser("GOTO_ROOM_CENTER")
-    fsm.step(2.0, inputs(sensors, Pose2D(*A, 0.3)))
+    step(fsm, 2.0, inputs(sensors, Pose2D(*A, 0.3)))
     assert fsm.state == "TURN" and fsm.turn_t0 == 2.0
 
 
@@ -76,7 +82,7 @@ def test_at_the_centre_it_starts_turning(sensors) -> None:
 def test_turn_goes_toward_the_patch_side(sensors, offset_deg: float, sign: int) -> None:
     yaw = math.atan2(RED[1] - A[1], RED[0] - A[0]) - math.radians(offset_deg)
     fsm = crosser("TURN", turn_t0=0.5)
-    cmd = fsm.step(1.0, inputs(sensors, Pose2D(*A, yaw))).command
+    cmd = step(fsm, 1.0, inputs(sensors, Pose2D(*A, yaw)))
     assert fsm.state == "TURN" and math.copysign(1, cmd.wz) == sign
     assert abs(cmd.wz) == FINAL.turn_radps and cmd.vx == 0.0
 
@@ -84,10 +90,10 @@ def test_turn_goes_toward_the_patch_side(sensors, offset_deg: float, sign: int) 
 def test_turn_ends_when_the_patch_is_centred_and_ignores_old_images(sensors) -> None:
     facing = Pose2D(*A, math.atan2(RED[1] - A[1], RED[0] - A[0]))
     stale = crosser("TURN", turn_t0=1.0)
-    stale.step(1.0, inputs(sensors, facing, t=1.0))  # taken as the turn began: not used
+    step(stale, 1.0, inputs(sensors, facing, t=1.0))  # taken as the turn began: not used
     assert stale.state == "TURN"
     fsm = crosser("TURN", turn_t0=0.5)
-    fsm.step(1.0, inputs(sensors, facing))
+    step(fsm, 1.0, inputs(sensors, facing))
     assert fsm.state == "GOTO_DOOR"
 
 
@@ -96,7 +102,7 @@ def test_goto_door_searches_by_turning_when_no_door_is_in_view(sensors) -> None:
     walls_only = inputs(sensors, Pose2D(*A, 0.0), image=False)
     walls_only[keys.SCAN] = m.LidarScan(t=1.0, n=0, points=np.zeros((0, 3), np.float32),
                                         layers=3, range_max=12.0)
-    cmd = fsm.step(1.0, walls_only).command
+    cmd = step(fsm, 1.0, walls_only)
     assert fsm.state == "GOTO_DOOR" and cmd.wz == -FINAL.search_radps and cmd.vx == 0.0
 
 
@@ -106,7 +112,7 @@ def test_the_orient_target_faces_out_of_the_room(sensors, room: int, yaw: float)
     side = -1.0 if room == 0 else 1.0  # room A lies south of the door, room B north
     approach = Pose2D(DOOR[0], DOOR[1] + side * 1.0, yaw)
     fsm = crosser("GOTO_DOOR", room=room)
-    fsm.step(1.0, inputs(sensors, approach, image=False))
+    step(fsm, 1.0, inputs(sensors, approach, image=False))
     assert fsm.state == "ORIENT_TO_DOOR"
     assert fsm.heading_goal == pytest.approx(-side * math.pi / 2, abs=0.1)
 
@@ -114,13 +120,13 @@ def test_the_orient_target_faces_out_of_the_room(sensors, room: int, yaw: float)
 def test_orient_then_cross_then_the_other_room(sensors) -> None:
     fsm = crosser("ORIENT_TO_DOOR", heading_goal=math.pi / 2)
     pose = Pose2D(DOOR[0], DOOR[1] - 1.0, math.pi / 2 - 0.5)
-    assert fsm.step(1.0, inputs(sensors, pose, image=False)).command.wz == 0.2
-    fsm.step(1.1, inputs(sensors, Pose2D(pose.x, pose.y, math.pi / 2 - 0.05), image=False))
+    assert step(fsm, 1.0, inputs(sensors, pose, image=False)).wz == 0.2
+    step(fsm, 1.1, inputs(sensors, Pose2D(pose.x, pose.y, math.pi / 2 - 0.05), image=False))
     assert fsm.state == "CROSS_DOOR"
     crossing = inputs(sensors, pose, image=False)
     for k in range(50):  # 5 s at 0.4 m/s, open loop
-        assert fsm.step(1.1 + 0.1 * k, crossing).command.vx == 0.4
-    fsm.step(6.1, crossing)
+        assert step(fsm, 1.1 + 0.1 * k, crossing).vx == 0.4
+    step(fsm, 6.1, crossing)
     assert fsm.state == "GOTO_ROOM_CENTER" and fsm.room == 1
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from services.camera.model import CameraConfig, CameraModel, column_azimuth
-from services.camera.sensor import decode_image, encode_image
+from services.camera.sensor import encode_image
 from services.doors.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
 from services.doors.patch import PatchConfig, colour_mask, detect_patch
 from services.doors.room_centre import room_centre
@@ -17,6 +17,7 @@ from services.lidar.model import LidarModel
 from services.localiser.lines import LineConfig, extract_lines
 from shared import messages as m
 from shared.geometry import Pose2D
+from shared.images import decode_image
 from shared.lidar_filters import preprocess
 from shared.world_loader import load_world
 

@@ -10,24 +10,22 @@ used its localiser's pose. REP-103: the original's clockwise-positive ``rot`` is
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from services.camera.sensor import decode_image
 from services.doors.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
 from services.doors.patch import PatchConfig, PatchResult, detect_patch
 from services.doors.room_centre import room_centre
 from services.localiser.lines import LineConfig, extract_lines
-from shared import keys
 from shared import messages as m
 from shared.config import ConfigError, check_numbers
 from shared.geometry import wrap_angle
+from shared.images import decode_image
 from shared.lidar_filters import preprocess
 from shared.robot import Twist
-from shared.roles.controller import ControllerKind, Decision
-from shared.schedule import CONTROL_PERIOD_S
+from shared.roles.controller import ControllerKind
+from shared.roles.plugin import Command, Observation, built_in
 from shared.world import World
 
 COLOURS = ("red", "green")  # the patch of room 0 and of room 1
@@ -74,8 +72,7 @@ def motion_law(target: np.ndarray, p: DoorParams) -> Twist:
 class DoorCrosser:
     """The state machine; ``room`` is 0 in the start room, 1 after one crossing, ..."""
 
-    inputs = (keys.SCAN, keys.CAMERA_IMAGE, keys.ODOM)
-    period_s = CONTROL_PERIOD_S
+    needs = ("lidar", "camera", "odom")
 
     def __init__(self, params: DoorParams, rng: np.random.Generator, world: World) -> None:
         self.p, self.rng = params, rng
@@ -84,20 +81,18 @@ class DoorCrosser:
         self.cross_t0 = self.turn_t0 = 0.0
         self.bad_images = 0  # images whose data did not decode
 
-    def _say(self, t: float, cmd: Twist, seen: dict) -> Decision:
-        msg = m.ControllerState(t=t, state=f"{self.state} {self.room}", vx=cmd.vx, vy=cmd.vy,
-                                wz=cmd.wz)
-        return Decision(cmd, ((keys.CONTROLLER_STATE, msg),
-                              (keys.CONTROLLER_MARKERS, markers(t, **seen))))
+    def _say(self, t: float, cmd: Twist, seen: dict) -> Command:
+        return Command(cmd.vx, cmd.vy, cmd.wz, state=f"{self.state} {self.room}",
+                       markers=markers(t, **seen))
 
-    def wants(self, topic: keys.Topic) -> bool:
+    def wants(self, source: str) -> bool:
         """Camera images matter only while turning toward the patch (so a trial renders less)."""
-        return topic != keys.CAMERA_IMAGE or self.state == "TURN"
+        return source != "camera" or self.state == "TURN"
 
-    def _see(self, latest: Mapping[keys.Topic, m.Message], need_centre: bool):
+    def _see(self, obs: Observation, need_centre: bool):
         """Doors, and the room centre from the walls (without what the door lets through)."""
         p = self.p
-        pts = preprocess(np.asarray(latest[keys.SCAN].points, float), metric="planar")
+        pts = preprocess(np.asarray(obs.raw_points, float), metric="planar")
         doors = detect_doors(pts, p.doors)
         door = doors[0] if doors else None
         if not need_centre:
@@ -116,14 +111,14 @@ class DoorCrosser:
             return None
         return detect_patch(pixels, COLOURS[self.room % 2], self.p.patch)
 
-    def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
-        p = self.p
+    def step(self, obs: Observation) -> Command:
+        p, t = self.p, obs.t
         door = centre = target = patch = None
         if self.state in ("IDLE", "GOTO_ROOM_CENTER"):
-            door, centre = self._see(latest, need_centre=True)
+            door, centre = self._see(obs, need_centre=True)
         elif self.state == "GOTO_DOOR":
-            door, _ = self._see(latest, need_centre=False)
-        odom = latest.get(keys.ODOM)
+            door, _ = self._see(obs, need_centre=False)
+        odom = obs.odom
         heading = odom.yaw if odom is not None else 0.0
         cmd = Twist()
         if self.state == "IDLE" and centre is not None:
@@ -134,7 +129,7 @@ class DoorCrosser:
             else:
                 target, cmd = centre, motion_law(centre, p)
         elif self.state == "TURN":
-            patch = self._patch(latest.get(keys.CAMERA_IMAGE))
+            patch = self._patch(obs.camera)
             if patch is not None and patch.found and patch.centred:
                 self.state = "GOTO_DOOR"
             else:  # toward the patch's side; without a patch, clockwise (the original's +1)
@@ -148,7 +143,7 @@ class DoorCrosser:
                 if np.hypot(*target) >= p.centre_tol_m:
                     cmd = motion_law(target, p)
                 else:  # face through the door: its normal pointing away from the room
-                    _, centre = self._see(latest, need_centre=True)
+                    _, centre = self._see(obs, need_centre=True)
                     inward = centre if centre is not None else -door.centre
                     out = -door.normal_toward(inward)
                     self.heading_goal = wrap_angle(heading + math.atan2(out[1], out[0]))
@@ -183,5 +178,5 @@ def markers(t: float, door: Door | None, centre: np.ndarray | None,
                                segments=segment, image_boxes=boxes)
 
 
-DOORS = ControllerKind("doors", PRESETS, DoorCrosser, default_preset="final",
+DOORS = ControllerKind("doors", PRESETS, built_in(DoorCrosser), default_preset="final",
                        summary="the original door-crossing state machine (Activity 3)")

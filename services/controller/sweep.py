@@ -10,18 +10,14 @@ positive counter-clockwise. So the original's "phi < 0, obstacle on the left" is
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from shared import keys
-from shared import messages as m
 from shared.config import ConfigError, check_numbers
 from shared.lidar_filters import METRICS, azimuth, preprocess
-from shared.robot import Twist
-from shared.roles.controller import ControllerKind, Decision
-from shared.schedule import CONTROL_PERIOD_S
+from shared.roles.controller import ControllerKind
+from shared.roles.plugin import Command, Observation, built_in
 
 STATES = ("SPIRAL", "TURN", "FORWARD", "FOLLOW_WALL")
 
@@ -205,20 +201,18 @@ class SweepController:
 
 
 class SweepPlugin:
-    """The FSM as a controller part: paced by ``lidar/scan``, reports its state."""
+    """The FSM as a plug-in: paced by the LiDAR, it filters the raw points itself."""
 
-    inputs = (keys.SCAN,)
-    period_s = CONTROL_PERIOD_S
+    needs = ("lidar",)
 
     def __init__(self, params: SweepParams, rng: np.random.Generator, world: object = None
                  ) -> None:
         self.fsm = SweepController(params, rng)  # reactive: it needs no map
 
-    def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
-        c = self.fsm.step(latest[keys.SCAN].points)
-        state = m.ControllerState(t=t, state=c.state, vx=c.vx, vy=c.vy, wz=c.wz)
-        return Decision(Twist(c.vx, c.vy, c.wz), ((keys.CONTROLLER_STATE, state),))
+    def step(self, obs: Observation) -> Command:
+        c = self.fsm.step(obs.raw_points)
+        return Command(c.vx, c.vy, c.wz, state=c.state)
 
 
-SWEEP = ControllerKind("sweep", PRESETS, SweepPlugin, default_preset="paper",
+SWEEP = ControllerKind("sweep", PRESETS, built_in(SweepPlugin), default_preset="paper",
                        summary="the original reactive sweeping FSM (Chocachocha)")

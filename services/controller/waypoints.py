@@ -10,18 +10,15 @@ in ``controller/state`` so an evaluator can measure the true arrival error.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from shared import keys
-from shared import messages as m
 from shared.config import check_numbers
 from shared.geometry import Pose2D
 from shared.robot import Twist
-from shared.roles.controller import ControllerKind, Decision
-from shared.schedule import CONTROL_PERIOD_S
+from shared.roles.controller import ControllerKind
+from shared.roles.plugin import Command, Observation, built_in
 from shared.world import World
 
 
@@ -56,34 +53,32 @@ def waypoints(world: World, inset_m: float) -> list[tuple[float, float]]:
 class Idle:
     """Stands still (estimation-only trials)."""
 
-    inputs = (keys.ODOM,)
-    period_s = CONTROL_PERIOD_S
+    needs = ("odom",)
 
     def __init__(self, params: object, rng: np.random.Generator, world: World) -> None:
         pass
 
-    def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
-        return Decision(Twist())
+    def step(self, obs: Observation) -> Command:
+        return Command()
 
 
 class WaypointFollower:
     """Visits :func:`waypoints` by the localiser's pose."""
 
-    inputs = (keys.LOCALISER_POSE,)
-    period_s = CONTROL_PERIOD_S
+    needs = ("localiser",)
 
     def __init__(self, params: WaypointParams, rng: np.random.Generator, world: World) -> None:
         self.p, self.points = params, waypoints(world, params.corner_inset_m)
         self.k, self.leg_t0, self.dwell_t0 = 0, None, None
 
-    def _state(self, t: float, name: str, cmd: Twist) -> Decision:
-        msg = m.ControllerState(t=t, state=name, vx=cmd.vx, vy=cmd.vy, wz=cmd.wz)
-        return Decision(cmd, ((keys.CONTROLLER_STATE, msg),))
+    def _state(self, t: float, name: str, cmd: Twist) -> Command:
+        return Command(cmd.vx, cmd.vy, cmd.wz, state=name)
 
-    def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
+    def step(self, obs: Observation) -> Command:
+        t = obs.t
         if self.k >= len(self.points):
             return self._state(t, "DONE", Twist())
-        est = latest[keys.LOCALISER_POSE]
+        est = obs.localiser
         self.leg_t0 = t if self.leg_t0 is None else self.leg_t0
         target = Pose2D(est.x, est.y, est.yaw).inverse().transform_points(
             np.array([self.points[self.k]]))[0]
@@ -101,8 +96,9 @@ class WaypointFollower:
         return self._state(t, f"GOTO {self.k}", cmd)
 
 
-IDLE = ControllerKind("idle", {"default": None}, Idle, default_preset="default",
+IDLE = ControllerKind("idle", {"default": None}, built_in(Idle), default_preset="default",
                       summary="stands still")
-WAYPOINTS = ControllerKind("waypoints", {"default": WaypointParams()}, WaypointFollower,
+WAYPOINTS = ControllerKind("waypoints", {"default": WaypointParams()},
+                           built_in(WaypointFollower),
                            default_preset="default",
                            summary="visits waypoints by the localiser's pose")

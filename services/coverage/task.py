@@ -80,4 +80,5 @@ def coverage_evaluator(world: World, duration_s: float) -> CoverageTrial:
 
 COVERAGE = Task(name="coverage", sensors=("lidar",), controller="sweep",
                 evaluator=coverage_evaluator, service="coverage", summary=write_summary,
-                description="sweep a room for 3 minutes; tiles visited and floor swept")
+                description="sweep a room for 3 minutes; tiles visited and floor swept",
+                score=("swept_pct", True))

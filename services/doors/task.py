@@ -118,5 +118,5 @@ class DoorTrial:
 
 DOORS = Task(name="doors", sensors=("lidar", "camera"), controller="doors",
              evaluator=DoorTrial, service="crossing", summary=write_door_summary,
-             duration_s=TIME_LIMIT_S,
+             duration_s=TIME_LIMIT_S, score=("success", True),
              description="room A -> B -> A through the door, guided by coloured patches")

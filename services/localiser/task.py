@@ -139,7 +139,8 @@ def _task(mode: str, controller: str, duration_s: float, **kw: object) -> Task:
     return Task(name=f"localise-{mode}", sensors=("lidar",), controller=controller,
                 evaluator=lambda world, d: LocaliseTrial(world, d, closed), service="accuracy",
                 summary=write_localise_summary, duration_s=duration_s,
-                estimators=("localiser",), preset_of="localiser", **kw)
+                estimators=("localiser",), preset_of="localiser",
+                score=("pos_err_m.mean", False), **kw)
 
 
 STATIC = _task("static", "idle", 20.0, description="the robot stands; estimation only")

@@ -15,9 +15,9 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import TextIO
 
-from services.registry import TASKS
 from services.trials.lockstep import run_trial
 from services.trials.progress import Progress
+from services.trials.scoreboard import write_summaries
 from services.trials.spec import CampaignSpec, TrialSpec
 from shared.results import JsonLines
 
@@ -68,5 +68,5 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int = 1,
         record_results(journal, run_jobs(jobs, workers), seen, progress)
         by_id = {r["trial_id"]: r for r in journal.records() if r["trial_id"] in wanted}
     results = [by_id[s.trial_id] for s in specs]
-    TASKS.get(spec.task).summary(results, out)
+    write_summaries(results, spec, out)
     return results

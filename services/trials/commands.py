@@ -9,7 +9,7 @@ import os
 import sys
 from pathlib import Path
 
-from services.registry import CONTROLLERS, TASKS
+from services.registry import CONTROLLERS, ESTIMATORS, TASKS
 from shared.bus import (
     SessionAbortedError,
     StopFlag,
@@ -31,6 +31,11 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                        help="the controller's parameter preset (default: its own)")
     trial.add_argument("--duration", type=float, default=None,
                        help=f"sim seconds (default: the task's, {TRIAL_DURATION_S:g})")
+    trial.add_argument("--controller", default="",
+                       help="who drives: NAME[:PRESET] of a built-in, or FILE.py:ClassName "
+                            "(default: the task's own)")
+    trial.add_argument("--controller-config", default="",
+                       help="TOML file of the plug-in's settings (given to it as a dict)")
     trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
     trial.add_argument("--publish", action="store_true",
                        help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
@@ -44,6 +49,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp.add_argument("--presets", "--preset", default=None,
                       help="comma-separated presets, e.g. paper,final (default: the "
                            "controller's own)")
+    camp.add_argument("--controllers", "--controller", default="",
+                      help="comma-separated controllers to score on the same seeds: "
+                           "NAME[:PRESET] or FILE.py:ClassName (default: the task's own "
+                           "with --presets)")
+    camp.add_argument("--controller-config", default="",
+                      help="TOML file of the plug-ins' settings")
     camp.add_argument("--trials", type=int, default=10, help="trials per world and preset")
     camp.add_argument("--seed", type=int, default=1, help="campaign seed")
     camp.add_argument("--duration", type=float, default=None,
@@ -68,14 +79,32 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     add_zenoh_args(runner)
 
 
+def _config_path(path: str) -> str:
+    return str(Path(path).resolve()) if path else ""
+
+
+def controller_field(text: str, task_name: str) -> tuple[str, str]:
+    """(TrialSpec.controller, preset) for a reference: the task's own controller with a
+    preset stays in the preset field, so its trials keep their ids and results."""
+    from services.controller.plugins import parse_ref
+    ref = parse_ref(text)
+    task = TASKS.get(task_name)
+    if not ref.is_plugin and ref.name == task.controller and task.preset_of == "controller":
+        return "", ref.preset
+    return (ref.spec if ref.is_plugin else f"{ref.name}:{ref.preset}"), ""
+
+
 def _split(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
 
 
 def _defaults(args: argparse.Namespace) -> tuple[str, float]:
-    """The task's controller's default preset and the task's trial length."""
+    """The default preset (of the task's controller, or of the estimator it names in
+    ``preset_of``) and the task's trial length."""
     task = TASKS.get(args.task)
-    return CONTROLLERS.get(task.controller).default_preset, task.duration_s
+    kind = (CONTROLLERS.get(task.controller) if task.preset_of == "controller"
+            else ESTIMATORS.get(task.preset_of))
+    return kind.default_preset, task.duration_s
 
 
 def run_trial_command(args: argparse.Namespace) -> int:
@@ -83,8 +112,11 @@ def run_trial_command(args: argparse.Namespace) -> int:
     from services.trials.spec import TrialSpec
     from shared.results import write_json_atomic
     preset, duration_s = _defaults(args)
-    spec = TrialSpec(world=args.world, seed=args.seed, preset=args.preset or preset,
-                     duration_s=args.duration or duration_s, task=args.task)
+    controller = controller_field(args.controller, args.task) if args.controller else ("", "")
+    spec = TrialSpec(world=args.world, seed=args.seed, preset=controller[1] or args.preset
+                     or preset, duration_s=args.duration or duration_s, task=args.task,
+                     controller=controller[0],
+                     controller_config=_config_path(args.controller_config))
     trial_parts(spec)  # a bad preset fails here, before any session opens
     out = Path(args.out) if args.out else None
     if args.publish:
@@ -107,9 +139,12 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     from shared.world_loader import load_world
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     preset, duration_s = _defaults(args)
+    controllers = tuple(controller_field(c, args.task) for c in _split(args.controllers))
     spec = CampaignSpec(worlds=_split(args.worlds), presets=_split(args.presets or preset),
                         trials=args.trials, seed=args.seed,
-                        duration_s=args.duration or duration_s, task=args.task)
+                        duration_s=args.duration or duration_s, task=args.task,
+                        controllers=controllers,
+                        controller_config=_config_path(args.controller_config))
     for world in spec.worlds:  # fail before any worker starts
         load_world(world)
     for trial in spec.trial_specs()[:: spec.trials]:  # one per world and preset
@@ -137,7 +172,8 @@ def _run_distributed(args: argparse.Namespace, spec, out: Path) -> list[dict] | 
     except SessionAbortedError:
         return None
     results = coordinator.results()
-    TASKS.get(spec.task).summary(results, out)
+    from services.trials.scoreboard import write_summaries
+    write_summaries(results, spec, out)
     return results if finished else None
 
 

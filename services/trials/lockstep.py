@@ -9,9 +9,10 @@ see every message. Same spec, same result, bit for bit.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections import defaultdict, deque
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import ExitStack
 from dataclasses import asdict
 from pathlib import Path
@@ -26,14 +27,18 @@ from shared.results import write_bytes_atomic
 from shared.roles.controller import Controller, ControllerKind, ControllerNode
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.node import Node
+from shared.roles.plugin import ControllerError, PluginController
 from shared.roles.sensor import SensorNode
 from shared.roles.task import Task
 from shared.schedule import CONTROL_PERIOD_S
 from shared.seeding import stream
+from shared.world import World
 from shared.world_loader import load_world
 
+log = logging.getLogger("zencomp.trial")
 Sink = Callable[[Topic, Message], None]
-WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing")
+WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing",
+                     "controller_timing")
 
 
 class Router:
@@ -94,62 +99,107 @@ def _demand(controller: Controller, topic: Topic, on: bool) -> Callable[[], bool
     return lambda: wants(topic)
 
 
+def build_controller(spec: TrialSpec, world: World) -> Controller:
+    """The spec's controller (a built-in or a plug-in file), or else the task's own."""
+    rng = stream(spec.seed, "controller")
+    if spec.controller:
+        from services.controller.plugins import make_controller, parse_ref
+        return make_controller(parse_ref(spec.controller), spec.controller_config, rng, world)
+    _, kind, preset = trial_parts(spec)
+    return kind.make(preset, rng, world)
+
+
+def spec_fields(spec: TrialSpec) -> dict:
+    """The spec as result fields (the controller fields only when a controller is named)."""
+    fields = asdict(spec)
+    if not spec.controller:
+        del fields["controller"], fields["controller_config"]
+    return fields
+
+
 def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
              sinks: Sequence[Sink] = (), controller: Controller | None = None,
              on_demand: bool = True) -> dict:
-    """Run ``task`` (with its default controller unless one is given).
+    """Run ``task`` (with the spec's controller, or the task's own, unless one is given).
 
     With ``on_demand``, a sensor whose controller says it does not want its messages
     right now (``wants(topic)``) skips its work; controllers that say so must not
     depend on what they said they did not want. Writes artefacts to ``out_dir/maps``.
+    A controller that raises or commands nonsense ends the trial as failed: the
+    result says so, with the message and the traceback, instead of raising.
     """
     wall0 = time.perf_counter()
     world = load_world(spec.world)
     start = world.sample_start(stream(spec.seed, "start"))
-    if controller is None:
-        _, kind, preset = trial_parts(spec)
-        controller = kind.make(preset, stream(spec.seed, "controller"), world)
+    head = {"trial_id": spec.trial_id, **spec_fields(spec),
+            "start": [round(v, 6) for v in start.to_xyt()]}
     evaluator = task.evaluator(world, spec.duration_s)
+    t = 0.0
     with ExitStack() as stack:
-        sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
-        nodes: list[Node] = []
-        for name in task.sensors:
-            sensor = SENSORS.get(name).make(world, spec.seed)
-            nodes.append(SensorNode(sensor, _demand(controller, sensor.topic, on_demand)))
-            stack.callback(nodes[-1].close)
-        for name in task.estimators:
-            kind = ESTIMATORS.get(name)
-            preset = spec.preset if task.preset_of == name else kind.default_preset
-            nodes.append(kind.make(world, preset, stream(spec.seed, name), start))
-            stack.callback(nodes[-1].close)
-        control = ControllerNode(controller)
-        stack.callback(control.close)
-        nodes += [control, EvaluatorNode(evaluator, task.service), CommandIntake(sim)]
-        router = Router(nodes, sinks)
-        state = sim.observe()
-        last_t = spec.duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends
-        while True:
-            t0 = time.perf_counter()
-            messages = state_messages(state, 0.0, router.wanted)
-            router.cost_s["sim"] += time.perf_counter() - t0
-            for topic, msg in messages:
-                router.publish(topic, msg)
-            if evaluator.done or state.t >= last_t:
-                break
-            t0 = time.perf_counter()
-            state = sim.tick()
-            router.cost_s["sim"] += time.perf_counter() - t0
+        try:
+            controller = controller or build_controller(spec, world)
+            control = ControllerNode(controller)
+            stack.callback(control.close)
+            sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
+            nodes = _sensing_nodes(task, spec, world, start, controller, on_demand, stack)
+            router = Router([*nodes, control, EvaluatorNode(evaluator, task.service),
+                             CommandIntake(sim)], sinks)
+            for tick_t in _ticks(sim, router, evaluator, spec.duration_s):
+                t = tick_t  # kept for a failure's report
+        except ControllerError as exc:
+            log.warning("trial %s failed: %s", spec.trial_id, exc)
+            return {**head, "failed": True, "error": str(exc), "traceback": exc.details,
+                    "failed_at_s": round(t, 6), "wall_s": round(time.perf_counter() - wall0, 3)}
     wall_s = time.perf_counter() - wall0
-    periods = max(1.0, round(state.t / CONTROL_PERIOD_S))
-    result = {"trial_id": spec.trial_id, **asdict(spec),
-              "start": [round(v, 6) for v in start.to_xyt()], **evaluator.result(),
-              "wall_s": round(wall_s, 3), "real_time_factor": round(state.t / wall_s, 2),
+    periods = max(1.0, round(t / CONTROL_PERIOD_S))
+    result = {**head, **evaluator.result(),
+              "wall_s": round(wall_s, 3), "real_time_factor": round(t / wall_s, 2),
               "cost_ms_per_tick": {k: round(v * 1e3 / periods, 4)
                                    for k, v in sorted(router.cost_s.items())}}
+    if isinstance(controller, PluginController):
+        result["controller_timing"] = timing = controller.timing()
+        if timing["slower_than_period"]:
+            log.warning("%s takes %.1f ms per step, more than its %.0f ms period: live, it "
+                        "would fall behind", controller.name, timing["ms_per_step_mean"],
+                        controller.period_s * 1e3)
     if out_dir is not None:
         for suffix, data in evaluator.artefacts(spec.trial_id).items():
             write_bytes_atomic(out_dir / "maps" / f"{spec.trial_id}{suffix}", data)
     return result
+
+
+def _sensing_nodes(task: Task, spec: TrialSpec, world: World, start, controller: Controller,
+                   on_demand: bool, stack: ExitStack) -> list[Node]:
+    """The task's sensors and estimators, closed with ``stack``."""
+    nodes: list[Node] = []
+    for name in task.sensors:
+        sensor = SENSORS.get(name).make(world, spec.seed)
+        nodes.append(SensorNode(sensor, _demand(controller, sensor.topic, on_demand)))
+        stack.callback(nodes[-1].close)
+    for name in task.estimators:
+        kind = ESTIMATORS.get(name)
+        preset = spec.preset if task.preset_of == name else kind.default_preset
+        nodes.append(kind.make(world, preset, stream(spec.seed, name), start))
+        stack.callback(nodes[-1].close)
+    return nodes
+
+
+def _ticks(sim: Simulator, router: Router, evaluator, duration_s: float) -> Iterator[float]:
+    """Publish each tick's state and step the simulator; yields sim time until the end."""
+    state = sim.observe()
+    last_t = duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends
+    while True:
+        t0 = time.perf_counter()
+        messages = state_messages(state, 0.0, router.wanted)
+        router.cost_s["sim"] += time.perf_counter() - t0
+        for topic, msg in messages:
+            router.publish(topic, msg)
+        yield state.t
+        if evaluator.done or state.t >= last_t:
+            return
+        t0 = time.perf_counter()
+        state = sim.tick()
+        router.cost_s["sim"] += time.perf_counter() - t0
 
 
 def deterministic_part(result: dict) -> dict:

@@ -30,6 +30,8 @@ class TrialSpec:
     duration_s: float = TRIAL_DURATION_S
     task: str = "coverage"
     index: int | None = None  # position in a campaign, for a readable id
+    controller: str = ""         # empty: the task's own; else NAME:PRESET or /abs/file.py:Class
+    controller_config: str = ""  # a plug-in's TOML settings file
 
     def __post_init__(self) -> None:
         TASKS.check(self.task)
@@ -37,9 +39,24 @@ class TrialSpec:
             raise ConfigError("duration_s must be > 0 and seed >= 0")
 
     @property
+    def controller_label(self) -> str:
+        return controller_label(self.task, self.preset, self.controller)
+
+    @property
     def trial_id(self) -> str:
         tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
-        return f"{self.task}-{self.world}-{self.preset}-{tail}"
+        if not self.controller:
+            return f"{self.task}-{self.world}-{self.preset}-{tail}"
+        return f"{self.task}-{self.world}-{self.controller_label.replace(':', '-')}-{tail}"
+
+
+def controller_label(task: str, preset: str, controller: str = "") -> str:
+    """Who drives a trial: ``sweep:paper`` for the task's own, else the named controller
+    (``waypoints:default``, or a plug-in's class name)."""
+    if not controller:
+        return f"{TASKS.get(task).controller}:{preset}"
+    head, _, tail = controller.rpartition(":")
+    return tail if head.endswith(".py") else controller
 
 
 def trial_seed(campaign_seed: int, world: str, index: int) -> int:
@@ -58,14 +75,28 @@ class CampaignSpec:
     seed: int = 1
     duration_s: float = TRIAL_DURATION_S
     task: str = "coverage"
+    # (TrialSpec.controller, preset) pairs to compare; empty: the task's own with ``presets``
+    controllers: tuple[tuple[str, str], ...] = ()
+    controller_config: str = ""
 
     def __post_init__(self) -> None:
         if not self.worlds or not self.presets or self.trials < 1 or self.seed < 0:
             raise ConfigError("a campaign needs worlds, presets, trials >= 1 and seed >= 0")
         TASKS.check(self.task)
+        ids = [s.trial_id for s in self.trial_specs()]
+        if len(set(ids)) != len(ids):
+            raise ConfigError("two of the campaign's controllers share a name; give the "
+                              "plug-in classes distinct names")
+
+    def drivers(self) -> list[tuple[str, str]]:
+        """(controller, preset) of each entrant; the same seeds face every one of them."""
+        if self.controllers:
+            return [(c, p or self.presets[0]) for c, p in self.controllers]
+        return [("", p) for p in self.presets]
 
     def trial_specs(self) -> list[TrialSpec]:
-        """Every trial, in a fixed order: world, then preset, then index."""
+        """Every trial, in a fixed order: world, then controller or preset, then index."""
         return [TrialSpec(world=w, seed=trial_seed(self.seed, w, i), preset=p,
-                          duration_s=self.duration_s, task=self.task, index=i)
-                for w in self.worlds for p in self.presets for i in range(self.trials)]
+                          duration_s=self.duration_s, task=self.task, index=i, controller=c,
+                          controller_config=self.controller_config if c else "")
+                for w in self.worlds for c, p in self.drivers() for i in range(self.trials)]

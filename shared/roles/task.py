@@ -35,3 +35,4 @@ class Task:
     estimators: tuple[str, ...] = ()                  # registered estimators (a localiser)
     preset_of: str = "controller"                     # the part a trial's preset selects
     controller_preset: str | None = None              # when the preset selects an estimator
+    score: tuple[str, bool] = ("", True)              # (result field, higher is better)
