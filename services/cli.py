@@ -7,6 +7,7 @@ import os
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from services.registry import CONTROLLERS, TASKS
 from shared.bus import SessionAbortedError, add_zenoh_args
@@ -46,6 +47,11 @@ def _parser() -> argparse.ArgumentParser:
                     help="the controller, run with the task's evaluator as a trial of "
                          f"--duration (default {TRIAL_DURATION_S:g} s); none: a bare robot to "
                          "drive by hand")
+    up.add_argument("--controller", default="",
+                    help="run this plug-in (FILE.py:ClassName) as the controller, live, "
+                         "scored by the task's evaluator")
+    up.add_argument("--controller-config", default="",
+                    help="TOML file of the plug-in's settings")
     up.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
                     help="the controller's parameter preset (default: its own)")
     up.add_argument("--localiser", action="store_true",
@@ -76,6 +82,10 @@ def _parser() -> argparse.ArgumentParser:
                              "ZENCOMP_SERVICE; router or empty: the session alone)")
     health.add_argument("--timeout-s", type=float, default=3.0)
     add_zenoh_args(health)
+    new = sub.add_parser("new", help="write a starter: zencomp new controller NAME")
+    new.add_argument("what", choices=["controller"])
+    new.add_argument("name", help="module name, e.g. wall_bouncer (class WallBouncer)")
+    new.add_argument("--dir", default=".", help="folder to write NAME.py and test_NAME.py in")
     from services.trials.commands import add_parsers
     add_parsers(sub)
     return parser
@@ -105,6 +115,19 @@ def main(argv: list[str] | None = None) -> int:
             return run_teleop(args, stop)
         except SessionAbortedError:
             return 0
+    if args.command == "new":
+        from services.scaffold import new_controller
+        try:
+            written = new_controller(args.name, Path(args.dir))
+        except ConfigError as exc:
+            print(f"zencomp new: {exc}", file=sys.stderr)
+            return 2
+        for path in written:
+            print(f"wrote {path}")
+        print(f"score it: zencomp trial --controller {written[0]}:"
+              f"{written[0].stem.title().replace('_', '')}; test it: python -m pytest "
+              f"{written[1]}")
+        return 0
     if args.command == "health":
         from services.health import check
         return check(args)
@@ -126,6 +149,9 @@ def main(argv: list[str] | None = None) -> int:
                           localiser=args.localiser, results=args.results,
                           behaviour=None if args.behaviour == "none" else args.behaviour,
                           preset=args.preset, viewer=not args.no_viewer,
+                          controller=args.controller,
+                          controller_config=str(Path(args.controller_config).resolve())
+                          if args.controller_config else "",
                           viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)
     except ConfigError as exc:
         print(f"zencomp up: {exc}", file=sys.stderr)

@@ -49,6 +49,8 @@ class UpConfig:
     start: str = "default"
     task: str | None = None  # default: the task whose controller is the behaviour, or coverage
     behaviour: str | None = "sweep"  # None: a bare robot to drive by hand
+    controller: str = ""             # a plug-in FILE.py:Class driving instead of the behaviour
+    controller_config: str = ""
     preset: str | None = None
     localiser: bool = False
     viewer: bool = True
@@ -61,6 +63,16 @@ class UpConfig:
     def __post_init__(self) -> None:
         if self.speed < 0 or self.duration_s < 0:
             raise ConfigError("speed and duration must be >= 0")
+        if self.controller:  # checked here, so a bad file fails before anything starts
+            from services.controller.plugins import load_class, parse_ref
+            ref = parse_ref(self.controller)
+            if ref.is_plugin:
+                load_class(ref.path, ref.name)
+            object.__setattr__(self, "controller", ref.spec if ref.is_plugin else
+                               f"{ref.name}:{ref.preset}")
+            if self.behaviour is None:
+                object.__setattr__(self, "behaviour", TASKS.get(self.task or "coverage")
+                                   .controller)
         if not 0 <= self.viewer_port < 65536:
             raise ConfigError(f"viewer port {self.viewer_port}: use 0 to 65535")
         if self.task is None:
@@ -89,8 +101,11 @@ class UpConfig:
                   for name in sorted(estimators)]
         if self.behaviour:  # an autonomous trial: it ends when the evaluator does
             preset = ("--preset", self.preset) if self.preset else ()
+            plugin = (("--controller", self.controller) if self.controller else ())
+            plugin += (("--controller-config", self.controller_config)
+                       if self.controller_config else ())
             specs.append(ServiceSpec("controller", (*common, "--behaviour", self.behaviour,
-                                                    *preset)))
+                                                    *preset, *plugin)))
             specs.append(ServiceSpec(task.service, (
                 *common, "--task", task.name,
                 "--duration", str(self.duration_s or task.duration_s), "--out", self.results)))

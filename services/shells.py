@@ -19,6 +19,7 @@ from shared.geometry import Pose2D
 from shared.results import write_bytes_atomic, write_json_atomic
 from shared.roles.controller import ControllerNode
 from shared.roles.evaluator import EvaluatorNode
+from shared.roles.plugin import ControllerError
 from shared.roles.sensor import SensorNode
 from shared.seeding import stream
 from shared.service import add_world_args, run_service, serve, service_parser
@@ -48,7 +49,7 @@ def sensor_main(name: str, doc: str, argv: list[str] | None = None) -> int:
 
 
 def controller_main(doc: str, argv: list[str] | None = None) -> int:
-    """``python -m services.controller``: a registered controller with a preset."""
+    """``python -m services.controller``: a built-in controller or a plug-in file, live."""
     env = os.environ
     parser = service_parser("python -m services.controller", doc)
     parser.add_argument("--behaviour", choices=CONTROLLERS.names(),
@@ -57,17 +58,32 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     parser.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
                         help="its parameter preset (env ZENCOMP_PRESET; default: the "
                              "controller's own)")
+    parser.add_argument("--controller", default=env.get("ZENCOMP_CONTROLLER", ""),
+                        help="instead of --behaviour: FILE.py:ClassName of a plug-in (or "
+                             "NAME[:PRESET]; env ZENCOMP_CONTROLLER)")
+    parser.add_argument("--controller-config", default="",
+                        help="TOML file of the plug-in's settings")
     add_world_args(parser, "seed for its random choices")
     args = parser.parse_args(argv)
 
     def body(stop: StopFlag) -> None:
-        kind = CONTROLLERS.get(args.behaviour)
-        preset = args.preset or kind.default_preset
-        node = ControllerNode(kind.make(preset, stream(args.seed, "controller"),
-                                        load_world(args.world)))
-        log.info("controller %s, preset %s, seed %d", kind.name, preset, args.seed)
+        from services.controller.plugins import make_controller, parse_ref
+        text = args.controller or (f"{args.behaviour}:{args.preset}" if args.preset
+                                   else args.behaviour)
+        ref = parse_ref(text)
+        rng, world = stream(args.seed, "controller"), load_world(args.world)
+        try:
+            node = ControllerNode(make_controller(ref, args.controller_config, rng, world))
+        except ControllerError as exc:
+            log.error("%s\n%s", exc, exc.details)
+            raise SystemExit(1) from exc
+        log.info("controller %s, seed %d", ref.label, args.seed)
         try:
             serve(node, args, stop)
+        except ControllerError as exc:  # the controller's own fault: say so, then stop
+            log.error("%s; the controller stops (the base brakes on its timeout)\n%s", exc,
+                      exc.details)
+            raise SystemExit(1) from exc
         finally:
             node.close()
 
