@@ -75,9 +75,12 @@ LOCALISER_POSE = Topic("localiser/pose", m.LocaliserPose, "localiser",
 LOCALISER_FEATURES = Topic("localiser/features", m.LocaliserFeatures, "localiser",
                            "lines, corners, model corners and matches of each scan")
 
+SYNC_TRIAL = Topic("sync/trial", m.SyncTrial, "zencomp trial --sync",
+                   "a synchronous trial begins; answer each lidar/scan with one cmd/auto of its t")
+
 TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TELEOP, CMD_ESTOP,
                              CONTROLLER_STATE, CONTROLLER_MARKERS, COVERAGE_STATS, CAMERA_IMAGE,
-                             LOCALISER_POSE, LOCALISER_FEATURES)
+                             LOCALISER_POSE, LOCALISER_FEATURES, SYNC_TRIAL)
 
 
 CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",

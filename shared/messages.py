@@ -161,3 +161,12 @@ class CameraImage(Message):
         if self.encoding == "bgr8" and len(self.data) != self.width * self.height * 3:
             raise MessageError(f"CameraImage: bgr8 needs {self.width * self.height * 3} "
                                f"bytes, got {len(self.data)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SyncTrial(Message):
+    """A synchronous trial begins: a controller resets and answers each scan from now on."""
+
+    trial_id: str = wire_field("", "the trial's id")
+    seed: int = wire_field("", "the trial's seed (for the controller's own random draws)")
+    world: str = wire_field("", "the world's name")

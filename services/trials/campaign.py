@@ -11,7 +11,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import sys
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import TextIO
 
@@ -54,8 +54,13 @@ def record_results(journal: JsonLines, results: Iterable[dict], seen: set[str],
 
 
 def run_campaign(spec: CampaignSpec, out: Path, workers: int = 1,
-                 stream: TextIO = sys.stderr) -> list[dict]:
-    """Run what is missing from ``out/trials.jsonl``, then rewrite the summaries."""
+                 stream: TextIO = sys.stderr,
+                 run_one: Callable[[TrialSpec], dict] | None = None) -> list[dict]:
+    """Run what is missing from ``out/trials.jsonl``, then rewrite the summaries.
+
+    ``run_one`` replaces the lock-step run of a trial (sync trials): then trials run
+    one at a time in this process.
+    """
     specs = spec.trial_specs()
     wanted = {s.trial_id for s in specs}
     with JsonLines(out / "trials.jsonl") as journal:
@@ -65,7 +70,9 @@ def run_campaign(spec: CampaignSpec, out: Path, workers: int = 1,
                  len(seen), len(jobs), workers)
         progress = Progress(len(specs), len(seen), stream)
         progress.draw()
-        record_results(journal, run_jobs(jobs, workers), seen, progress)
+        runs = (map(run_one, (s for s, _ in jobs)) if run_one is not None
+                else run_jobs(jobs, workers))
+        record_results(journal, runs, seen, progress)
         by_id = {r["trial_id"]: r for r in journal.records() if r["trial_id"] in wanted}
     results = [by_id[s.trial_id] for s in specs]
     write_summaries(results, spec, out)

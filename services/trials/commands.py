@@ -17,6 +17,7 @@ from shared.bus import (
     open_session,
     options_from_args,
 )
+from shared.roles.plugin import ControllerError
 from shared.schedule import TRIAL_DURATION_S
 
 
@@ -37,6 +38,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--controller-config", default="",
                        help="TOML file of the plug-in's settings (given to it as a dict)")
     trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
+    add_sync_args(trial)
     trial.add_argument("--publish", action="store_true",
                        help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
     trial.add_argument("--campaign", default="adhoc", help="campaign name used by --publish")
@@ -56,6 +58,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp.add_argument("--controller-config", default="",
                       help="TOML file of the plug-ins' settings")
     camp.add_argument("--trials", type=int, default=10, help="trials per world and preset")
+    add_sync_args(camp)
     camp.add_argument("--seed", type=int, default=1, help="campaign seed")
     camp.add_argument("--duration", type=float, default=None,
                       help=f"sim seconds per trial (default: the task's, {TRIAL_DURATION_S:g})")
@@ -77,6 +80,18 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     runner.add_argument("--stay", action="store_true",
                         help="keep waiting for work after the campaign is done")
     add_zenoh_args(runner)
+
+
+def add_sync_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sync", action="store_true",
+                        help="take each period's command over Zenoh from an external "
+                             "controller (docs/sync-trials.md); trials run one at a time")
+    parser.add_argument("--sync-timeout-s", type=float, default=5.0,
+                        help="wall seconds to wait for each answer before the trial fails")
+    parser.add_argument("--sync-startup-s", type=float, default=30.0,
+                        help="wall seconds to wait for the controller to appear")
+    parser.add_argument("--robot", default=os.environ.get("ZENCOMP_ROBOT", "r0"),
+                        help="robot id of the keys a sync trial uses")
 
 
 def _config_path(path: str) -> str:
@@ -119,7 +134,20 @@ def run_trial_command(args: argparse.Namespace) -> int:
                      controller_config=_config_path(args.controller_config))
     trial_parts(spec)  # a bad preset fails here, before any session opens
     out = Path(args.out) if args.out else None
-    if args.publish:
+    if args.sync:
+        from dataclasses import replace
+
+        from services.trials.sync import run_sync_trial
+        from shared.bus import Bus
+        spec = replace(spec, controller="bus", controller_config="")
+        with open_session(options_from_args(args)) as session:
+            try:
+                result = run_sync_trial(spec, Bus(session, args.robot), args.sync_timeout_s,
+                                        args.sync_startup_s, out)
+            except ControllerError as exc:
+                print(f"zencomp trial: {exc}", file=sys.stderr)
+                return 1
+    elif args.publish:
         from services.trials.mirror import TrialMirror
         with open_session(options_from_args(args)) as session:
             result = run_trial(spec, out, [TrialMirror(session, args.campaign, spec.trial_id)])
@@ -129,7 +157,7 @@ def run_trial_command(args: argparse.Namespace) -> int:
         write_json_atomic(out / f"{spec.trial_id}.json", result)
     printed = {k: v for k, v in result.items() if k != "timeline"}
     print(json.dumps(printed, indent=2))
-    return 0
+    return 1 if result.get("failed") else 0
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
@@ -150,6 +178,8 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     for trial in spec.trial_specs()[:: spec.trials]:  # one per world and preset
         trial_parts(trial)
     out = Path(args.out)
+    if args.sync:
+        return _run_sync_campaign(args, spec, out)
     if args.distributed:
         results = _run_distributed(args, spec, out)
         if results is None:
@@ -158,6 +188,27 @@ def run_campaign_command(args: argparse.Namespace) -> int:
         results = run_campaign(spec, out, workers=args.workers)
     if (out / "summary.md").exists():
         print((out / "summary.md").read_text())
+    print(f"{len(results)} trials in {out / 'trials.jsonl'}")
+    return 0
+
+
+def _run_sync_campaign(args: argparse.Namespace, spec, out: Path) -> int:
+    """Every trial in turn, each driven over Zenoh by the one external controller."""
+    from dataclasses import replace
+
+    from services.trials.campaign import run_campaign
+    from services.trials.sync import run_sync_trial
+    from shared.bus import Bus
+    spec = replace(spec, controllers=(("bus", ""),), controller_config="")
+    with open_session(options_from_args(args)) as session:
+        bus = Bus(session, args.robot)
+        try:
+            results = run_campaign(spec, out, run_one=lambda s: run_sync_trial(
+                s, bus, args.sync_timeout_s, args.sync_startup_s, out))
+        except ControllerError as exc:
+            print(f"zencomp campaign: {exc}", file=sys.stderr)
+            return 1
+    print((out / "scoreboard.md").read_text())
     print(f"{len(results)} trials in {out / 'trials.jsonl'}")
     return 0
 

@@ -38,7 +38,7 @@ from shared.world_loader import load_world
 log = logging.getLogger("zencomp.trial")
 Sink = Callable[[Topic, Message], None]
 WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing",
-                     "controller_timing")
+                     "controller_timing", "sync")
 
 
 class Router:
