@@ -182,3 +182,9 @@ def test_a_plugin_runs_live_with_zencomp_up_and_moves_the_robot(tmp_path) -> Non
     assert "controller LiveBouncer" in out
     moved = max(abs(p["vx"]) for p in poses)
     assert moved > 0.3, f"the plug-in never drove the robot (max vx {moved})"
+
+
+def test_the_example_in_docs_is_the_starter_unchanged(tmp_path) -> None:
+    from services.scaffold import new_controller
+    written = new_controller("wall_bouncer", tmp_path)
+    assert written[0].read_text() == (ROOT / "docs" / "examples" / "wall_bouncer.py").read_text()
