@@ -71,9 +71,15 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
         text = args.controller or (f"{args.behaviour}:{args.preset}" if args.preset
                                    else args.behaviour)
         ref = parse_ref(text)
-        rng, world = stream(args.seed, "controller"), load_world(args.world)
+        world = load_world(args.world)
+
+        def fresh():
+            """The controller as built at start: again after each sim restart."""
+            return make_controller(ref, args.controller_config, stream(args.seed, "controller"),
+                                   world)
+
         try:
-            node = ControllerNode(make_controller(ref, args.controller_config, rng, world))
+            node = ControllerNode(fresh(), restart=fresh)
         except ControllerError as exc:
             log.error("%s\n%s", exc, exc.details)
             raise SystemExit(1) from exc
@@ -149,29 +155,45 @@ def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int
     args = parser.parse_args(argv)
 
     def body(stop: StopFlag) -> None:
-        evaluator = task.evaluator(load_world(args.world), args.duration)
-        node = EvaluatorNode(evaluator, service)
+        world = load_world(args.world)
+        closed = []
+
+        def close_invalid(evaluator, first_pose, reason: str) -> None:
+            """A trial cut by a sim restart: written as invalid, never as a result."""
+            closed.append(reason)
+            log.warning("trial %d is invalid: %s; a new trial begins", len(closed), reason)
+            if first_pose is not None:
+                name = f"{args.name}-invalid-{len(closed)}"
+                save(args, {"world": args.world, "robot": args.robot, "complete": False,
+                            "start": [first_pose.x, first_pose.y, first_pose.yaw],
+                            **evaluator.result(), "valid": False, "invalid_reason": reason},
+                     evaluator.artefacts(name), name)
+
+        node = EvaluatorNode(task.evaluator(world, args.duration), service,
+                             restart=lambda: task.evaluator(world, args.duration),
+                             on_closed=close_invalid)
         wall0 = time.monotonic()
         report = serve(node, args, stop)
         if node.first_pose is None:
             log.info("no trial ran: no pose arrived")
             return
-        p = node.first_pose
+        p, evaluator = node.first_pose, node.evaluator
         save(args, {"world": args.world, "robot": args.robot, "complete": evaluator.done,
                     "start": [p.x, p.y, p.yaw], **evaluator.result(),
-                    "inputs_dropped": report.dropped,
+                    "inputs_dropped": report.dropped, "invalid_before": len(closed),
                     "wall_s": round(time.monotonic() - wall0, 3)},
              evaluator.artefacts(args.world))
 
     return run_service(args.log_level, body)
 
 
-def save(args: argparse.Namespace, result: dict, artefacts: dict[str, bytes]) -> None:
+def save(args: argparse.Namespace, result: dict, artefacts: dict[str, bytes],
+         name: str | None = None) -> None:
     """The JSON result and the artefacts beside it, each written atomically."""
-    out = Path(args.out)
+    out, name = Path(args.out), name or args.name
     for suffix, data in artefacts.items():
-        write_bytes_atomic(out / f"{args.name}{suffix}", data)
-    write_json_atomic(out / f"{args.name}.json", result)
+        write_bytes_atomic(out / f"{name}{suffix}", data)
+    write_json_atomic(out / f"{name}.json", result)
     scalars = [f"{k} {v}" for k, v in result.items()
                if isinstance(v, bool | float) and k not in ("wall_s", "complete")]
-    log.info("result -> %s: %s", out / f"{args.name}.json", ", ".join(scalars[:6]))
+    log.info("result -> %s: %s", out / f"{name}.json", ", ".join(scalars[:6]))

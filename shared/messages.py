@@ -19,6 +19,8 @@ class Clock(Message):
     """Simulation clock tick."""
 
     speed: float = wire_field("", "sim seconds per wall second; 0 = as fast as possible")
+    run: str = wire_field("", "the simulator run's identity: a new one when the sim restarts",
+                          "")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -31,6 +33,8 @@ class Pose(Message):
     vx: float = wire_field("m/s", "forward velocity, robot frame")
     vy: float = wire_field("m/s", "leftward velocity, robot frame")
     wz: float = wire_field("rad/s", "yaw rate, counter-clockwise")
+    run: str = wire_field("", "the simulator run's identity: a new one when the sim restarts",
+                          "")
 
 
 @dataclass(frozen=True, kw_only=True)

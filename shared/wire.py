@@ -140,7 +140,10 @@ class Message:
             raise MessageError(f"{cls.__name__}: payload must be a map, "
                                f"got {type(data).__name__}")
         names = [f.name for f in dataclasses.fields(cls)]
-        missing = [n for n in names if n not in data and n not in ("seq", "v")]
+        # fields with a default (seq, v, and fields added to a message later) may be absent
+        required = [f.name for f in dataclasses.fields(cls)
+                    if f.default is dataclasses.MISSING]
+        missing = [n for n in required if n not in data]
         if missing:
             raise MessageError(f"{cls.__name__}: missing field(s) {', '.join(missing)}")
         try:

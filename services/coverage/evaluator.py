@@ -38,6 +38,10 @@ class CoverageConfig:
     headings: int = doc(16, "robot headings tried when finding the reachable floor")
     sample_period_s: float = doc(CONTROL_PERIOD_S, "pose sampling period (the original's 100 ms)")
     timeline_period_s: float = doc(1.0, "period of the coverage-over-time samples")
+    max_speed_mps: float = doc(2.25, "fastest plausible motion of the robot centre (the "
+                                     "base's 1.5 m/s and a margin); a faster jump between "
+                                     "two samples invalidates the trial")
+    jump_slack_m: float = doc(0.05, "distance always allowed between two samples")
 
     def __post_init__(self) -> None:
         check_numbers(self)
@@ -111,7 +115,9 @@ class CoverageEvaluator:
         self._last: Pose2D | None = None
         self._last_body = np.zeros((4, 2))
         self._last_t = -np.inf
+        self._prev_t = 0.0
         self._reach_cells = int(self.reach.floor.sum())
+        self.invalid_reason: str | None = None  # set by an impossible jump
         self.best_tiles_pct = self._best_tiles_pct()
 
     def _best_tiles_pct(self) -> float:
@@ -149,6 +155,14 @@ class CoverageEvaluator:
             cell = tiles.tile_of(pose.x, pose.y)
             if cell is not None:
                 visited[cell] = True
+        if self._last is not None and continuous:
+            jump_m, dt = pose.distance_to(self._last), t - self._prev_t
+            if jump_m > self.config.max_speed_mps * dt + self.config.jump_slack_m:
+                continuous = False  # the jump itself is never swept floor nor distance
+                self.invalid_reason = self.invalid_reason or (
+                    f"the pose jumped {jump_m:.2f} m in {dt:.2f} s at t={t:.2f} s, faster "
+                    "than the robot can move (a restart or a false pose)")
+        self._prev_t = t
         body = self.robot.footprint(pose)
         swept = body
         if self._last is not None and continuous:
@@ -190,5 +204,6 @@ class CoverageEvaluator:
             "contacts": self.contacts,
             "sim_duration_s": round(self.elapsed_s, 6),
             "timeline": [[round(v, 4) for v in row] for row in self.timeline],
-        }
+        } | ({"valid": False, "invalid_reason": self.invalid_reason}
+             if self.invalid_reason else {})
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from shared import messages as m
 from shared.geometry import Pose2D, wrap_angle
 from shared.keys import Topic
 from shared.roles.estimator import EstimatorKind
-from shared.roles.node import Output
+from shared.roles.node import Output, RunWatch
 from shared.world import World
 
 INITIAL_ERROR = (0.5, 0.5, math.radians(20.0))  # m, m, rad: the largest initial error drawn
@@ -57,10 +58,16 @@ class LocaliserNode:
     latest_only = True
     done = False
 
-    def __init__(self, localiser: Localiser) -> None:
-        self.localiser = localiser
+    def __init__(self, localiser: Localiser,
+                 restart: Callable[[], Localiser] | None = None) -> None:
+        """``restart`` (live) gives a fresh localiser when the simulator restarts."""
+        self.localiser, self.restart = localiser, restart
+        self.watch, self.restarts = RunWatch(), 0
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
+        if isinstance(msg, m.Odometry) and self.watch.check(msg) is not None \
+                and self.restart is not None:  # odometry and the robot are back at the start
+            self.localiser, self.restarts = self.restart(), self.restarts + 1
         if isinstance(msg, m.Odometry):
             self.localiser.predict(Pose2D(msg.x, msg.y, msg.yaw))
             return []
@@ -91,7 +98,9 @@ def build(world: World, config: LocaliserConfig, rng: np.random.Generator,
 
 def build_live(world: World, config: LocaliserConfig, rng: np.random.Generator,
                initial: Pose2D | None) -> LocaliserNode:
-    return LocaliserNode(Localiser(world.rooms, config, rng, initial))
+    def fresh() -> Localiser:
+        return Localiser(world.rooms, config, rng, initial)
+    return LocaliserNode(fresh(), restart=fresh)
 
 
 LOCALISER = EstimatorKind("localiser", PRESETS, build, default_preset="robust",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import secrets
 from collections import deque
 
 import zenoh
@@ -78,11 +79,12 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         intake = CommandIntake(sim)
         inboxes = [(topic, bus.inbox(topic, latest=False)) for topic in intake.inputs]
         departures = DepartureWatch(bus.session, args.robot)
-        log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g", world.name,
-                 args.seed, start.x, start.y, start.yaw, args.speed)
+        run_id = secrets.token_hex(6)  # an identity, not a draw: it never shapes the run
+        log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g, run %s", world.name,
+                 args.seed, start.x, start.y, start.yaw, args.speed, run_id)
         pacer, state = Pacer(args.speed), sim.observe()
         while True:
-            for topic, msg in state_messages(state, args.speed):
+            for topic, msg in state_messages(state, args.speed, run=run_id):
                 bus.publish(topic, msg)
             if stop.is_set() or (args.duration and state.t >= args.duration - 1e-9):
                 break

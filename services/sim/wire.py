@@ -19,19 +19,24 @@ SOURCE_OF_TOPIC = {keys.CMD_TELEOP: "teleop", keys.CMD_AUTO: "auto"}
 
 
 def state_messages(state: RobotState, speed: float,
-                   wanted: Callable[[Topic], bool] = lambda _: True) -> list[Output]:
-    """Clock, odometry, ground truth and (when one began) a contact event; only ``wanted``."""
+                   wanted: Callable[[Topic], bool] = lambda _: True, run: str = ""
+                   ) -> list[Output]:
+    """Clock, odometry, ground truth and (when one began) a contact event; only ``wanted``.
+
+    ``run`` is the live sim's identity (empty in lock-step trials, which are runs by
+    construction): consumers that keep state over time reset when it changes.
+    """
     t, p, v = state.t, state.pose, state.velocity
     out: list[Output] = []
     if wanted(keys.CLOCK):
-        out.append((keys.CLOCK, m.Clock(t=t, speed=speed)))
+        out.append((keys.CLOCK, m.Clock(t=t, speed=speed, run=run)))
     if wanted(keys.ODOM):  # before the pose, so odometry at t is in before the scan at t
         o, ov = state.odom_pose, state.odom_velocity
         out.append((keys.ODOM, m.Odometry(t=t, x=o.x, y=o.y, yaw=o.yaw, vx=ov.vx, vy=ov.vy,
-                                          wz=ov.wz)))
+                                          wz=ov.wz, run=run)))
     if wanted(keys.POSE):
         out.append((keys.POSE, m.Pose(t=t, x=p.x, y=p.y, yaw=p.yaw, vx=v.vx, vy=v.vy,
-                                      wz=v.wz)))
+                                      wz=v.wz, run=run)))
     if state.contact_xy is not None and wanted(keys.CONTACT):
         out.append((keys.CONTACT, m.Contact(t=t, x=state.contact_xy[0], y=state.contact_xy[1],
                                             count=state.contacts)))

@@ -19,7 +19,7 @@ from shared import messages as m
 from shared.config import ConfigError
 from shared.keys import Topic
 from shared.robot import Twist
-from shared.roles.node import Output
+from shared.roles.node import Output, RunWatch
 from shared.schedule import PeriodSchedule
 from shared.world import World
 
@@ -70,17 +70,26 @@ class ControllerNode:
     latest_only = True
     done = False
 
-    def __init__(self, controller: Controller, name: str = "controller") -> None:
+    def __init__(self, controller: Controller, name: str = "controller",
+                 restart: Callable[[], Controller] | None = None) -> None:
+        """``restart`` (live) builds a fresh controller when the simulator restarts."""
         if not controller.inputs:
             raise ConfigError(f"{type(controller).__name__}.inputs is empty; "
                               "name at least the topic that paces it")
         self.controller, self.name = controller, name
         self.schedule = PeriodSchedule(controller.period_s)
         self.latest: dict[Topic, m.Message] = {}
+        self.restart, self.watch, self.restarts = restart, RunWatch(), 0
         pacing, *others = controller.inputs
         self.inputs = (*others, pacing)  # at equal times the other inputs arrive first
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
+        if topic == self.controller.inputs[0] and self.watch.check(msg) is not None \
+                and self.restart is not None:  # a new sim run: start from scratch
+            self.close()
+            self.controller, self.latest = self.restart(), {}
+            self.schedule, self.restarts = PeriodSchedule(self.controller.period_s), \
+                self.restarts + 1
         self.latest[topic] = msg
         if topic != self.controller.inputs[0] or not self.schedule.due(msg.t):
             return []

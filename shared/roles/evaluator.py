@@ -8,11 +8,12 @@ its map).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol
 
 from shared import messages as m
 from shared.keys import Topic
-from shared.roles.node import Output
+from shared.roles.node import Output, RunWatch
 
 
 class Evaluator(Protocol):
@@ -38,24 +39,44 @@ class Evaluator(Protocol):
         ...
 
 
+ClosedTrial = Callable[[Evaluator, "m.Pose | None", str], None]
+
+
 class EvaluatorNode:
-    """Drives an :class:`Evaluator`: every message, in order, until it is done."""
+    """Drives an :class:`Evaluator`: every message, in order, until it is done.
+
+    Live, give it ``restart`` (a new evaluator) and ``on_closed``: when the simulator
+    restarts mid-trial, the trial so far is handed to ``on_closed`` with the reason
+    (to be written as invalid) and a new trial begins with the new run.
+    """
 
     latest_only = False
 
-    def __init__(self, evaluator: Evaluator, name: str) -> None:
+    def __init__(self, evaluator: Evaluator, name: str,
+                 restart: Callable[[], Evaluator] | None = None,
+                 on_closed: ClosedTrial | None = None) -> None:
         self.evaluator = evaluator
         self.name = name
         self.inputs = evaluator.inputs
         self.first_pose: m.Pose | None = None  # where the robot was when evaluation began
+        self.restart, self.on_closed = restart, on_closed
+        self.watch = RunWatch()
+        self.restarts = 0
 
     @property
     def done(self) -> bool:
         return self.evaluator.done
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
-        if self.first_pose is None and isinstance(msg, m.Pose):
-            self.first_pose = msg
+        if isinstance(msg, m.Pose):
+            reason = self.watch.check(msg)
+            if reason is not None and self.restart is not None:
+                if self.on_closed is not None:
+                    self.on_closed(self.evaluator, self.first_pose, reason)
+                self.evaluator, self.first_pose = self.restart(), None
+                self.restarts += 1
+            if self.first_pose is None:
+                self.first_pose = msg
         return self.evaluator.feed(topic, msg)
 
     def close(self) -> None:

@@ -34,3 +34,27 @@ class Node(Protocol):
     def close(self) -> None:
         """Release what the node holds (physics clients, files)."""
         ...
+
+
+class RunWatch:
+    """Notices a new simulator run: a new ``run`` identity, or sim time going backwards."""
+
+    def __init__(self) -> None:
+        self.run: str | None = None
+        self.last_t: float | None = None
+
+    def check(self, msg: Message) -> str | None:
+        """Why ``msg`` belongs to another run than the messages before it, or None.
+
+        Messages without a ``run`` field (scans, images) are judged by time alone.
+        """
+        run = getattr(msg, "run", None)
+        reason = None
+        if run is not None and self.run is not None and run != self.run:
+            reason = (f"the simulator restarted (run {self.run or '-'} -> {run or '-'}) "
+                      f"after t={self.last_t:.2f} s")
+        elif self.last_t is not None and msg.t < self.last_t - 1e-9:
+            reason = f"sim time went back from {self.last_t:.2f} s to {msg.t:.2f} s"
+        self.run = run if run is not None else self.run
+        self.last_t = msg.t
+        return reason

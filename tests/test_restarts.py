@@ -1,0 +1,104 @@
+"""A simulator restart or an impossible pose never corrupts a result: it invalidates it."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
+from services.coverage.task import CoverageTrial
+from shared import keys
+from shared import messages as m
+from shared.geometry import Pose2D
+from shared.roles.evaluator import EvaluatorNode
+from shared.roles.node import RunWatch
+from shared.world_loader import load_world
+
+BOX1 = load_world("box1")
+
+
+def pose(t: float, x: float, y: float = 0.0, run: str = "a") -> m.Pose:
+    return m.Pose(t=t, x=x, y=y, yaw=0.0, vx=0.0, vy=0.0, wz=0.0, run=run)
+
+
+def drive(ev: CoverageEvaluator, path: list[tuple[float, float, float]]) -> None:
+    for t, x, y in path:
+        ev.update(t, Pose2D(x, y, 0.0))
+
+
+def test_a_teleport_is_neither_swept_nor_distance_and_invalidates_the_trial() -> None:
+    start = Pose2D(-4.0, -1.5, 0.0)
+    leg1 = [(0.1 * k, -4.0 + 0.05 * k, -1.5) for k in range(21)]        # 1 m at 0.5 m/s
+    leg2 = [(2.1 + 0.1 * k, 3.0 + 0.05 * k, 1.5) for k in range(21)]   # after a 6.7 m jump
+    jumped = CoverageEvaluator(BOX1, start, CoverageConfig(duration_s=60))
+    drive(jumped, leg1 + leg2)
+    apart = CoverageEvaluator(BOX1, start, CoverageConfig(duration_s=60))
+    drive(apart, leg1)
+    apart.update(2.1, Pose2D(3.0, 1.5, 0.0), continuous=False)
+    drive(apart, leg2[1:])
+    result = jumped.result()
+    assert result["valid"] is False
+    assert "jumped 6.71 m in 0.10 s at t=2.10 s" in result["invalid_reason"]
+    assert result["distance_m"] == pytest.approx(2.0, abs=1e-6)  # the two legs only
+    assert result["swept_pct"] == apart.result()["swept_pct"]    # no stripe across the room
+    normal = CoverageEvaluator(BOX1, start, CoverageConfig(duration_s=60))
+    drive(normal, leg1)
+    assert "valid" not in normal.result()  # a fast but possible motion is fine
+
+
+def test_the_run_watch_sees_a_new_run_and_time_going_back() -> None:
+    watch = RunWatch()
+    assert watch.check(pose(1.0, 0, run="a")) is None
+    assert watch.check(pose(1.1, 0, run="a")) is None
+    assert "restarted (run a -> b) after t=1.10 s" in watch.check(pose(0.0, 0, run="b"))
+    assert watch.check(pose(0.1, 0, run="b")) is None
+    scan = m.LidarScan(t=0.05, n=0, points=np.zeros((0, 3)), layers=1, range_max=1.0)
+    assert "went back from 0.10 s to 0.05 s" in watch.check(scan)
+
+
+def test_the_live_evaluator_closes_a_cut_trial_as_invalid_and_starts_again() -> None:
+    closed: list[tuple[dict, str]] = []
+    make = lambda: CoverageTrial(BOX1, CoverageConfig(duration_s=30))  # noqa: E731
+    node = EvaluatorNode(make(), "coverage", restart=make,
+                         on_closed=lambda ev, first, why: closed.append((ev.result(), why)))
+    for k in range(30):
+        node.receive(keys.POSE, pose(0.1 * k, -4.0 + 0.04 * k, run="first"))
+    for k in range(30):  # the sim restarted: back at the start, at t = 0
+        node.receive(keys.POSE, pose(0.1 * k, -4.0 + 0.04 * k, run="second"))
+    assert len(closed) == 1 and "restarted (run first -> second)" in closed[0][1]
+    assert closed[0][0]["distance_m"] == pytest.approx(1.16, abs=1e-6)
+    result = node.evaluator.result()
+    assert result["distance_m"] == pytest.approx(1.16, abs=1e-6) and "valid" not in result
+    assert node.first_pose.run == "second" and node.restarts == 1
+
+
+@pytest.mark.integration
+def test_killing_the_live_sim_gives_an_invalid_trial_and_a_clean_new_one(services, router,
+                                                                         tmp_path) -> None:
+    common = ("--connect", router, "--world", "box1")
+    sim = services("sim", *common)
+    services("lidar", *common)
+    services("controller", *common, "--behaviour", "sweep", "--preset", "final")
+    coverage = services("coverage", *common, "--duration", "600", "--out", str(tmp_path))
+    time.sleep(8.0)  # the robot is sweeping
+    sim.proc.kill()
+    sim.proc.wait()
+    services("sim", *common)  # as compose's restart policy would
+    deadline = time.monotonic() + 30
+    while not (tmp_path / "coverage-invalid-1.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(3.0)  # the new trial runs
+    coverage.terminate()
+    invalid = json.loads((tmp_path / "coverage-invalid-1.json").read_text())
+    assert invalid["valid"] is False and "the simulator restarted" in invalid["invalid_reason"]
+    assert invalid["distance_m"] > 0.5
+    fresh = json.loads((tmp_path / "coverage.json").read_text())
+    assert fresh["invalid_before"] == 1 and "valid" not in fresh
+    start = BOX1.start.pose
+    assert math.dist(fresh["start"][:2], (start.x, start.y)) < 0.05  # back at the start
+    assert fresh["distance_m"] < invalid["distance_m"] + 5.0  # no jump counted
+    assert (tmp_path / "coverage-invalid-1.png").exists()
