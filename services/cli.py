@@ -59,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
                          "random it searches for the pose)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
                     help="where the evaluator's result files go")
+    up.add_argument("--restart", choices=["on-failure", "no"], default="on-failure",
+                    help="restart a crashed service (backoff 0.5 s doubling to 8 s)")
+    up.add_argument("--restart-limit", type=int, default=5,
+                    help="crashes of one service within a minute before giving up")
     up.add_argument("--no-viewer", action="store_true",
                     help="do not serve the web view (without it, the run ends with its trial)")
     up.add_argument("--viewer-bind", default=env.get("ZENCOMP_VIEWER_BIND", "127.0.0.1"),
@@ -141,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"zencomp {args.command}: {exc}", file=sys.stderr)
             return 2
     from services.launcher import UpConfig, run_up
+    from services.supervisor import RestartPolicy
     try:
         resolve_world(args.world)
         config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
@@ -150,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
                           behaviour=None if args.behaviour == "none" else args.behaviour,
                           preset=args.preset, viewer=not args.no_viewer,
                           controller=args.controller,
+                          restart=RestartPolicy(mode=args.restart,
+                                                max_per_minute=args.restart_limit),
                           controller_config=str(Path(args.controller_config).resolve())
                           if args.controller_config else "",
                           viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)

@@ -2,7 +2,8 @@
 
 Each child is a fresh interpreter (``python -m services.<name>``), never a fork,
 so no Zenoh session is ever shared across processes. Their output is prefixed
-with the service name; Ctrl-C or SIGTERM stops them all within the grace period.
+with the service name; a crashed one is restarted by the restart policy
+(:mod:`services.supervisor`); Ctrl-C or SIGTERM stops them all within the grace period.
 """
 
 from __future__ import annotations
@@ -14,14 +15,17 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from typing import TextIO
 
 from services.registry import CONTROLLERS, TASKS
+from services.supervisor import USAGE_ERROR, RestartPolicy, Restarts
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 
 log = logging.getLogger("zencomp.up")
+TAIL_LINES = 15  # a crashed service's last lines, shown with the crash
 
 
 @dataclass(frozen=True)
@@ -58,6 +62,7 @@ class UpConfig:
     viewer_port: int = 8080
     results: str = "results/live"
     grace_s: float = 3.0
+    restart: RestartPolicy = field(default_factory=RestartPolicy)
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -126,35 +131,45 @@ class UpConfig:
         return f"http://{host}:{self.viewer_port}/"
 
 
-def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock) -> None:
+def _pump(name: str, stream: TextIO, out: TextIO, lock: threading.Lock,
+          tail: deque[str]) -> None:
     width = 10
     for line in stream:
+        tail.append(line)
         with lock:
             out.write(f"{name:<{width}}| {line}")
             out.flush()
 
 
 class Launcher:
-    """Starts the children, relays their output, and stops them together."""
+    """Starts the children, relays their output, restarts crashed ones, stops them together."""
 
     def __init__(self, config: UpConfig, out: TextIO = sys.stdout) -> None:
         self.config = config
         self.out = out
         self.children: dict[str, subprocess.Popen] = {}
+        self.specs = {spec.name: spec for spec in config.services()}
+        self.tails: dict[str, deque[str]] = {}
+        self.restarts = {name: Restarts(config.restart) for name in self.specs}
         self._lock = threading.Lock()
         self._pumps: list[threading.Thread] = []
 
-    def start(self) -> None:
+    def _spawn(self, spec: ServiceSpec) -> subprocess.Popen:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        for spec in self.config.services():
-            proc = subprocess.Popen(spec.command(), stdout=subprocess.PIPE,
-                                    stderr=subprocess.STDOUT, text=True, env=env,
-                                    start_new_session=True)
-            self.children[spec.name] = proc
-            pump = threading.Thread(target=_pump, args=(spec.name, proc.stdout, self.out,
-                                                        self._lock), daemon=True)
-            pump.start()
-            self._pumps.append(pump)
+        proc = subprocess.Popen(spec.command(), stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT, text=True, env=env,
+                                start_new_session=True)
+        self.children[spec.name] = proc
+        self.tails[spec.name] = tail = deque(maxlen=TAIL_LINES)
+        pump = threading.Thread(target=_pump, args=(spec.name, proc.stdout, self.out,
+                                                    self._lock, tail), daemon=True)
+        pump.start()
+        self._pumps.append(pump)
+        return proc
+
+    def start(self) -> None:
+        for spec in self.specs.values():
+            proc = self._spawn(spec)
             self.status(f"started {spec.name:<10} pid {proc.pid}")
 
     def status(self, text: str) -> None:
@@ -163,25 +178,48 @@ class Launcher:
             self.out.flush()
 
     def wait(self, stop: threading.Event) -> int:
-        """Block until stop is set or a child exits; returns the first failing code.
+        """Block until stop is set, the run ends or a service keeps failing; the exit code.
 
         A trial's evaluator that finishes cleanly ends the run, unless the stack
         stays up for the viewer (then the robot goes on and the page stays live).
+        A service that exits 0 otherwise (the sim at its --duration) ends the run.
+        A crashed service is restarted by the restart policy, or the run gives up.
         """
         evaluator = TASKS.get(self.config.task).service if self.config.behaviour else None
         watched = dict(self.children)
-        while not stop.wait(0.2):
+        due: dict[str, float] = {}  # crashed services and when to start them again
+        while not stop.wait(0.1):
+            now = time.monotonic()
+            for name, at in list(due.items()):
+                if now >= at:
+                    del due[name]
+                    watched[name] = proc = self._spawn(self.specs[name])
+                    self.status(f"restarted {name} pid {proc.pid} "
+                                f"({self.restarts[name].recent} in the last minute)")
             for name, proc in list(watched.items()):
                 code = proc.poll()
                 if code is None:
                     continue
-                self.status(f"{name} exited with code {code}")
-                if code == 0 and name == evaluator and self.config.stays_up:
-                    self.status(f"trial finished, results in {self.config.results}; the "
-                                "robot stays up for the viewer, Ctrl-C to stop")
-                    del watched[name]
-                    continue
-                return code
+                del watched[name]
+                if code == 0:
+                    self.status(f"{name} exited with code 0")
+                    if name == evaluator and self.config.stays_up:
+                        self.status(f"trial finished, results in {self.config.results}; the "
+                                    "robot stays up for the viewer, Ctrl-C to stop")
+                        continue
+                    return 0
+                time.sleep(0.05)  # let its pump take the last lines
+                last = "".join(f"    {line}" for line in self.tails[name]) or "    (nothing)\n"
+                self.status(f"{name} crashed with code {code}; its last lines:\n{last.rstrip()}")
+                delay = self.restarts[name].crashed(now, code)
+                if delay is None:
+                    why = ("a usage error" if code == USAGE_ERROR else
+                           f"{self.restarts[name].recent} restarts in the last minute"
+                           if self.config.restart.mode != "no" else "--restart no")
+                    self.status(f"giving up on {name} ({why})")
+                    return code if code > 0 else 1
+                self.status(f"restarting {name} in {delay:g} s")
+                due[name] = now + delay
         return 0
 
     def stop(self) -> None:
