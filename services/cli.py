@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import signal
 import sys
@@ -80,6 +81,13 @@ def _parser() -> argparse.ArgumentParser:
     teleop = sub.add_parser("teleop", help="drive the robot from this terminal (W/A/S/D/Q/E)")
     teleop.add_argument("--robot", default=env.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
     add_zenoh_args(teleop)
+    doctor = sub.add_parser("doctor", help="what is alive, how fast each key flows, drops; "
+                            "exit 1 on a missing service or a slow key")
+    doctor.add_argument("--robot", default=env.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
+    doctor.add_argument("--listen-s", type=float, default=3.0, help="how long to listen")
+    doctor.add_argument("--require", type=lambda v: [x for x in v.split(",") if x],
+                        default=["sim"], help="services that must be alive (comma-separated)")
+    add_zenoh_args(doctor)
     health = sub.add_parser("health", help="exit 0 if a service is up on the bus (for Docker)")
     health.add_argument("--service", default=env.get("ZENCOMP_SERVICE", ""),
                         help="service whose liveliness token must be visible (env "
@@ -119,6 +127,15 @@ def main(argv: list[str] | None = None) -> int:
             return run_teleop(args, stop)
         except SessionAbortedError:
             return 0
+    if args.command in ("echo", "doctor", "teleop"):  # say so while waiting for the router
+        logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s",
+                            stream=sys.stderr)
+    if args.command == "doctor":
+        from services.doctor import diagnose
+        try:
+            return diagnose(args, sys.stdout)
+        except SessionAbortedError:
+            return 1
     if args.command == "new":
         from services.scaffold import new_controller
         try:

@@ -131,7 +131,7 @@ def open_session(options: ZenohOptions, stop: _Stoppable | None = None) -> zenoh
                 raise
             attempts += 1
             if attempts == 1:
-                log.info("waiting for %s ...", ",".join(options.connect))
+                log.warning("waiting for the router at %s ...", ",".join(options.connect))
             if stop is not None and stop.is_set():
                 raise SessionAbortedError("stopped before connecting") from exc
 
@@ -159,6 +159,9 @@ class StopFlag:
         return self._event.wait(max(0.0, timeout_s))
 
 
+MAX_PAYLOAD_BYTES = 4 * 1024 * 1024  # a 16,000-point scan is 192 kB; nothing near 4 MiB
+
+
 class Inbox(Generic[M]):
     """Received samples of one message type, decoded in the caller's loop.
 
@@ -178,6 +181,7 @@ class Inbox(Generic[M]):
         self.received = 0
         self.malformed = 0
         self.overflowed = 0
+        self.oversized = 0  # payloads above MAX_PAYLOAD_BYTES
         self._reported_overflow = 0
         self._queue: deque[tuple[str, bytes]] = deque(maxlen=1 if latest else capacity)
         self._latest = latest
@@ -186,6 +190,9 @@ class Inbox(Generic[M]):
         self._sub = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        if len(sample.payload) > MAX_PAYLOAD_BYTES:  # dropped unread, never decoded
+            self.oversized += 1
+            return
         if len(self._queue) == self._queue.maxlen and not self._latest:
             self.overflowed += 1
         self._queue.append((str(sample.key_expr), sample.payload.to_bytes()))

@@ -83,6 +83,15 @@ TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TEL
                              LOCALISER_POSE, LOCALISER_FEATURES, SYNC_TRIAL)
 
 
+STATUS_LEAF = "status"
+
+
+def status_topic(service: str) -> Topic:
+    """``<service>/status``: a service's health, 1 Hz (e.g. ``robot/r0/lidar/status``)."""
+    return Topic(f"{check_name(service, 'service name')}/{STATUS_LEAF}", m.ServiceStatus,
+                 service, "the service's health, once a second")
+
+
 CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",
                    "report": "queryable: TrialReport -> TrialAck",
                    "runners/<runner>": "liveliness token: held by each live runner"}
@@ -117,6 +126,8 @@ def topic_for_key(key: str) -> Topic | None:
     if len(parts) < 3 or parts[0] != "robot":
         return None
     leaf = "/".join(parts[2:])
+    if len(parts) == 4 and parts[3] == STATUS_LEAF:
+        return status_topic(parts[2])
     return next((t for t in TOPICS if t.leaf == leaf), None)
 
 
@@ -141,6 +152,9 @@ def key_table_markdown() -> str:
             left = (f"| {head} | {topic.message.__name__} | {topic.publisher} " if i == 0
                     else "| | | ")
             lines.append(f"{left}| `{name}` | {unit} | {doc} |")
+    lines.append(f"| `robot/<id>/<service>/{STATUS_LEAF}` | ServiceStatus | every served "
+                 "service and the sim | (fields) | | a service's health at 1 Hz: "
+                 + ", ".join(f"`{n}`" for n, _, _ in m.ServiceStatus.describe()) + " |")
     lines += ["", "## Presence, campaigns and mirrored trials", "",
               "| key | kind | meaning |", "|---|---|---|",
               f"| `{alive_key('<id>', '<service>')}` | liveliness token | held by each running "

@@ -174,3 +174,19 @@ class SyncTrial(Message):
     trial_id: str = wire_field("", "the trial's id")
     seed: int = wire_field("", "the trial's seed (for the controller's own random draws)")
     world: str = wire_field("", "the world's name")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ServiceStatus(Message):
+    """A service's health, once a second of wall time (``t``: the newest sim time it saw)."""
+
+    service: str = wire_field("", "the service's name")
+    uptime_s: float = wire_field("s", "wall time since the service started")
+    busy_pct: float = wire_field("%", "share of the last second spent handling messages")
+    received: int = wire_field("", "messages taken in since the start")
+    published: int = wire_field("", "messages put out since the start")
+    malformed: int = wire_field("", "payloads that did not decode, dropped")
+    dropped: int = wire_field("", "messages dropped unseen because the loop fell behind")
+    oversized: int = wire_field("", "payloads over the size limit, dropped unread")
+    restarts: int = wire_field("", "simulator restarts this service has seen and reset for")
+    inputs: str = wire_field("", "JSON map: each input key's leaf -> messages taken in")

@@ -11,6 +11,7 @@ import math
 
 from shared.config import ConfigError
 
+TICK_HZ = 60  # the sim's state messages (clock, pose, odometry) per sim second
 CONTROL_PERIOD_S = 0.1
 TRIAL_DURATION_S = 180.0
 TOLERANCE_S = 1e-9  # sim times closer than this are the same instant

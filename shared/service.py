@@ -9,6 +9,7 @@ order, publishes what it returns, and reports its counters when it stops.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import sys
@@ -18,6 +19,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
+from shared import messages as m
 from shared.bus import (
     Bus,
     SessionAbortedError,
@@ -27,11 +29,12 @@ from shared.bus import (
     options_from_args,
 )
 from shared.config import ConfigError
-from shared.keys import DEFAULT_ROBOT_ID
+from shared.keys import DEFAULT_ROBOT_ID, status_topic
 from shared.roles.node import Node
 
 log = logging.getLogger(__name__)
 IDLE_WAIT_S = 0.1  # longest wait for input before checking for a stop
+STATUS_PERIOD_S = 1.0  # wall seconds between a service's status messages
 
 
 def service_parser(prog: str, description: str, default_mode: str = "client"
@@ -93,6 +96,30 @@ def on_bus(service: str, args: argparse.Namespace, stop: StopFlag) -> Iterator[B
             token.undeclare()
 
 
+class Health:
+    """A served node's ``<service>/status``, put on the bus once a second of wall time."""
+
+    def __init__(self, node: Node, inboxes: list) -> None:
+        self.node, self.inboxes = node, inboxes
+        self.start_s = self.last_s = time.monotonic()
+        self.busy_s, self.sim_t = 0.0, 0.0
+
+    def maybe_publish(self, bus: Bus) -> None:
+        now = time.monotonic()
+        if now - self.last_s < STATUS_PERIOD_S:
+            return
+        busy_pct = 100.0 * self.busy_s / (now - self.last_s)
+        self.last_s, self.busy_s = now, 0.0
+        ins = self.inboxes
+        bus.publish(status_topic(self.node.name), m.ServiceStatus(
+            t=self.sim_t, service=self.node.name, uptime_s=now - self.start_s,
+            busy_pct=busy_pct, received=sum(i.received for _, i in ins),
+            published=bus.published, malformed=sum(i.malformed for _, i in ins),
+            dropped=sum(i.overflowed for _, i in ins), oversized=sum(i.oversized for _, i in ins),
+            restarts=int(getattr(self.node, "restarts", 0)),
+            inputs=json.dumps({topic.leaf: i.received for topic, i in ins})))
+
+
 @dataclass(frozen=True)
 class ServeReport:
     """What a served node saw: messages in, dropped, malformed, and messages out."""
@@ -101,6 +128,7 @@ class ServeReport:
     malformed: int
     dropped: int
     published: int
+    oversized: int = 0
 
 
 def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
@@ -115,22 +143,29 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
         rank = {topic: i for i, topic in enumerate(node.inputs)}
         log.info("%s on robot %s: takes %s", node.name, args.robot,
                  ", ".join(t.leaf for t in node.inputs))
+        health = Health(node, inboxes)
         while not stop.is_set() and not node.done:
             wake.wait(IDLE_WAIT_S)
             wake.clear()
+            t0 = time.monotonic()
             batch = [(topic, msg) for topic, inbox in inboxes for msg in inbox.drain()]
             batch.sort(key=lambda tm: (tm[1].t, rank[tm[0]]))
             for topic, msg in batch:
+                health.sim_t = max(health.sim_t, msg.t)
                 for out_topic, out_msg in node.receive(topic, msg):
                     bus.publish(out_topic, out_msg)
                 if node.done:
                     break
+            health.busy_s += time.monotonic() - t0
+            health.maybe_publish(bus)
         report = ServeReport(received=sum(i.received for _, i in inboxes),
                              malformed=sum(i.malformed for _, i in inboxes),
                              dropped=sum(i.overflowed for _, i in inboxes),
-                             published=bus.published)
-    log.info("%s stopping: %d messages in (%d malformed, %d dropped), %d out", node.name,
-             report.received, report.malformed, report.dropped, report.published)
+                             published=bus.published,
+                             oversized=sum(i.oversized for _, i in inboxes))
+    log.info("%s stopping: %d messages in (%d malformed, %d dropped, %d oversized), %d out",
+             node.name, report.received, report.malformed, report.dropped, report.oversized,
+             report.published)
     if report.dropped:
         log.warning("%s fell behind its inputs: %d messages were dropped unseen", node.name,
                     report.dropped)

@@ -12,6 +12,7 @@ import argparse
 import logging
 import os
 import secrets
+import time
 from collections import deque
 
 import zenoh
@@ -23,7 +24,14 @@ from shared.bus import StopFlag
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
 from shared.seeding import stream
-from shared.service import Pacer, add_world_args, on_bus, run_service, service_parser
+from shared.service import (
+    Health,
+    Pacer,
+    add_world_args,
+    on_bus,
+    run_service,
+    service_parser,
+)
 from shared.world import World
 from shared.world_loader import load_world
 
@@ -83,6 +91,7 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g, run %s", world.name,
                  args.seed, start.x, start.y, start.yaw, args.speed, run_id)
         pacer, state = Pacer(args.speed), sim.observe()
+        health = Health(intake, inboxes)
         while True:
             for topic, msg in state_messages(state, args.speed, run=run_id):
                 bus.publish(topic, msg)
@@ -92,10 +101,14 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
             for source in departures.sources_gone():
                 log.warning("the %s command publisher left; braking", source)
                 sim.forget_source(source)
+            t0 = time.monotonic()
             for topic, inbox in inboxes:
                 for msg in inbox.drain():  # in order: the newest valid one wins
                     intake.receive(topic, msg)
             state = sim.tick()
+            health.busy_s += time.monotonic() - t0
+            health.sim_t = state.t
+            health.maybe_publish(bus)
         departures.close()
         dropped = sum(inbox.malformed for _, inbox in inboxes)
         log.info("stopping at t=%.2f s; dropped %d malformed and %d stale commands",

@@ -18,6 +18,7 @@ from services.sim.odometry import Odometry, OdometryNoise
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D, wrap_angle
 from shared.robot import RobotConfig, RobotState, Twist
+from shared.schedule import TICK_HZ
 from shared.seeding import stream
 from shared.world import World
 
@@ -29,7 +30,7 @@ class SimConfig:
     """Physics and publishing rates plus the robot, base and odometry models."""
 
     physics_hz: int = doc(240, "physics steps per sim second")
-    tick_hz: int = doc(60, "state messages (clock, pose, odom) per sim second")
+    tick_hz: int = doc(TICK_HZ, "state messages (clock, pose, odom) per sim second")
     robot: RobotConfig = field(default_factory=RobotConfig)
     limits: BaseLimits = field(default_factory=BaseLimits)
     odometry: OdometryNoise = field(default_factory=OdometryNoise)

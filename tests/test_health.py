@@ -1,0 +1,67 @@
+"""Health you can ask for: 1 Hz status per service, ``zencomp doctor``, waiting said aloud."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import msgpack
+import pytest
+import zenoh
+
+from shared import keys
+from shared import messages as m
+from tests.conftest import ROOT, client_config, free_port
+
+pytestmark = pytest.mark.integration
+
+
+def doctor(router: str, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "services", "doctor", "--connect", router,
+                           "--listen-s", "2.5", *args], cwd=ROOT, capture_output=True,
+                          text=True, timeout=60)
+
+
+def test_services_report_status_and_doctor_finds_what_is_missing(services, router) -> None:
+    common = ("--connect", router, "--world", "box1")
+    services("sim", *common)
+    services("lidar", *common)
+    statuses: dict[str, list[m.ServiceStatus]] = {}
+    with zenoh.open(client_config(router)) as session:
+        sub = session.declare_subscriber("robot/r0/*/status", lambda s: statuses.setdefault(
+            str(s.key_expr).split("/")[2], []).append(
+                m.ServiceStatus.from_bytes(s.payload.to_bytes())))
+        time.sleep(3.0)
+        pub = session.declare_publisher(keys.CMD_AUTO.key("r0"))
+        for _ in range(5):
+            pub.put(b"\xc1 not msgpack")
+        pub.put(msgpack.packb({"v": 1, "t": 0.0, "vx": "fast"}))
+        time.sleep(2.5)
+        sub.undeclare()
+    assert {"sim", "lidar"} <= set(statuses)
+    sim = statuses["sim"][-1]
+    assert sim.malformed == 6 and sim.received >= 0 and sim.published > 100
+    lidar = statuses["lidar"][-1]
+    assert json.loads(lidar.inputs)["sim/pose"] > 10 and lidar.published > 10
+    assert len(statuses["lidar"]) >= 4  # about once a second over 5.5 s
+
+    ok = doctor(router, "--require", "sim,lidar")
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "services alive: lidar, sim" in ok.stdout and "run " in ok.stdout
+    missing = doctor(router, "--require", "sim,lidar,controller")
+    assert missing.returncode == 1
+    assert "required service 'controller' is not on the bus" in missing.stdout
+
+
+def test_echo_says_it_is_waiting_for_the_router() -> None:
+    dead = f"tcp/127.0.0.1:{free_port()}"
+    echo = subprocess.Popen([sys.executable, "-m", "services", "echo", "robot/r0/**",
+                             "--connect", dead], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)
+    echo.send_signal(signal.SIGINT)
+    _, err = echo.communicate(timeout=15)
+    assert f"waiting for the router at {dead}" in err
