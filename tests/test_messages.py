@@ -171,3 +171,38 @@ def test_round_trip_image_and_localiser_messages(msg: m.Message) -> None:
 def test_a_raw_image_of_the_wrong_size_is_refused() -> None:
     with pytest.raises(m.MessageError, match="bgr8 needs 12 bytes"):
         m.CameraImage(t=0.0, width=2, height=2, encoding="bgr8", data=b"\x00" * 11)
+
+
+MSGPACK_VALUES = st.recursive(
+    st.none() | st.booleans() | st.integers(-2**63, 2**64 - 1) | st.floats() | st.text(max_size=8)
+    | st.binary(max_size=40),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(
+        st.text(max_size=6) | st.integers(-100, 100), inner, max_size=4),
+    max_leaves=12)
+EVERY_TYPE = sorted({t.message for t in keys.TOPICS} | {keys.status_topic("x").message}
+                    | set(SIMPLE_TYPES), key=lambda c: c.__name__)
+
+
+@st.composite
+def near_messages(draw) -> tuple[type[m.Message], bytes]:
+    """Maps with a message's own field names and arbitrary values: the hardest garbage."""
+    cls = draw(st.sampled_from(EVERY_TYPE))
+    names = [f.name for f in dataclasses.fields(cls)]
+    chosen = draw(st.lists(st.sampled_from(names), unique=True))
+    data = {n: draw(MSGPACK_VALUES) for n in chosen}
+    if draw(st.booleans()):
+        data["v"] = draw(st.integers(-5, 5))
+    return cls, msgpack.packb(data, use_bin_type=True)
+
+
+@given(near_messages())
+def test_any_msgpack_map_decodes_or_raises_only_message_error(case) -> None:
+    cls, payload = case
+    with contextlib.suppress(m.MessageError):
+        cls.from_bytes(payload)
+
+
+@given(st.sampled_from(EVERY_TYPE), MSGPACK_VALUES)
+def test_any_msgpack_value_decodes_or_raises_only_message_error(cls, value) -> None:
+    with contextlib.suppress(m.MessageError):
+        cls.from_bytes(msgpack.packb(value, use_bin_type=True))
