@@ -106,11 +106,19 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
             frames = [json.loads(ws.recv(timeout=20)) for _ in range(3)]
         services = next(f for f in frames if f["type"] == "frame")["services"]
         assert {"sim", "lidar", "controller", "viewer"} <= set(services)
+        for name in ("router", "sim", "viewer"):  # unprivileged, and published on loopback
+            cid = stack.run("ps", "-q", name).stdout.strip()
+            info = json.loads(subprocess.run(["docker", "inspect", cid], check=True,
+                                             capture_output=True, text=True).stdout)[0]
+            assert info["Config"]["User"] == "10001:10001", (name, info["Config"]["User"])
+            for bindings in (info["HostConfig"]["PortBindings"] or {}).values():
+                assert all(b["HostIp"] == "127.0.0.1" for b in bindings), (name, bindings)
     finally:
         t0 = time.monotonic()
         stack.run("down", "-t", "3", check=False)
         took = time.monotonic() - t0
-    assert took < 10.0, f"compose down took {took:.1f} s"
+    # under Docker's own 3 s kill: the services stopped by themselves on SIGTERM
+    assert took < 3.0, f"compose down took {took:.1f} s"
 
 
 def test_scaled_runners_match_a_local_campaign(image, tmp_path) -> None:
