@@ -201,3 +201,19 @@ def test_another_sites_page_may_not_open_the_feed(viewer) -> None:
     host = url.split("/")[2]
     with connect(url, origin=f"http://{host}") as ws:  # the page's own origin
         assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+
+
+@pytest.mark.integration
+def test_the_viewer_reports_its_status_like_every_service(viewer) -> None:
+    router, _ = viewer
+    got: list[m.ServiceStatus] = []
+    with zenoh.open(client_config(router)) as session:
+        sub = session.declare_subscriber("robot/r0/viewer/status", lambda s: got.append(
+            m.ServiceStatus.from_bytes(s.payload.to_bytes())))
+        deadline = time.monotonic() + 10
+        while len(got) < 2 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        sub.undeclare()
+    assert len(got) >= 2 and got[-1].service == "viewer"
+    assert got[-1].received > got[0].received > 0
+    assert json.loads(got[-1].inputs)["sim/pose"] > 0

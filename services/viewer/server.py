@@ -30,7 +30,7 @@ from services.viewer.feed import ViewFeed
 from services.viewer.page_teleop import Command, Estop, PageTeleop
 from shared import keys
 from shared import messages as m
-from shared.bus import Bus, StopFlag
+from shared.bus import MAX_PAYLOAD_BYTES, Bus, StopFlag
 
 log = logging.getLogger("zencomp.viewer")
 STATIC = Path(__file__).with_name("static")
@@ -52,6 +52,7 @@ class SampleQueue:
         self.samples: deque[tuple[str, bytes, float]] = deque(maxlen=QUEUE_MAX)
         self.presence: deque[tuple[str, bool]] = deque()
         self.dropped = 0
+        self.oversized = 0  # payloads over MAX_PAYLOAD_BYTES, dropped unread
         # every key of the table but the clock: a subscriber makes its publisher send, and
         # nothing else listens to the clock (sim time comes with every other message)
         self._subs = [session.declare_subscriber(topic.key(robot), self._on_sample)
@@ -60,6 +61,9 @@ class SampleQueue:
             keys.alive_key(robot, "*"), self._on_token, history=True))
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
+        if len(sample.payload) > MAX_PAYLOAD_BYTES:  # dropped unread, as every service does
+            self.oversized += 1
+            return
         if len(self.samples) == QUEUE_MAX:
             self.dropped += 1
         self.samples.append((str(sample.key_expr), sample.payload.to_bytes(), time.monotonic()))
@@ -106,6 +110,7 @@ class Viewer:
         self.pages = 0
         self.frames_sent = 0
         self._ids = itertools.count(1)
+        self.start_s = self.status_s = time.monotonic()
 
     def process_request(self, connection: ServerConnection, request: Request) -> Response | None:
         if request.path != "/ws" or "upgrade" not in request.headers.get("Connection", "").lower():
@@ -174,6 +179,20 @@ class Viewer:
         self.frame_text = json.dumps(frame)
         self.frame_no += 1
         self.new_frame.set()
+        if now - self.status_s >= 1.0:
+            self.status_s = now
+            self._publish_status(now)
+
+    def _publish_status(self, now: float) -> None:
+        """``viewer/status``, like every service's, once a second."""
+        stats = self.feed.stats.values()
+        self.bus.publish(keys.status_topic("viewer"), m.ServiceStatus(
+            t=self.feed.sim_t, service="viewer", uptime_s=now - self.start_s, busy_pct=0.0,
+            received=sum(s.count for s in stats), published=self.bus.published,
+            malformed=sum(s.malformed for s in stats), dropped=self.queue.dropped,
+            oversized=self.queue.oversized, restarts=0,
+            inputs=json.dumps({"/".join(k.split("/")[2:]): st.count
+                               for k, st in self.feed.stats.items()})))
 
     async def run(self, listen: Listen, stop: StopFlag) -> None:
         period_s = 1.0 / self.feed.config.rate_hz
