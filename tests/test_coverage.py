@@ -144,3 +144,31 @@ def test_map_png_is_written_whole(tmp_path: Path) -> None:
     assert img is not None and img.shape[0] > 100 and img.shape[1] > 200
     assert list(tmp_path.joinpath("maps").iterdir()) == [path]  # no temporary left behind
     assert np.any(np.all(img == (0, 140, 255), axis=2))  # visited tiles drawn
+
+
+def test_a_60_hz_pose_stream_is_sampled_every_100_ms() -> None:
+    world = load_world("box1")
+    ev = CoverageEvaluator(world, Pose2D(-4.0, 0.0, 0.0), CoverageConfig(duration_s=10.0))
+    for k in range(601):  # the sim's tick rate: t = 0, 1/60, ..., 10 s
+        t = k / 60.0
+        ev.update(t, Pose2D(-4.0 + 0.3 * t, 0.0, 0.0))
+    times = [t for t, _, _ in ev.trajectory]
+    assert len(times) == 101  # 0, 0.1, ..., 10.0 s
+    assert all(abs(t - round(t, 1)) < 1 / 60 for t in times)
+    assert ev.distance_m == pytest.approx(3.0, abs=1e-9)
+
+
+@pytest.mark.integration
+def test_a_live_trial_stopped_by_ctrl_c_is_written_as_incomplete(services, router,
+                                                                 tmp_path) -> None:
+    import json
+    import signal
+    import time
+    common = ("--connect", router, "--world", "box1")
+    services("sim", *common)
+    coverage = services("coverage", *common, "--duration", "600", "--out", str(tmp_path))
+    time.sleep(5.0)
+    coverage.proc.send_signal(signal.SIGINT)
+    coverage.proc.wait(timeout=10)
+    result = json.loads((tmp_path / "coverage.json").read_text())
+    assert result["complete"] is False and 0 < result["sim_duration_s"] < 600

@@ -75,6 +75,7 @@ def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) ->
     proc.wait()
     done_before = journal.read_text().count("\n")
     assert 2 <= done_before < 6
+    before = journal.read_text().splitlines()[:done_before]
     with journal.open("a") as fh:  # a writer killed mid-line leaves a fragment
         fh.write('{"trial_id": "coverage-simple-pa')
     subprocess.run(cmd, cwd=ROOT, check=True, stdout=subprocess.DEVNULL,
@@ -82,6 +83,7 @@ def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) ->
     lines = journal.read_text().splitlines()
     ids = [json.loads(line)["trial_id"] for line in lines]
     assert len(ids) == len(set(ids)) == 6
+    assert lines[:done_before] == before  # what was written before the kill is untouched
     reference = campaign_reference(tmp_path / "ref")
     resumed = {json.loads(line)["trial_id"]: deterministic_part(json.loads(line))
                for line in lines}
