@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         except SessionAbortedError:
             return 1
     if args.command == "new":
-        from services.scaffold import new_controller
+        from services.scaffold import class_name, new_controller
         try:
             written = new_controller(args.name, Path(args.dir))
         except ConfigError as exc:
@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
         for path in written:
             print(f"wrote {path}")
         print(f"score it: zencomp trial --controller {written[0]}:"
-              f"{written[0].stem.title().replace('_', '')}; test it: python -m pytest "
+              f"{class_name(args.name)}; test it: python -m pytest "
               f"{written[1]}")
         return 0
     if args.command == "health":

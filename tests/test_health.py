@@ -43,7 +43,7 @@ def test_services_report_status_and_doctor_finds_what_is_missing(services, route
         sub.undeclare()
     assert {"sim", "lidar"} <= set(statuses)
     sim = statuses["sim"][-1]
-    assert sim.malformed == 6 and sim.received >= 0 and sim.published > 100
+    assert sim.malformed == 6 and sim.received >= 6 and sim.published > 100
     lidar = statuses["lidar"][-1]
     assert json.loads(lidar.inputs)["sim/pose"] > 10 and lidar.published > 10
     assert len(statuses["lidar"]) >= 4  # about once a second over 5.5 s

@@ -34,6 +34,7 @@ from shared.schedule import CONTROL_PERIOD_S
 SOURCES: dict[str, keys.Topic] = {"lidar": keys.SCAN, "odom": keys.ODOM,
                                    "camera": keys.CAMERA_IMAGE,
                                    "localiser": keys.LOCALISER_POSE}
+SOURCE_OF = {topic: name for name, topic in SOURCES.items()}
 DEFAULT_NEEDS = ("lidar", "odom")
 # the base clamps to its own limits (1.5 m/s, 4 rad/s); beyond these a value is a slip of
 # units (mm/s, degrees) or a bug, and the trial stops with the field named
@@ -130,8 +131,7 @@ class PluginController:
         self._wants = getattr(plugin, "wants", None)
 
     def wants(self, topic: keys.Topic) -> bool:
-        source = next(n for n, tp in SOURCES.items() if tp == topic)
-        return True if self._wants is None else bool(self._wants(source))
+        return True if self._wants is None else bool(self._wants(SOURCE_OF[topic]))
 
     def step(self, t: float, latest: Mapping[keys.Topic, m.Message]) -> Decision:
         t0 = time.perf_counter()
