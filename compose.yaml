@@ -3,6 +3,8 @@
 # tcp/127.0.0.1:7447. Campaigns (profile "trials"):
 #   docker compose --profile trials up --scale runner=2 --exit-code-from campaign router runner campaign
 # Settings come from the environment (see the README); results land in ./results.
+# ZENCOMP_ZENOH_PROFILE=acl makes every service log in with its own user and the router
+# enforce who may publish what (docs/zenoh/acl/).
 x-service: &service
   image: ${ZENCOMP_IMAGE:-zencomp:latest}
   build:
@@ -13,10 +15,16 @@ x-service: &service
   user: "${ZENCOMP_UID:-10001}:${ZENCOMP_GID:-10001}"
   stop_grace_period: 3s
   restart: on-failure
+  healthcheck:
+    # this service's liveliness token is visible on the bus (see `zencomp health`)
+    test: ["CMD", "zencomp", "health"]
+    interval: ${ZENCOMP_HEALTH_INTERVAL:-30s}
+    timeout: 5s
+    start_period: 15s
+    retries: 3
   environment: &env
     ZENOH_MODE: client
     ZENOH_CONNECT: tcp/router:7447
-    ZENOH_CONFIG: ${ZENCOMP_CLIENT_CONFIG:-}
     ZENCOMP_ROBOT: ${ZENCOMP_ROBOT:-r0}
     ZENCOMP_WORLD: ${ZENCOMP_WORLD:-box1}
     ZENCOMP_SEED: ${ZENCOMP_SEED:-0}
@@ -42,7 +50,7 @@ services:
     environment:
       <<: *env
       ZENOH_CONNECT: ""
-      ZENOH_CONFIG: ${ZENCOMP_ROUTER_CONFIG:-}
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/router.json5
       ZENCOMP_SERVICE: router
     healthcheck:
       # a bare TCP connect: cheap enough to run every second for start-up ordering
@@ -58,31 +66,46 @@ services:
     <<: *service
     depends_on: *after_router
     command: ["python", "-m", "services.sim", "--start", "${ZENCOMP_START:-default}"]
-    environment: {<<: *env, ZENCOMP_SERVICE: sim}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: sim
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sim.json5
 
   lidar:
     <<: *service
     depends_on: *after_router
     command: ["python", "-m", "services.lidar"]
-    environment: {<<: *env, ZENCOMP_SERVICE: lidar}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: lidar
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sensor.json5
 
   controller:
     <<: *service
     depends_on: *after_router
     command: ["python", "-m", "services.controller"]
-    environment: {<<: *env, ZENCOMP_SERVICE: controller}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: controller
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/controller.json5
 
   localiser:
     <<: *service
     depends_on: *after_router
     command: ["python", "-m", "services.localiser"]
-    environment: {<<: *env, ZENCOMP_SERVICE: localiser}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: localiser
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/localiser.json5
 
   coverage:
     <<: *service
     depends_on: *after_router
     command: ["python", "-m", "services.coverage"]
-    environment: {<<: *env, ZENCOMP_SERVICE: coverage}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: coverage
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/evaluator.json5
     volumes:
       - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results
@@ -91,7 +114,10 @@ services:
     <<: *service
     depends_on: *after_router
     command: ["python", "-m", "services.viewer", "--bind", "0.0.0.0", "--port", "8080"]
-    environment: {<<: *env, ZENCOMP_SERVICE: viewer}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: viewer
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/${ZENCOMP_VIEWER_ROLE:-viewer}.json5
     ports:
       - "${ZENCOMP_VIEWER_BIND:-127.0.0.1}:${ZENCOMP_VIEWER_PORT:-8080}:8080"
 
@@ -100,7 +126,10 @@ services:
     depends_on: *after_router
     profiles: ["trials"]
     command: ["zencomp", "runner"]
-    environment: {<<: *env, ZENCOMP_SERVICE: runner}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: runner
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/trials.json5
 
   campaign:
     <<: *service
@@ -123,7 +152,10 @@ services:
       - "${ZENCOMP_DURATION:-180}"
       - --out
       - /results/${ZENCOMP_CAMPAIGN:-compose}
-    environment: {<<: *env, ZENCOMP_SERVICE: campaign}
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: campaign
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/trials.json5
     volumes:
       - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -83,13 +86,86 @@ def router(services) -> str:
     return endpoint
 
 
-def client_config(endpoint: str):
-    """A Zenoh client config for test code, multicast off (plain zenoh, no project code)."""
+def client_config(endpoint: str, user: str | None = None, timeout_ms: int = 30000):
+    """A Zenoh client config for test code, multicast off (plain zenoh, no project code).
+
+    ``user`` logs in as that user of the ``acl`` profile (password: name + "-change-me").
+    """
     import zenoh
 
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "30000")  # a dead port fails, not hangs
+    conf.insert_json5("connect/timeout_ms", str(timeout_ms))  # a dead port fails, not hangs
+    if user is not None:
+        conf.insert_json5("transport/auth/usrpwd", json.dumps(
+            {"user": user, "password": f"{user}-change-me"}))
     return conf
+
+
+class Up:
+    """A real ``zencomp up`` in a process group of its own, its output lines collected.
+
+    :meth:`close` asks it to stop (SIGTERM) and then kills whatever is left of the group,
+    so a failing test never leaves services running behind it.
+    """
+
+    def __init__(self, *args: str, listen: bool = True) -> None:
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        command = [sys.executable, "-m", "services", "up", *args]
+        if listen:
+            command += ["--zenoh-listen", self.endpoint]
+        self.proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True,
+                                     start_new_session=True,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=lambda: self.lines.extend(self.proc.stdout),
+                                        daemon=True)
+        self._reader.start()
+
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def wait(self, timeout_s: float) -> int:
+        """Until ``up`` exits by itself; its exit code."""
+        code = self.proc.wait(timeout=timeout_s)
+        self._reader.join(timeout=5)
+        return code
+
+    def pid(self, name: str, after: int = 0) -> int:
+        """The pid of the newest start of service ``name`` (waits for it up to 30 s)."""
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            pids = [int(m[1]) for line in self.lines[after:] if (m := re.search(
+                rf"(?:started|restarted) {name}\s+pid (\d+)", line))]
+            if pids:
+                return pids[-1]
+            time.sleep(0.05)
+        raise TimeoutError(f"{name} never started: {self.output()}")
+
+    def close(self, timeout_s: float = 20.0) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                self.proc.wait(timeout=timeout_s)
+        with contextlib.suppress(ProcessLookupError):  # anything the launcher left behind
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()
+        self._reader.join(timeout=5)
+
+
+@pytest.fixture
+def zencomp_up() -> Iterator:
+    """Factory for ``zencomp up`` processes; each one's whole group is gone after the test."""
+    started: list[Up] = []
+
+    def start(*args: str, listen: bool = True) -> Up:
+        up = Up(*args, listen=listen)
+        started.append(up)
+        return up
+
+    yield start
+    for up in reversed(started):
+        up.close()

@@ -31,14 +31,14 @@ def test_keys_lists_every_topic_with_units() -> None:
     assert md == keys.key_table_markdown()
 
 
-def test_up_runs_everything_and_stops_by_itself_with_duration() -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    up = zencomp("up", "--world", "box1", "--behaviour", "none", "--no-viewer", "--duration",
-                 "3", "--speed", "2", "--zenoh-listen", endpoint)
-    echo = zencomp("echo", "robot/r0/lidar/scan", "--count", "2", "--connect", endpoint)
+def test_up_runs_everything_and_stops_by_itself_with_duration(zencomp_up) -> None:
+    up = zencomp_up("--world", "box1", "--behaviour", "none", "--no-viewer", "--duration",
+                    "3", "--speed", "2")
+    echo = zencomp("echo", "robot/r0/lidar/scan", "--count", "2", "--connect", up.endpoint)
     echo_out, _ = echo.communicate(timeout=30)
-    out, _ = up.communicate(timeout=30)
-    assert up.returncode == 0, out
+    code = up.wait(30)
+    out = up.output()
+    assert code == 0, out
     for name in ("router", "sim", "lidar"):
         assert f"started {name}" in out
     assert "reached 3.0 s of sim time" in out
@@ -48,24 +48,23 @@ def test_up_runs_everything_and_stops_by_itself_with_duration() -> None:
     assert len(lines) == 2 and "points, float32 x y z" in lines[0]
 
 
-def test_up_stops_all_services_within_3_s_of_sigterm() -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    up = zencomp("up", "--zenoh-listen", endpoint, "--viewer-port", str(free_port()))
-    echo = zencomp("echo", "robot/r0/sim/clock", "--count", "1", "--connect", endpoint)
+def test_up_stops_all_services_within_3_s_of_sigterm(zencomp_up) -> None:
+    up = zencomp_up("--viewer-port", str(free_port()))
+    echo = zencomp("echo", "robot/r0/sim/clock", "--count", "1", "--connect", up.endpoint)
     echo.communicate(timeout=30)  # everything is up once a clock tick arrives
     t0 = time.monotonic()
-    up.send_signal(signal.SIGTERM)
-    out, _ = up.communicate(timeout=10)
+    up.proc.send_signal(signal.SIGTERM)
+    up.wait(10)
     took = time.monotonic() - t0
+    out = up.output()
     assert took < 3.0, out
     assert "all services stopped" in out and "did not stop in time" not in out
 
 
-def test_up_rejects_an_unknown_world_with_a_hint() -> None:
-    proc = zencomp("up", "--world", "box3")
-    out, _ = proc.communicate(timeout=30)
-    assert proc.returncode == 2
-    assert "did you mean" in out
+def test_up_rejects_an_unknown_world_with_a_hint(zencomp_up) -> None:
+    up = zencomp_up("--world", "box3", listen=False)
+    assert up.wait(30) == 2
+    assert "did you mean" in up.output()
 
 
 def test_router_on_a_busy_port_fails_with_a_clear_error(services) -> None:

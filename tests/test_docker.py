@@ -66,6 +66,20 @@ def moving(pose: dict) -> bool:
     return abs(pose["vx"]) + abs(pose["vy"]) + abs(pose["wz"]) > 1e-3
 
 
+def wait_moving(listen: Listener, timeout_s: float) -> None:
+    """Until the newest pose is a moving one (the sweep pauses only between states)."""
+    deadline = time.monotonic() + timeout_s
+    while not moving(listen.of("sim/pose")[-1][1]) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert moving(listen.of("sim/pose")[-1][1]), "the robot never moved"
+
+
+def health_status(stack: Stack, service: str) -> str:
+    cid = stack.run("ps", "-q", service).stdout.strip()
+    return subprocess.run(["docker", "inspect", "--format", "{{.State.Health.Status}}", cid],
+                          check=True, capture_output=True, text=True).stdout.strip()
+
+
 def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp_path) -> None:
     port = free_port()
     stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_WORLD="box1",
@@ -76,19 +90,20 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
             listen = Listener(session)
             for leaf in ("lidar/scan", "sim/pose", "coverage/stats", "localiser/pose"):
                 listen.wait(leaf, 90)
-            deadline = time.monotonic() + 30
-            while not moving(listen.of("sim/pose")[-1][1]) and time.monotonic() < deadline:
-                time.sleep(0.1)
-            assert moving(listen.of("sim/pose")[-1][1]), "the robot never moved"
 
             container = stack.run("ps", "-q", "controller").stdout.strip()
+            wait_moving(listen, 30)
             subprocess.run(["docker", "kill", container], check=True, capture_output=True)
             t_kill = time.monotonic()  # the controller is dead once docker kill returns
+            before = listen.of("sim/pose", since=t_kill - 0.5)
             time.sleep(2.0)
             after = listen.of("sim/pose", since=t_kill)
             assert after, "the sim stopped publishing when the controller died"
+            assert moving(before[0][1]), "the robot was standing when the controller died"
+            # the auto timeout (0.25 s) plus the brake (up to 0.19 s) would end near 0.44 s;
+            # standing well before that is the controller's token vanishing
             still = [t - t_kill for t, p in after if moving(p)]
-            assert not still or max(still) < 0.5, f"moving {max(still):.2f} s after the kill"
+            assert not still or max(still) < 0.25, f"moving {max(still):.2f} s after the kill"
             assert listen.of("lidar/scan", since=t_kill + 1.0), "lidar stopped too"
 
             t_start = time.monotonic()
@@ -113,6 +128,7 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
             assert info["Config"]["User"] == "10001:10001", (name, info["Config"]["User"])
             for bindings in (info["HostConfig"]["PortBindings"] or {}).values():
                 assert all(b["HostIp"] == "127.0.0.1" for b in bindings), (name, bindings)
+        kill_the_sim_inside_its_container(stack, port, tmp_path / "results")
     finally:
         t0 = time.monotonic()
         stack.run("down", "-t", "3", check=False)
@@ -121,10 +137,48 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
     assert took < 3.0, f"compose down took {took:.1f} s"
 
 
+# run inside the sim's container: SIGKILL its Python process (not this one, not the init)
+KILL_SIM = ("import os; [os.kill(int(p), 9) for p in os.listdir('/proc') if p.isdigit() and "
+            "int(p) not in (1, os.getpid()) and b'services.sim' in "
+            "open(f'/proc/{p}/cmdline', 'rb').read()]")
+
+
+def kill_the_sim_inside_its_container(stack: Stack, port: int, results) -> None:
+    """Compose restarts the sim; the evaluator writes the cut trial as invalid, then goes on."""
+    with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
+        listen = Listener(session)
+        listen.wait("coverage/stats", 30)
+        runs = {p["run"] for _, p in listen.of("sim/pose")}
+        sim = stack.run("ps", "-q", "sim").stdout.strip()
+        subprocess.run(["docker", "exec", sim, "python", "-c", KILL_SIM], check=True,
+                       capture_output=True)
+        t_kill = time.monotonic()
+        deadline = t_kill + 60
+        while time.monotonic() < deadline and not list(results.rglob("coverage-invalid-*.json")):
+            time.sleep(0.2)
+        invalid = list(results.rglob("coverage-invalid-*.json"))
+        assert len(invalid) == 1, "no invalid trial written after the sim restarted"
+        cut = json.loads(invalid[0].read_text())
+        assert cut["valid"] is False and "the simulator restarted" in cut["invalid_reason"]
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not listen.of("coverage/stats", since=t_kill + 1.0):
+            time.sleep(0.2)
+        fresh = listen.of("coverage/stats", since=t_kill + 1.0)
+        assert fresh, "coverage/stats stopped after the sim restarted"
+        new_runs = {p["run"] for _, p in listen.of("sim/pose", since=t_kill + 1.0)}
+        assert new_runs and not new_runs & runs, "the restarted sim kept its run identity"
+        # the new trial starts over, and the jump back to the start is no stripe: its
+        # distance is what the base can drive in its time (1.5 m/s at most)
+        last = fresh[-1][1]
+        assert last["elapsed"] < time.monotonic() - t_kill + 1.0
+        assert last["distance_m"] <= 1.5 * last["elapsed"] + 0.1, last
+        listen.sub.undeclare()
+
+
 def test_scaled_runners_match_a_local_campaign(image, tmp_path) -> None:
     port = free_port()
     results = tmp_path / "results"
-    stack = Stack(f"zc{port}", port, results, ZENCOMP_CAMPAIGN="e2e",
+    stack = Stack(f"zc{port}", port, results, ZENCOMP_CAMPAIGN="e2e", ZENCOMP_ZENOH_PROFILE="acl",
                   ZENCOMP_CAMPAIGN_WORLDS="simple,box1", ZENCOMP_CAMPAIGN_TRIALS="3",
                   ZENCOMP_CAMPAIGN_SEED="3", ZENCOMP_DURATION="30")
     try:
@@ -140,3 +194,47 @@ def test_scaled_runners_match_a_local_campaign(image, tmp_path) -> None:
     assert {r["trial_id"]: deterministic_part(r) for r in recorded} == \
         {r["trial_id"]: deterministic_part(json.loads(json.dumps(r))) for r in local}
     assert (results / "e2e" / "summary.md").exists()
+
+
+def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(
+        image, tmp_path) -> None:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_ZENOH_PROFILE="acl",
+                  ZENCOMP_HEALTH_INTERVAL="2s")
+    try:
+        stack.run("up", "-d", "router", "sim", "lidar")
+        with zenoh.open(client_config(endpoint, "viewer", timeout_ms=60000)) as session:
+            listen = Listener(session)
+            for leaf in ("lidar/scan", "sim/pose"):  # both logged in with their own users
+                listen.wait(leaf, 90)
+            deadline = time.monotonic() + 60  # Docker's own health check, on the token
+            while health_status(stack, "lidar") != "healthy" and time.monotonic() < deadline:
+                time.sleep(0.5)
+            assert health_status(stack, "lidar") == "healthy"
+            lidar = stack.run("ps", "-q", "lidar").stdout.strip()
+            assert subprocess.run(["docker", "exec", lidar, "zencomp", "health", "--service",
+                                   "nosuch"], capture_output=True).returncode == 1
+
+            def drive(user: str, seconds: float) -> None:
+                with zenoh.open(client_config(endpoint, user)) as s:
+                    s.put("robot/r0/sim/pose", msgpack.packb(  # a fake pose: always dropped
+                        {"v": 1, "t": 0.0, "seq": 0, "x": 9.0, "y": 9.0, "yaw": 0.0, "vx": 0.0,
+                         "vy": 0.0, "wz": 0.0}))
+                    for seq in range(int(seconds * 10)):
+                        s.put("robot/r0/cmd/teleop", msgpack.packb(
+                            {"v": 1, "t": 0.0, "seq": seq, "vx": 0.0, "vy": 0.0, "wz": 1.0}))
+                        time.sleep(0.1)
+
+            t0 = time.monotonic()
+            drive("viewer", 1.5)
+            assert not any(moving(p) for _, p in listen.of("sim/pose", since=t0))
+            t1 = time.monotonic()
+            drive("operator", 1.5)
+            assert any(moving(p) for _, p in listen.of("sim/pose", since=t1))
+            assert all(p["x"] != 9.0 for _, p in listen.of("sim/pose"))
+            listen.sub.undeclare()
+        with pytest.raises(zenoh.ZError):  # no login: refused at the container's router
+            zenoh.open(client_config(endpoint, timeout_ms=3000)).close()
+    finally:
+        stack.run("down", "-t", "3", check=False)

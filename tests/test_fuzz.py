@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -16,13 +14,10 @@ from tests.conftest import ROOT, free_port
 pytestmark = pytest.mark.integration
 
 
-def test_every_service_survives_a_flood_of_malformed_payloads(tmp_path) -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    up = subprocess.Popen([sys.executable, "-m", "services", "up", "--world", "box1",
-                           "--localiser", "--viewer-port", str(free_port()), "--zenoh-listen",
-                           endpoint, "--results", str(tmp_path)], cwd=ROOT,
-                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          start_new_session=True)
+def test_every_service_survives_a_flood_of_malformed_payloads(tmp_path, zencomp_up) -> None:
+    up = zencomp_up("--world", "box1", "--localiser", "--viewer-port", str(free_port()),
+                    "--results", str(tmp_path))
+    endpoint = up.endpoint
     try:
         time.sleep(8.0)  # everything up and sweeping
         fuzz = subprocess.run([sys.executable, "-I", str(ROOT / "bench" / "fuzz_bus.py"),
@@ -38,8 +33,7 @@ def test_every_service_survives_a_flood_of_malformed_payloads(tmp_path) -> None:
         for service in ("sim", "lidar", "controller", "coverage", "localiser"):
             counts = report["service_counts"][service]
             assert counts["malformed"] > 0 and counts["oversized"] > 0, (service, counts)
-        assert up.poll() is None, "zencomp up stopped"
+        assert up.proc.poll() is None, "zencomp up stopped"
     finally:
-        os.killpg(up.pid, signal.SIGTERM)
-        out, _ = up.communicate(timeout=30)
-    assert "Traceback" not in out and "crashed" not in out
+        up.close()
+    assert "Traceback" not in up.output() and "crashed" not in up.output()

@@ -13,18 +13,16 @@ import msgpack
 import pytest
 import zenoh
 
-from tests.conftest import ROOT, client_config, free_port
+from tests.conftest import ROOT, client_config
 
 pytestmark = pytest.mark.integration
 
 
-def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path) -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    up = subprocess.Popen([sys.executable, "-m", "services", "up", "--world", "box1",
-                           "--behaviour", "sweep", "--preset", "final", "--duration", "12",
-                           "--speed", "2", "--results", str(tmp_path), "--zenoh-listen",
-                           endpoint], cwd=ROOT, text=True, stdout=subprocess.PIPE,
-                          stderr=subprocess.STDOUT)
+def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path,
+                                                            zencomp_up) -> None:
+    up = zencomp_up("--world", "box1", "--behaviour", "sweep", "--preset", "final",
+                    "--duration", "12", "--speed", "2", "--results", str(tmp_path))
+    endpoint = up.endpoint
     got: dict[str, list[dict]] = {"pose": [], "stats": [], "state": []}
 
     def on_sample(sample: zenoh.Sample) -> None:
@@ -39,9 +37,10 @@ def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path) -> N
 
     with zenoh.open(client_config(endpoint)) as session:
         sub = session.declare_subscriber("robot/r0/**", on_sample)
-        out, _ = up.communicate(timeout=90)
+        code = up.wait(90)
         sub.undeclare()
-    assert up.returncode == 0, out
+    out = up.output()
+    assert code == 0, out
     poses = got["pose"]
     travelled = sum(math.hypot(b["x"] - a["x"], b["y"] - a["y"])
                     for a, b in zip(poses, poses[1:], strict=False))

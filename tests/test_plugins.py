@@ -17,7 +17,7 @@ from services.trials.campaign import run_campaign
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import CampaignSpec, TrialSpec
 from shared.config import ConfigError
-from tests.conftest import ROOT, client_config, free_port
+from tests.conftest import ROOT, client_config
 
 SWEEP_COPY = '''
 from services.controller.sweep import PRESETS, SweepPlugin
@@ -163,22 +163,20 @@ def test_the_starter_passes_its_own_test(tmp_path) -> None:
 
 
 @pytest.mark.integration
-def test_a_plugin_runs_live_with_zencomp_up_and_moves_the_robot(tmp_path) -> None:
+def test_a_plugin_runs_live_with_zencomp_up_and_moves_the_robot(tmp_path, zencomp_up) -> None:
     subprocess.run([sys.executable, "-m", "services", "new", "controller", "live_bouncer",
                     "--dir", str(tmp_path)], cwd=ROOT, check=True, capture_output=True)
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
     poses: list[dict] = []
-    up = subprocess.Popen(
-        [sys.executable, "-m", "services", "up", "--world", "box1", "--no-viewer",
-         "--controller", f"{tmp_path / 'live_bouncer.py'}:LiveBouncer", "--duration", "6",
-         "--speed", "2", "--results", str(tmp_path / "results"), "--zenoh-listen", endpoint],
-        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    with zenoh.open(client_config(endpoint)) as session:  # waits for up's router
+    up = zencomp_up("--world", "box1", "--no-viewer", "--controller",
+                    f"{tmp_path / 'live_bouncer.py'}:LiveBouncer", "--duration", "6",
+                    "--speed", "2", "--results", str(tmp_path / "results"))
+    with zenoh.open(client_config(up.endpoint)) as session:  # waits for up's router
         sub = session.declare_subscriber("robot/r0/sim/pose", lambda s: poses.append(
             msgpack.unpackb(s.payload.to_bytes())))
-        out, _ = up.communicate(timeout=90)
+        code = up.wait(90)
         sub.undeclare()
-    assert up.returncode == 0, out
+    out = up.output()
+    assert code == 0, out
     assert "controller LiveBouncer" in out
     moved = max(abs(p["vx"]) for p in poses)
     assert moved > 0.3, f"the plug-in never drove the robot (max vx {moved})"

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -16,7 +15,7 @@ import msgpack
 import pytest
 import zenoh
 
-from tests.conftest import ROOT, client_config, free_port
+from tests.conftest import Up, client_config
 
 pytestmark = pytest.mark.integration
 
@@ -28,7 +27,7 @@ DRIVER = textwrap.dedent('''
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([sys.argv[1]]))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "-1")
+    conf.insert_json5("connect/timeout_ms", "30000")
     with zenoh.open(conf) as s:
         token = s.liveliness().declare_token("zencomp/alive/r0/teleop")
         pub = s.declare_publisher("robot/r0/cmd/teleop")
@@ -41,17 +40,16 @@ DRIVER = textwrap.dedent('''
 ''')
 
 
+BARE = ("--world", "box1", "--behaviour", "none", "--no-viewer")
+
+
 class Stack:
     """A bare robot under ``zencomp up`` and a recorder of its poses (wall-time stamped)."""
 
-    def __init__(self) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
-        self.up = subprocess.Popen(
-            [sys.executable, "-m", "services", "up", "--world", "box1", "--behaviour", "none",
-             "--no-viewer", "--zenoh-listen", self.endpoint], cwd=ROOT,
-            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        self.lines: list[str] = []
-        threading.Thread(target=lambda: self.lines.extend(self.up.stdout), daemon=True).start()
+    def __init__(self, up: Up) -> None:
+        self.up = up
+        self.endpoint = self.up.endpoint
+        self.lines = self.up.lines
         self.poses: list[tuple[float, dict]] = []
         self.lock = threading.Lock()
         self.session = zenoh.open(client_config(self.endpoint))
@@ -74,24 +72,17 @@ class Stack:
             time.sleep(0.05)
         raise TimeoutError("the robot never drove")
 
-    def pid(self, name: str) -> int:
-        found = [int(m[1]) for line in self.lines if (m := re.search(
-            rf"(?:started|restarted) {name}\s+pid (\d+)", line))]
-        return found[-1]
-
     def close(self) -> None:
         self.sub.undeclare()
         self.session.close()
-        os.killpg(self.up.pid, signal.SIGTERM)
-        self.up.wait(timeout=20)
 
 
 def driver(endpoint: str, vx: float) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-I", "-c", DRIVER, endpoint, str(vx)], cwd="/")
 
 
-def test_a_dead_command_publisher_brakes_the_robot_at_once_not_at_the_timeout() -> None:
-    stack = Stack()
+def test_a_dead_command_publisher_brakes_the_robot_at_once_not_at_the_timeout(zencomp_up) -> None:
+    stack = Stack(zencomp_up(*BARE))
     drive = driver(stack.endpoint, 0.5)
     try:
         stack.wait_moving()
@@ -102,20 +93,22 @@ def test_a_dead_command_publisher_brakes_the_robot_at_once_not_at_the_timeout() 
         after = stack.since(killed)
         slowing = next(t for t, p in after if p["vx"] < 0.45) - killed
         # the teleop timeout is 0.5 s: braking that starts well before it came from liveliness
-        assert slowing < 0.25, f"the brake began {slowing:.2f} s after the publisher died"
+        # (measured: 14-17 ms from the kill to the first slower pose)
+        assert slowing < 0.15, f"the brake began {slowing:.2f} s after the publisher died"
         assert abs(after[-1][1]["vx"]) < 0.02
     finally:
         drive.kill()
         stack.close()
 
 
-def test_the_router_restarted_by_up_brings_traffic_back_and_the_robot_stopped() -> None:
-    stack = Stack()
+def test_the_router_restarted_by_up_brings_traffic_back_and_the_robot_stopped(
+        zencomp_up) -> None:
+    stack = Stack(zencomp_up(*BARE))
     drive = driver(stack.endpoint, 0.3)
     try:
         stack.wait_moving()
         time.sleep(0.5)
-        os.kill(stack.pid("router"), signal.SIGKILL)
+        os.kill(stack.up.pid("router"), signal.SIGKILL)
         killed = time.monotonic()
         before = stack.poses[-1][1]
         drive.kill()  # the operator lets go while the bus is down

@@ -1,18 +1,22 @@
-"""The documented router authentication works: clients without the credentials are refused."""
+"""The documented ``acl`` profile holds against a real router: logins and who may publish what."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
+import zenoh
 
-from tests.conftest import ROOT, free_port
+from tests.conftest import ROOT, client_config, free_port
 
 pytestmark = pytest.mark.integration
-DOCS = ROOT / "docs" / "zenoh"
+PROFILES = ROOT / "docs" / "zenoh"
+ACL = PROFILES / "acl"
+ROLES = ("sim", "sensor", "controller", "localiser", "evaluator", "operator", "viewer", "trials")
 
 
 def health(*args: str) -> int:
@@ -20,54 +24,46 @@ def health(*args: str) -> int:
                           capture_output=True, timeout=30).returncode
 
 
-def test_router_with_user_password_auth_refuses_strangers(services, tmp_path: Path) -> None:
+@pytest.fixture
+def acl_router(services, tmp_path: Path) -> str:
+    """The profile's router config, on a free loopback port; returns its endpoint."""
     port = free_port()
-    config = tmp_path / "router-auth.json5"
-    config.write_text((DOCS / "router-auth.json5").read_text()
-                      .replace("/etc/zencomp/credentials.txt", str(DOCS / "credentials.txt"))
+    config = tmp_path / "router.json5"
+    config.write_text((ACL / "router.json5").read_text()
+                      .replace("/etc/zencomp/acl/credentials.txt", str(ACL / "credentials.txt"))
                       .replace("tcp/0.0.0.0:7447", f"tcp/127.0.0.1:{port}"))
     endpoint = f"tcp/127.0.0.1:{port}"
     services("router", "--zenoh-config", str(config), "--listen", endpoint)
     deadline = time.monotonic() + 20
-    while health("--zenoh-config", str(DOCS / "client-auth.json5"), "--connect", endpoint) \
+    while health("--zenoh-config", str(ACL / "viewer.json5"), "--connect", endpoint) \
             and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert health("--zenoh-config", str(DOCS / "client-auth.json5"), "--connect", endpoint) == 0
-    assert health("--connect", endpoint) == 1
+    return endpoint
+
+
+def test_every_role_of_both_profiles_has_a_client_config() -> None:
+    for profile in ("open", "acl"):
+        assert (PROFILES / profile / "router.json5").is_file()
+        for role in ROLES:
+            assert (PROFILES / profile / f"{role}.json5").is_file(), (profile, role)
+    users = {line.split(":")[0] for line in (ACL / "credentials.txt").read_text().split()}
+    assert users == set(ROLES)
+    for role in ROLES:
+        assert f'user: "{role}", password: "{role}-change-me"' in \
+            (ACL / f"{role}.json5").read_text()
+
+
+def test_the_router_refuses_clients_without_the_right_password(acl_router, tmp_path) -> None:
+    assert health("--zenoh-config", str(ACL / "sim.json5"), "--connect", acl_router) == 0
+    assert health("--connect", acl_router) == 1
     wrong = tmp_path / "wrong.json5"
-    wrong.write_text((DOCS / "client-auth.json5").read_text().replace("change-me", "guess"))
-    assert health("--zenoh-config", str(wrong), "--connect", endpoint) == 1
+    wrong.write_text((ACL / "sim.json5").read_text().replace("sim-change-me", "guess"))
+    assert health("--zenoh-config", str(wrong), "--connect", acl_router) == 1
+    with pytest.raises(zenoh.ZError):  # plain zenoh, no credentials: refused
+        zenoh.open(client_config(acl_router, timeout_ms=5000)).close()
 
 
-def user_config(endpoint: str, user: str | None):
-    """A plain zenoh client config logging in as ``user`` (password as in the docs' file)."""
-    import json
-
-    import zenoh
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "5000")
-    if user is not None:
-        conf.insert_json5("transport/auth/usrpwd", json.dumps(
-            {"user": user, "password": f"{user}-change-me"}))
-    return conf
-
-
-def test_access_control_lets_each_user_publish_only_its_own_keys(services, tmp_path) -> None:
-    import threading
-
-    import zenoh
-    port = free_port()
-    config = tmp_path / "router-acl.json5"
-    config.write_text((DOCS / "router-acl.json5").read_text()
-                      .replace("/etc/zencomp/credentials-acl.txt",
-                               str(DOCS / "credentials-acl.txt"))
-                      .replace("tcp/0.0.0.0:7447", f"tcp/127.0.0.1:{port}"))
-    endpoint = f"tcp/127.0.0.1:{port}"
-    services("router", "--zenoh-config", str(config), "--listen", endpoint)
-    time.sleep(1.5)
+def test_access_control_lets_each_user_publish_only_its_own_keys(acl_router) -> None:
     got: list[tuple[str, bytes]] = []
     lock = threading.Lock()
 
@@ -76,25 +72,25 @@ def test_access_control_lets_each_user_publish_only_its_own_keys(services, tmp_p
             got.append((str(sample.key_expr), sample.payload.to_bytes()))
 
     attempts = [("sim", "robot/r0/sim/pose", True), ("controller", "robot/r0/sim/pose", False),
-                ("controller", "robot/r0/cmd/auto", True), ("viewer", "robot/r0/cmd/teleop",
-                                                              False),
+                ("controller", "robot/r0/cmd/auto", True),
+                ("viewer", "robot/r0/cmd/teleop", False),
                 ("viewer", "robot/r0/viewer/anything", False),
-                ("operator", "robot/r0/cmd/teleop", True), ("operator", "robot/r0/cmd/estop",
-                                                             True),
-                ("sensor", "robot/r0/lidar/scan", True), ("sensor", "robot/r0/cmd/auto", False)]
-    with zenoh.open(user_config(endpoint, "viewer")) as watcher:
-        sub = watcher.declare_subscriber("robot/r0/**", keep)  # a viewer may watch
+                ("operator", "robot/r0/cmd/teleop", True), ("operator", "robot/r0/cmd/estop", True),
+                ("sensor", "robot/r0/lidar/scan", True), ("sensor", "robot/r0/cmd/auto", False),
+                ("trials", "robot/r0/odom", False),
+                ("trials", "zencomp/campaign/c/result", True)]
+    with zenoh.open(client_config(acl_router, "viewer")) as watcher:
+        subs = [watcher.declare_subscriber(k, keep) for k in ("robot/r0/**", "zencomp/**")]
         time.sleep(0.5)
         for user, key, _ in attempts:
-            with zenoh.open(user_config(endpoint, user)) as session:
+            with zenoh.open(client_config(acl_router, user)) as session:
                 time.sleep(0.3)
                 session.put(key, f"{user}".encode())
                 time.sleep(0.3)
         time.sleep(0.5)
-        sub.undeclare()
+        for sub in subs:
+            sub.undeclare()
     with lock:
         delivered = {(payload.decode(), key) for key, payload in got}
     for user, key, allowed in attempts:
         assert ((user, key) in delivered) == allowed, (user, key, allowed)
-    with pytest.raises(zenoh.ZError):  # no credentials: refused
-        zenoh.open(user_config(endpoint, None)).close()

@@ -44,8 +44,10 @@ def max_penetration(sim: Simulator, pose: Pose2D) -> float:
 def test_driving_at_a_wall_stops_at_the_wall(twist: Twist, start: Pose2D) -> None:
     with Simulator(load_world("simple"), start=start) as sim:
         states = drive(sim, twist, 6.0)
-        depth = max(max_penetration(sim, s.pose) for s in states)
-        assert depth <= 0.01, f"footprint {depth * 100:.1f} cm inside a wall"
+        depths = [max_penetration(sim, s.pose) for s in states]
+        # measured: 2.3-4.9 mm at the impact (up to 1.5 m/s), 10 micrometres once resting
+        assert max(depths) <= 0.006, f"footprint {max(depths) * 1000:.1f} mm inside a wall"
+        assert max(depths[-30:]) <= 2e-5, f"resting {max(depths[-30:]) * 1e6:.0f} um deep"
         assert states[-1].contacts >= 1
         first = next(s for s in states if s.contact_xy is not None)
         assert sim.world.clearance(np.array([first.contact_xy]))[0] < 0.02
@@ -74,19 +76,44 @@ def test_real_motion_respects_acceleration_and_speed_limits() -> None:
     assert vx[15] == pytest.approx(0.5, abs=0.05)
 
 
-def test_watchdog_stops_the_robot_after_commands_go_quiet() -> None:
+@pytest.mark.parametrize("source, standing_by_s", [("auto", 0.45), ("teleop", 0.70)])
+def test_watchdog_stops_the_robot_after_commands_go_quiet(source: str,
+                                                          standing_by_s: float) -> None:
+    """At top speed, then silence: full speed until the source's timeout, standing 0.19 s on."""
     with Simulator(load_world("simple"), start=Pose2D(-4.0, 0.0, 0.0)) as sim:
-        drive(sim, Twist(1.5, 0.0, 2.0), 1.5)
+        drive(sim, Twist(1.5, 0.0, 4.0), 1.5, source=source)
         last_cmd_t = sim.t - TICK_S * 5  # the last command of drive()
         states = idle(sim, 1.5)
     limits = sim.config.limits
-    stop_by = last_cmd_t + limits.auto_timeout_s + limits.stop_time_s + TICK_S
-    assert stop_by - last_cmd_t <= 0.5
+    timeout_s = limits.auto_timeout_s if source == "auto" else limits.teleop_timeout_s
+    # measured: standing 0.45 s (auto) and 0.70 s (teleop) after the last command
+    stop_by = last_cmd_t + timeout_s + limits.stop_time_s + TICK_S
+    standing = next(s.t for s in states
+                    if abs(s.velocity.vx) < 1e-3 and abs(s.velocity.wz) < 1e-3) - last_cmd_t
+    assert timeout_s < standing <= standing_by_s + TICK_S
     for s in states:
-        if s.t < last_cmd_t + limits.auto_timeout_s - 1e-9:
-            assert math.hypot(s.velocity.vx, s.velocity.vy) > 1.0
+        if s.t < last_cmd_t + timeout_s - 1e-9:
+            assert (s.velocity.vx, s.velocity.wz) == pytest.approx((1.5, 4.0), abs=1e-3)
         if s.t >= stop_by:
             assert abs(s.velocity.vx) < 1e-3 and abs(s.velocity.wz) < 1e-3
+    vx = np.array([s.velocity.vx for s in states])
+    wz = np.array([s.velocity.wz for s in states])
+    # braking at the brake limits, not faster (the physics follows the base exactly)
+    assert np.diff(vx).min() / TICK_S >= -limits.brake_linear_mps2 * 1.01
+    assert np.diff(wz).min() / TICK_S >= -limits.brake_angular_radps2 * 1.01
+    assert np.diff(vx).min() / TICK_S <= -limits.brake_linear_mps2 * 0.99
+
+
+def test_turning_respects_the_angular_speed_and_acceleration_limits() -> None:
+    with Simulator(load_world("simple")) as sim:
+        states = drive(sim, Twist(0.0, 0.0, 9.0), 1.5)  # asks for more than the limit
+    limits = sim.config.limits
+    wz = np.array([0.0] + [s.velocity.wz for s in states])
+    # measured: 4.00005 rad/s at most, rising at 8.0 rad/s^2
+    assert wz.max() == pytest.approx(limits.max_angular_radps, abs=1e-3)
+    assert np.diff(wz).max() / TICK_S == pytest.approx(limits.accel_angular_radps2, rel=0.01)
+    assert wz[30] == pytest.approx(limits.accel_angular_radps2 * 0.5, abs=0.15)
+    assert math.hypot(states[-1].pose.x, states[-1].pose.y) < 1e-3  # turning on the spot
 
 
 def test_malformed_or_absent_commands_never_move_the_robot() -> None:

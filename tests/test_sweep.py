@@ -69,23 +69,26 @@ def test_spiral_exits_to_turn_on_any_close_point_and_resets(preset, reset) -> No
     assert (ctl.spiral_v_mps, ctl.spiral_w_radps) == reset
 
 
+@pytest.mark.parametrize("preset", [PAPER, FINAL], ids=["paper", "final"])
 @pytest.mark.parametrize("bearing, sign", [(0.4, -1), (-0.4, +1)], ids=["left", "right"])
-def test_turn_rotates_away_from_the_obstacle(bearing: float, sign: int) -> None:
-    ctl = make(PAPER, "TURN")
+def test_turn_rotates_away_from_the_obstacle(bearing: float, sign: int,
+                                             preset: SweepParams) -> None:
+    ctl = make(preset, "TURN")
     d = ctl.step(scene(ring(3.0), blob(bearing, 0.5)))
     assert d.state == "TURN" and d.vx == 0.0
-    assert d.wz == pytest.approx(sign * PAPER.turn_slow_radps)  # left -> clockwise
+    assert d.wz == pytest.approx(sign * preset.turn_slow_radps)  # left -> clockwise
 
 
-def test_turn_exit_picks_next_state_and_next_turn_speed_at_random() -> None:
+@pytest.mark.parametrize("preset", [PAPER, FINAL], ids=["paper", "final"])
+def test_turn_exit_picks_next_state_and_next_turn_speed_at_random(preset: SweepParams) -> None:
     states, speeds = [], []
     for seed in range(400):
-        ctl = make(PAPER, "TURN", seed)
+        ctl = make(preset, "TURN", seed)
         d = ctl.step(ring(3.0))  # front clear (> 0.7 m)
         states.append(d.state)
         speeds.append(ctl.turn_rot_radps)
-        assert d.vx == PAPER.max_adv_mps and d.wz == 0.0
-        blocked = ctl.__class__(PAPER, ctl.rng, state="TURN")
+        assert d.vx == preset.max_adv_mps and d.wz == 0.0
+        blocked = ctl.__class__(preset, ctl.rng, state="TURN")
         blocked.turn_rot_radps = ctl.turn_rot_radps
         assert abs(blocked.step(scene(ring(3.0), blob(0.3, 0.5))).wz) == ctl.turn_rot_radps
     assert set(states) == {"FORWARD", "FOLLOW_WALL"}
@@ -94,25 +97,28 @@ def test_turn_exit_picks_next_state_and_next_turn_speed_at_random() -> None:
     assert 0.22 < speeds.count(3.0) / len(speeds) < 0.38  # 30 % fast turns
 
 
-def test_turn_that_stays_blocked_forces_a_clockwise_escape_until_clear() -> None:
-    ctl = make(PAPER, "TURN")
+@pytest.mark.parametrize("preset", [PAPER, FINAL], ids=["paper", "final"])
+def test_turn_that_stays_blocked_forces_a_clockwise_escape_until_clear(
+        preset: SweepParams) -> None:
+    ctl = make(preset, "TURN")
     blocked = scene(ring(3.0), blob(-0.3, 0.5))  # obstacle on the right: normal turn is CCW
     outputs = [ctl.step(blocked).wz for _ in range(120)]
-    assert all(w == pytest.approx(PAPER.turn_slow_radps) for w in outputs[:99])
-    assert all(w == -PAPER.stuck_rot_radps for w in outputs[99:])
+    assert all(w == pytest.approx(preset.turn_slow_radps) for w in outputs[:99])
+    assert all(w == -preset.stuck_rot_radps for w in outputs[99:])
     ctl.step(ring(3.0))  # clears: counter resets
     assert ctl.stuck == 0
     ctl.state = "TURN"
     assert ctl.step(blocked).wz == pytest.approx(ctl.turn_rot_radps)
 
 
-def test_forward_speed_law_and_brake_into_turn() -> None:
-    ctl = make(PAPER, "FORWARD")
+@pytest.mark.parametrize("preset", [PAPER, FINAL], ids=["paper", "final"])
+def test_forward_speed_law_and_brake_into_turn(preset: SweepParams) -> None:
+    ctl = make(preset, "FORWARD")
     # v = min(V_max, (d - T_min) V_max / (D_T - T_min)) exceeds V_max whenever d > D_T,
     # so FORWARD always runs at V_max, in the original as here
     for range_m in (0.62, 0.9, 1.9):
-        d = make(PAPER, "FORWARD").step(scene(ring(3.0), blob(0.0, range_m)))
-        assert (d.state, d.vx, d.wz) == ("FORWARD", PAPER.max_adv_mps, 0.0)
+        d = make(preset, "FORWARD").step(scene(ring(3.0), blob(0.0, range_m)))
+        assert (d.state, d.vx, d.wz) == ("FORWARD", preset.max_adv_mps, 0.0)
     d = ctl.step(scene(ring(3.0), blob(0.0, 0.4)))
     brake = min(100.0, (0.6 - 0.4) * 100.0 / 0.55)
     assert (d.state, d.vx) == ("TURN", 0.0)

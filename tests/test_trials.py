@@ -57,6 +57,14 @@ def test_campaign_results_do_not_depend_on_worker_count(tmp_path: Path) -> None:
         assert (tmp_path / "two" / name).stat().st_size > 100
     table = (tmp_path / "two" / "summary.md").read_text()
     assert "| simple | paper | 2 |" in table and "| box1 | final | 2 |" in table
+    # both presets face the same starts (and seeds); the starts differ between trials
+    by_key = {(r["world"], r["preset"], r["index"]): r for r in one}
+    for world in ("simple", "box1"):
+        for index in range(2):
+            paper, final = by_key[(world, "paper", index)], by_key[(world, "final", index)]
+            assert (paper["start"], paper["seed"]) == (final["start"], final["seed"])
+            assert paper["timeline"] != final["timeline"]  # and the presets do drive apart
+        assert by_key[(world, "paper", 0)]["start"] != by_key[(world, "paper", 1)]["start"]
 
 
 def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) -> None:

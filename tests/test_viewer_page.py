@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -24,7 +22,7 @@ import zenoh
 from shared import keys
 from shared.world_loader import load_world
 from tests.browser import Chromium, Page, browser_required, chromium_path
-from tests.conftest import ROOT, client_config, free_port
+from tests.conftest import Up, client_config, free_port
 
 if chromium_path() is None:
     if browser_required():
@@ -41,19 +39,19 @@ class Stack:
     """``zencomp up`` on free ports, with a subscriber recording what the tests check."""
 
     def __init__(self, tmp: Path, *args: str) -> None:
-        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.port = free_port()
         self.url = f"http://127.0.0.1:{self.port}/"
-        self.log = (tmp / "up.log").open("w")
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "services", "up", "--zenoh-listen", self.endpoint,
-             "--viewer-port", str(self.port), "--results", str(tmp / "results"), *args],
-            cwd=ROOT, stdout=self.log, stderr=subprocess.STDOUT)
+        self.up = Up("--viewer-port", str(self.port), "--results", str(tmp / "results"), *args)
+        self.endpoint = self.up.endpoint
         self.lock = threading.Lock()
         self.poses: list[tuple[float, dict]] = []
         self.teleop: list[tuple[float, dict]] = []
         self.estop: list[dict] = []
-        self.session = zenoh.open(client_config(self.endpoint))
+        try:
+            self.session = zenoh.open(client_config(self.endpoint))
+        except zenoh.ZError:
+            self.up.close()
+            raise
         self.subs = [self.session.declare_subscriber("robot/r0/**", self._on_sample)]
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
@@ -76,9 +74,7 @@ class Stack:
         for sub in self.subs:
             sub.undeclare()
         self.session.close()
-        self.proc.terminate()
-        self.proc.wait(timeout=20)
-        self.log.close()
+        self.up.close()
 
 
 @pytest.fixture(scope="module")
