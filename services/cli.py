@@ -1,4 +1,5 @@
-"""The ``zencomp`` command line: up, keys, echo, teleop, trial, campaign, runner, health."""
+"""The ``zencomp`` command line: up, keys, echo, teleop, trial, campaign, runner, health,
+record, replay, info."""
 
 from __future__ import annotations
 
@@ -60,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
                          "random it searches for the pose)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
                     help="where the evaluator's result files go")
+    up.add_argument("--record", default="", metavar="FILE.mcap",
+                    help="record robot/** into this MCAP file while the stack runs")
     up.add_argument("--restart", choices=["on-failure", "no"], default="on-failure",
                     help="restart a crashed service (backoff 0.5 s doubling to 8 s)")
     up.add_argument("--restart-limit", type=int, default=5,
@@ -98,8 +101,10 @@ def _parser() -> argparse.ArgumentParser:
     new.add_argument("what", choices=["controller"])
     new.add_argument("name", help="module name, e.g. wall_bouncer (class WallBouncer)")
     new.add_argument("--dir", default=".", help="folder to write NAME.py and test_NAME.py in")
+    from services.record.commands import add_parsers as add_record_parsers
     from services.trials.commands import add_parsers
     add_parsers(sub)
+    add_record_parsers(sub)
     return parser
 
 
@@ -152,6 +157,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "health":
         from services.health import check
         return check(args)
+    if args.command in ("record", "replay", "info"):
+        from services.record import commands as recording
+        try:
+            if args.command == "record":
+                return recording.run_record(args, argv)
+            return (recording.run_replay if args.command == "replay" else recording.run_info)(args)
+        except ConfigError as exc:
+            print(f"zencomp {args.command}: {exc}", file=sys.stderr)
+            return 2
     if args.command in ("trial", "campaign", "runner"):
         from services.trials import commands
         run = {"trial": commands.run_trial_command, "campaign": commands.run_campaign_command,
@@ -169,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
                           duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
                           router=not args.no_router, start=args.start, task=args.task,
                           localiser=args.localiser, results=args.results,
+                          record=str(Path(args.record).resolve()) if args.record else "",
                           behaviour=None if args.behaviour == "none" else args.behaviour,
                           preset=args.preset, viewer=not args.no_viewer,
                           controller=args.controller,

@@ -61,6 +61,7 @@ class UpConfig:
     viewer_bind: str = "127.0.0.1"
     viewer_port: int = 8080
     results: str = "results/live"
+    record: str = ""  # an MCAP file to record robot/** into while the stack runs
     grace_s: float = 3.0
     restart: RestartPolicy = field(default_factory=RestartPolicy)
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
@@ -93,6 +94,8 @@ class UpConfig:
         specs = []
         if self.router:
             specs.append(ServiceSpec("router", ("--listen", self.listen)))
+        if self.record:  # first, so that it hears the sim's first messages
+            specs.append(ServiceSpec("record", (*common, "-o", self.record)))
         sim_duration = 0.0 if self.behaviour else self.duration_s
         specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed),
                                          f"--start={self.start}", "--duration",

@@ -102,6 +102,7 @@ def campaign_key(campaign: str, leaf: str) -> str:
     return f"zencomp/campaign/{check_name(campaign, 'campaign name')}/{leaf}"
 
 
+ALL_ROBOT_KEYS = "robot/**"  # every robot's keys: what `zencomp record` takes by default
 ALIVE_ROOT = "zencomp/alive"
 
 

@@ -6,6 +6,7 @@ import argparse
 import json
 import logging
 import os
+import shlex
 import sys
 from pathlib import Path
 
@@ -42,6 +43,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--publish", action="store_true",
                        help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
     trial.add_argument("--campaign", default="adhoc", help="campaign name used by --publish")
+    trial.add_argument("--record", default="", metavar="FILE.mcap",
+                       help="record every message of the trial (log time = sim time)")
     add_zenoh_args(trial)
 
     camp = sub.add_parser("campaign", help="run many randomized trials on worker processes",
@@ -123,7 +126,7 @@ def _defaults(args: argparse.Namespace) -> tuple[str, float]:
 
 
 def run_trial_command(args: argparse.Namespace) -> int:
-    from services.trials.lockstep import run_trial, trial_parts
+    from services.trials.lockstep import trial_parts
     from services.trials.spec import TrialSpec
     from shared.results import write_json_atomic
     preset, duration_s = _defaults(args)
@@ -147,17 +150,33 @@ def run_trial_command(args: argparse.Namespace) -> int:
             except ControllerError as exc:
                 print(f"zencomp trial: {exc}", file=sys.stderr)
                 return 1
-    elif args.publish:
-        from services.trials.mirror import TrialMirror
-        with open_session(options_from_args(args)) as session:
-            result = run_trial(spec, out, [TrialMirror(session, args.campaign, spec.trial_id)])
     else:
-        result = run_trial(spec, out)
+        result = _run_with_sinks(args, spec, out)
     if out is not None:
         write_json_atomic(out / f"{spec.trial_id}.json", result)
     printed = {k: v for k, v in result.items() if k != "timeline"}
     print(json.dumps(printed, indent=2))
     return 1 if result.get("failed") else 0
+
+
+def _run_with_sinks(args: argparse.Namespace, spec, out: Path | None) -> dict:
+    """A lock-step trial, mirrored onto Zenoh (--publish) and recorded (--record) if asked."""
+    from contextlib import ExitStack
+
+    from services.trials.lockstep import run_trial
+    with ExitStack() as stack:
+        sinks = []
+        if args.record:
+            from services.record.mcapfile import Recorder, TrialRecording
+            recorder = stack.enter_context(Recorder(Path(args.record), {
+                "world": spec.world, "seed": str(spec.seed), "trial_id": spec.trial_id,
+                "command": shlex.join(["zencomp", *sys.argv[1:]])}))
+            sinks.append(TrialRecording(recorder))
+        if args.publish:
+            from services.trials.mirror import TrialMirror
+            session = stack.enter_context(open_session(options_from_args(args)))
+            sinks.append(TrialMirror(session, args.campaign, spec.trial_id))
+        return run_trial(spec, out, sinks)
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:

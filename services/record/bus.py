@@ -1,0 +1,136 @@
+"""The Zenoh side of recording and replay: subscribe into a file, publish a file back."""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import zenoh
+
+from services.record.mcapfile import NS_PER_S, Recorder, read_records
+from shared.bus import MAX_PAYLOAD_BYTES, ZenohOptions, open_session
+from shared.config import ConfigError
+
+log = logging.getLogger(__name__)
+BACKLOG_MAX = 200_000  # samples waiting for the writer before the oldest are dropped
+
+
+class _Samples:
+    """Receives samples on Zenoh's threads; the recording loop takes them in order."""
+
+    def __init__(self) -> None:
+        self.queue: deque[tuple[str, bytes, int]] = deque(maxlen=BACKLOG_MAX)
+        self.ready = threading.Event()
+        self.oversized = 0
+        self.overflowed = 0
+
+    def on_sample(self, sample: zenoh.Sample) -> None:
+        now_ns = time.time_ns()
+        if len(sample.payload) > MAX_PAYLOAD_BYTES:
+            self.oversized += 1
+            return
+        if len(self.queue) == BACKLOG_MAX:
+            self.overflowed += 1
+        self.queue.append((str(sample.key_expr), sample.payload.to_bytes(), now_ns))
+        self.ready.set()
+
+    def drain(self, recorder: Recorder) -> None:
+        while self.queue:
+            key, payload, log_ns = self.queue.popleft()
+            recorder.add(key, payload, log_ns)
+
+
+def record_bus(options: ZenohOptions, key_exprs: Sequence[str], recorder: Recorder,
+               stop: threading.Event, duration_s: float = 0.0) -> _Samples:
+    """Write what arrives on ``key_exprs`` until ``stop`` (or ``duration_s`` of wall time)."""
+    samples = _Samples()
+    with open_session(options, stop) as session:
+        subs = [session.declare_subscriber(k, samples.on_sample) for k in key_exprs]
+        log.info("recording %s to %s", ", ".join(key_exprs), recorder.path)
+        end = time.monotonic() + duration_s if duration_s > 0 else float("inf")
+        while not stop.is_set() and time.monotonic() < end:
+            samples.ready.wait(min(0.2, max(0.0, end - time.monotonic())))
+            samples.ready.clear()
+            samples.drain(recorder)
+        for sub in subs:
+            sub.undeclare()
+    samples.drain(recorder)
+    return samples
+
+
+@dataclass(frozen=True)
+class Remap:
+    """``FROM=TO``: keys equal to FROM or under ``FROM/`` move to TO."""
+
+    source: str
+    target: str
+
+    @classmethod
+    def parse(cls, text: str) -> Remap:
+        source, sep, target = text.partition("=")
+        if not sep or not source.strip("/") or not target.strip("/"):
+            raise ConfigError(f"--remap {text!r}: write FROM=TO, a key prefix on each side")
+        return cls(source.rstrip("/"), target.rstrip("/"))
+
+    def apply(self, key: str) -> str:
+        if key == self.source or key.startswith(self.source + "/"):
+            return self.target + key[len(self.source):]
+        return key
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """How a recording is played back."""
+
+    speed: float = 1.0          # 0: as fast as possible
+    loop: bool = False
+    key_exprs: tuple[str, ...] = ()  # empty: every key
+    remaps: tuple[Remap, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not self.speed >= 0:
+            raise ConfigError(f"--speed {self.speed}: use 0 (as fast as possible) or more")
+        for expr in self.key_exprs:
+            try:
+                zenoh.KeyExpr(expr)
+            except zenoh.ZError as exc:
+                raise ConfigError(f"-k {expr!r} is not a key expression: {exc}") from exc
+
+
+def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
+               stop: threading.Event) -> int:
+    """Publish the recorded payloads in order, paced by their log times; returns the count."""
+    filters = [zenoh.KeyExpr(e) for e in config.key_exprs]
+    sent = 0
+    with open_session(options, stop) as session:
+        publishers: dict[str, zenoh.Publisher] = {}
+        while not stop.is_set():
+            first_ns = wall0 = None
+            for rec in read_records(path):
+                if filters and not any(f.intersects(zenoh.KeyExpr(rec.key)) for f in filters):
+                    continue
+                if config.speed > 0:
+                    if first_ns is None:
+                        first_ns, wall0 = rec.log_time_ns, time.monotonic()
+                    due = wall0 + (rec.log_time_ns - first_ns) / NS_PER_S / config.speed
+                    if stop.wait(due - time.monotonic()):
+                        break
+                elif stop.is_set():
+                    break
+                key = rec.key
+                for remap in config.remaps:
+                    key = remap.apply(key)
+                if key not in publishers:
+                    publishers[key] = session.declare_publisher(key)
+                publishers[key].put(rec.payload)
+                sent += 1
+            if not config.loop:
+                break
+        for pub in publishers.values():
+            pub.undeclare()
+    return sent

@@ -1,0 +1,189 @@
+"""MCAP files of zencomp runs: write raw payloads per key, read them back, summarise.
+
+One channel per key (``robot/r0/sim/pose``, ...), message encoding ``msgpack``, each
+with its message's JSON Schema. Log time is when the payload was received (or the sim
+time, for lock-step trials), publish time is the message's own sim time ``t``. The
+writer finishes a chunk at least every ``flush_interval_s`` of log time, so a recorder
+killed mid-run leaves a file readable up to its last finished chunk.
+"""
+
+from __future__ import annotations
+
+import logging
+import struct
+from collections import Counter
+from collections.abc import Iterator
+from dataclasses import dataclass
+from importlib.metadata import version
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.reader import NonSeekingReader, make_reader
+from mcap.writer import CompressionType, Writer
+
+from services.record.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_bytes
+from shared import keys
+from shared.messages import Message, MessageError
+
+log = logging.getLogger(__name__)
+METADATA_NAME = "zencomp"
+NS_PER_S = 1_000_000_000
+
+
+def library_versions() -> dict[str, str]:
+    """Versions worth keeping with a recording."""
+    return {f"version.{name}": version(name)
+            for name in ("zencomp", "eclipse-zenoh", "pybullet", "numpy", "mcap")}
+
+
+class Recorder:
+    """Writes validated payloads to one MCAP file; malformed ones are counted, not written."""
+
+    def __init__(self, path: Path, metadata: dict[str, str], flush_interval_s: float = 1.0,
+                 chunk_size: int = 512 * 1024) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = self.path.open("wb")
+        self._writer = Writer(self._file, chunk_size=chunk_size,
+                              compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=f"zencomp {version('zencomp')}")
+        self._writer.add_metadata(METADATA_NAME, {**library_versions(), **metadata})
+        self._schemas: dict[type[Message], int] = {}
+        self._channels: dict[str, int] = {}
+        self._flush_ns = int(flush_interval_s * NS_PER_S) if flush_interval_s else 0
+        self._last_flush_ns: int | None = None
+        self.written: Counter[str] = Counter()
+        self.malformed: Counter[str] = Counter()
+        self.unknown: Counter[str] = Counter()  # keys outside the key table
+        self.closed = False
+
+    def _channel(self, key: str, message: type[Message]) -> int:
+        if key not in self._channels:
+            if message not in self._schemas:
+                self._schemas[message] = self._writer.register_schema(
+                    f"zencomp.{message.__name__}", SCHEMA_ENCODING, schema_bytes(message))
+            self._channels[key] = self._writer.register_channel(
+                key, MESSAGE_ENCODING, self._schemas[message])
+        return self._channels[key]
+
+    def add(self, key: str, payload: bytes, log_time_ns: int) -> bool:
+        """Write one payload as received; False (and counted) if it is not a valid message."""
+        topic = keys.topic_for_key(key)
+        if topic is None:
+            self.unknown[key] += 1
+            return False
+        try:
+            msg = topic.message.from_bytes(payload)
+        except MessageError:
+            self.malformed[key] += 1
+            return False
+        self._writer.add_message(self._channel(key, topic.message), log_time=log_time_ns,
+                                 data=payload, publish_time=round(msg.t * NS_PER_S),
+                                 sequence=msg.seq & 0xFFFFFFFF)
+        self.written[key] += 1
+        if self._last_flush_ns is None:
+            self._last_flush_ns = log_time_ns
+        elif self._flush_ns and log_time_ns - self._last_flush_ns >= self._flush_ns:
+            self._writer.flush()
+            self._last_flush_ns = log_time_ns
+        return True
+
+    def close(self) -> None:
+        """Write the counts, the index and the footer; the file is complete after this."""
+        if self.closed:
+            return
+        self.closed = True
+        self._writer.add_metadata(f"{METADATA_NAME}.counts", {
+            "written": str(sum(self.written.values())),
+            "malformed": str(sum(self.malformed.values())),
+            "unknown": str(sum(self.unknown.values()))})
+        self._writer.finish()
+        self._file.close()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+class TrialRecording:
+    """A lock-step trial's sink: every routed message, its log time its sim time.
+
+    Nothing in the file depends on the wall clock, so the same trial gives the same file.
+    """
+
+    def __init__(self, recorder: Recorder, robot_id: str = keys.DEFAULT_ROBOT_ID) -> None:
+        self.recorder = recorder
+        self.robot_id = robot_id
+        self._seq: Counter[str] = Counter()
+
+    def __call__(self, topic: keys.Topic, msg: Message) -> None:
+        key = topic.key(self.robot_id)
+        self._seq[key] += 1
+        self.recorder.add(key, msg.to_bytes(seq=self._seq[key]), round(msg.t * NS_PER_S))
+
+
+@dataclass(frozen=True)
+class Record:
+    """One recorded payload."""
+
+    key: str
+    log_time_ns: int
+    publish_time_ns: int
+    payload: bytes
+
+
+def read_records(path: Path) -> Iterator[Record]:
+    """Every payload in file order (the order received); a cut-off file up to its cut."""
+    with Path(path).open("rb") as f:
+        try:
+            for _, channel, message in NonSeekingReader(f).iter_messages(
+                    log_time_order=False):
+                yield Record(channel.topic, message.log_time, message.publish_time,
+                             message.data)
+        except (McapError, struct.error, EOFError) as exc:
+            log.warning("%s ends early (%s): read up to its last whole chunk", path,
+                        type(exc).__name__)
+
+
+def read_metadata(path: Path) -> dict[str, dict[str, str]]:
+    """The file's metadata records by name (empty for a file without its index)."""
+    with Path(path).open("rb") as f:
+        try:
+            return {m.name: dict(m.metadata) for m in make_reader(f).iter_metadata()}
+        except (McapError, struct.error, EOFError):
+            return {}
+
+
+def is_complete(path: Path) -> bool:
+    """True if the file was closed properly (it has its summary and footer)."""
+    with Path(path).open("rb") as f:
+        try:
+            return make_reader(f).get_summary() is not None
+        except (McapError, struct.error, EOFError):
+            return False
+
+
+def summarise(path: Path) -> dict:
+    """Keys, counts, rates and time span of a recording, like ``ros2 bag info``."""
+    counts: Counter[str] = Counter()
+    first: dict[str, int] = {}
+    last: dict[str, int] = {}
+    size = 0
+    for rec in read_records(path):
+        counts[rec.key] += 1
+        first.setdefault(rec.key, rec.log_time_ns)
+        last[rec.key] = rec.log_time_ns
+        size += len(rec.payload)
+    start = min(first.values(), default=0)
+    end = max(last.values(), default=0)
+    per_key = {}
+    for key in sorted(counts):
+        span_s = (last[key] - first[key]) / NS_PER_S
+        per_key[key] = {"count": counts[key],
+                        "rate_hz": round((counts[key] - 1) / span_s, 2) if span_s > 0 else 0.0}
+    return {"path": str(path), "complete": is_complete(path), "messages": sum(counts.values()),
+            "payload_bytes": size, "duration_s": round((end - start) / NS_PER_S, 3),
+            "start_ns": start, "end_ns": end, "keys": per_key,
+            "metadata": read_metadata(path)}
