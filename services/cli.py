@@ -1,5 +1,5 @@
 """The ``zencomp`` command line: up, keys, echo, teleop, trial, campaign, runner, health,
-record, replay, info."""
+record, replay, info, foxglove."""
 
 from __future__ import annotations
 
@@ -105,10 +105,18 @@ def _parser() -> argparse.ArgumentParser:
     from services.trials.commands import add_parsers
     add_parsers(sub)
     add_record_parsers(sub)
+    foxglove = sub.add_parser("foxglove", add_help=False,
+                              help="serve the robot live to Foxglove or Lichtblick on "
+                                   "ws://127.0.0.1:8765 (--help for its flags)")
+    foxglove.add_argument("args", nargs=argparse.REMAINDER)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["foxglove"]:  # its own parser: python -m services.foxglove
+        from services.foxglove.__main__ import main as foxglove_main
+        return foxglove_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.command == "keys":
         from services.tools import print_keys

@@ -18,7 +18,7 @@ SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
           "services.trials.commands", "services.trials.coordinator", "services.trials.runner",
           "services.health", "services.shells", "services.teleop", "services.viewer.server",
           "services.trials.sync", "services.doctor", "services.record.bus",
-          "services.record.commands"}
+          "services.record.commands", "services.foxglove.bridge"}
 # Modules that are the simulator, the scene builder or a sensor model and may drive PyBullet.
 PHYSICS = {"services.scene", "services.sim.simulator", "services.lidar.model",
            "services.camera.model"}

@@ -150,8 +150,10 @@ def kill_the_sim_inside_its_container(stack: Stack, port: int, results) -> None:
         listen.wait("coverage/stats", 30)
         runs = {p["run"] for _, p in listen.of("sim/pose")}
         sim = stack.run("ps", "-q", "sim").stdout.strip()
-        subprocess.run(["docker", "exec", sim, "python", "-c", KILL_SIM], check=True,
-                       capture_output=True)
+        # the exec may itself be killed (137) when the container stops with its main process
+        killer = subprocess.run(["docker", "exec", sim, "python", "-c", KILL_SIM],
+                                capture_output=True, text=True)
+        assert killer.returncode in (0, 137), killer.stderr
         t_kill = time.monotonic()
         deadline = t_kill + 60
         while time.monotonic() < deadline and not list(results.rglob("coverage-invalid-*.json")):

@@ -195,3 +195,46 @@ def test_a_lock_step_trial_gives_the_same_file_every_time(tmp_path) -> None:
     assert all(r.log_time_ns == r.publish_time_ns for r in records)  # sim time throughout
     assert {"robot/r0/lidar/scan", "robot/r0/cmd/auto", "robot/r0/coverage/stats"} <= \
         {r.key for r in records}
+
+
+@pytest.mark.integration
+def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_estimates(
+        services, router, zencomp_up, tmp_path) -> None:
+    live = tmp_path / "live.mcap"
+    up = zencomp_up("--world", "box1", "--localiser", "--no-viewer", "--duration", "12",
+                    "--results", str(tmp_path / "results"), "--record", str(live))
+    assert up.wait(120) == 0, up.output()
+    estimates = {}
+    for rec in read_records(live):
+        if rec.key == "robot/r0/localiser/pose":
+            est = m.LocaliserPose.from_bytes(rec.payload)
+            estimates[est.t] = (est.x, est.y, est.yaw)
+    assert len(estimates) > 80  # 10 Hz for 12 s, from the start
+
+    # the same localiser, fresh, on another router; the recording's inputs played into it
+    services("localiser", "--connect", router, "--world", "box1", "--seed", "0",
+             "--initial=start")
+    replayed = {}
+    lock = threading.Lock()
+
+    def keep(sample: zenoh.Sample) -> None:
+        est = m.LocaliserPose.from_bytes(sample.payload.to_bytes())
+        with lock:
+            replayed[est.t] = (est.x, est.y, est.yaw)
+
+    with zenoh.open(client_config(router)) as session:
+        sub = session.declare_subscriber("robot/r0/localiser/pose", keep)
+        time.sleep(3.0)  # the localiser is up and subscribed
+        subprocess.run([sys.executable, "-m", "services", "replay", str(live), "--connect",
+                        router, "-k", "robot/r0/odom", "-k", "robot/r0/lidar/scan"],
+                       cwd=ROOT, check=True, capture_output=True, timeout=120)
+        time.sleep(1.0)
+        sub.undeclare()
+    common = sorted(set(estimates) & set(replayed))
+    assert len(common) >= 0.95 * len(estimates), (len(common), len(estimates))
+    worst = max(max(abs(a - b) for a, b in zip(estimates[t], replayed[t], strict=True))
+                for t in common)
+    # the node pairs each scan with the newest odometry it holds, and which sample is the
+    # newest depends on arrival timing, so the same inputs agree to well under a millimetre
+    # (measured: 0.12 mm at worst), not bit for bit
+    assert worst < 2e-3, f"replayed estimates differ by up to {worst}"

@@ -29,6 +29,9 @@ def add_record_args(parser: argparse.ArgumentParser) -> None:
                         help="kept in the file's metadata")
     parser.add_argument("--seed", default=env.get("ZENCOMP_SEED", ""),
                         help="kept in the file's metadata")
+    parser.add_argument("--foxglove", action="store_true",
+                        help="also write Foxglove's schemas beside the raw channels (the "
+                             "world's walls and boxes need --world)")
     parser.add_argument("--log-level", default="INFO")
     add_zenoh_args(parser)
 
@@ -52,6 +55,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
+def foxglove_view(world: str):
+    """A Foxglove converter, with the world's scene when a world is named."""
+    from services.foxglove.convert import FoxgloveView
+    from shared.world_loader import load_world
+    return FoxgloveView(load_world(world) if world else None)
+
+
 def run_record(args: argparse.Namespace, argv: list[str] | None = None) -> int:
     """Record until Ctrl-C or ``--duration``; ``argv`` (from ``record`` on) goes in the file."""
     import logging
@@ -65,7 +75,8 @@ def run_record(args: argparse.Namespace, argv: list[str] | None = None) -> int:
     metadata = {"robot": args.robot, "world": args.world, "seed": str(args.seed),
                 "keys": " ".join(key_exprs),
                 "command": shlex.join(["zencomp", *(argv or sys.argv[1:])])}
-    recorder = Recorder(args.out, metadata)
+    recorder = Recorder(args.out, metadata, foxglove=foxglove_view(args.world)
+                        if args.foxglove else None)
     try:
         samples = record_bus(options_from_args(args), key_exprs, recorder, stop,
                              args.duration)

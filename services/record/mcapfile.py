@@ -9,6 +9,7 @@ killed mid-run leaves a file readable up to its last finished chunk.
 
 from __future__ import annotations
 
+import json
 import logging
 import struct
 from collections import Counter
@@ -16,6 +17,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from importlib.metadata import version
 from pathlib import Path
+from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
@@ -40,7 +42,9 @@ class Recorder:
     """Writes validated payloads to one MCAP file; malformed ones are counted, not written."""
 
     def __init__(self, path: Path, metadata: dict[str, str], flush_interval_s: float = 1.0,
-                 chunk_size: int = 512 * 1024) -> None:
+                 chunk_size: int = 512 * 1024, foxglove: Any = None) -> None:
+        """``foxglove``: a :class:`services.foxglove.convert.FoxgloveView` to also write
+        Foxglove's schemas beside the raw channels (``/<key>``, ``/tf``, ``/world``)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("wb")
@@ -56,6 +60,9 @@ class Recorder:
         self.malformed: Counter[str] = Counter()
         self.unknown: Counter[str] = Counter()  # keys outside the key table
         self.closed = False
+        self._foxglove = foxglove
+        self._fox_schemas: dict[str, int] = {}
+        self._fox_channels: dict[str, int] = {}
 
     def _channel(self, key: str, message: type[Message]) -> int:
         if key not in self._channels:
@@ -81,12 +88,34 @@ class Recorder:
                                  data=payload, publish_time=round(msg.t * NS_PER_S),
                                  sequence=msg.seq & 0xFFFFFFFF)
         self.written[key] += 1
+        if self._foxglove is not None:
+            if self._last_flush_ns is None:
+                self._write_foxglove(self._foxglove.static(msg.t), log_time_ns)
+            self._write_foxglove(self._foxglove.convert(key, msg), log_time_ns)
         if self._last_flush_ns is None:
             self._last_flush_ns = log_time_ns
         elif self._flush_ns and log_time_ns - self._last_flush_ns >= self._flush_ns:
             self._writer.flush()
             self._last_flush_ns = log_time_ns
         return True
+
+    def _write_foxglove(self, outputs: list[tuple[str, Any]], log_time_ns: int) -> None:
+        """Foxglove messages: protobuf with the SDK's schemas, or schemaless JSON maps."""
+        for topic, out in outputs:
+            if topic not in self._fox_channels:
+                if isinstance(out, dict):
+                    self._fox_channels[topic] = self._writer.register_channel(topic, "json", 0)
+                else:
+                    schema = type(out).get_schema()
+                    if schema.name not in self._fox_schemas:
+                        self._fox_schemas[schema.name] = self._writer.register_schema(
+                            schema.name, schema.encoding, schema.data)
+                    self._fox_channels[topic] = self._writer.register_channel(
+                        topic, schema.encoding, self._fox_schemas[schema.name])
+            data = (json.dumps(out, separators=(",", ":")).encode() if isinstance(out, dict)
+                    else out.encode())
+            self._writer.add_message(self._fox_channels[topic], log_time=log_time_ns,
+                                     data=data, publish_time=log_time_ns)
 
     def close(self) -> None:
         """Write the counts, the index and the footer; the file is complete after this."""
@@ -135,11 +164,16 @@ class Record:
 
 
 def read_records(path: Path) -> Iterator[Record]:
-    """Every payload in file order (the order received); a cut-off file up to its cut."""
+    """Every raw payload in file order (the order received); a cut-off file up to its cut.
+
+    Foxglove channels written beside the raw ones are left out.
+    """
     with Path(path).open("rb") as f:
         try:
             for _, channel, message in NonSeekingReader(f).iter_messages(
                     log_time_order=False):
+                if channel.message_encoding != MESSAGE_ENCODING:
+                    continue
                 yield Record(channel.topic, message.log_time, message.publish_time,
                              message.data)
         except (McapError, struct.error, EOFError) as exc:

@@ -45,6 +45,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--campaign", default="adhoc", help="campaign name used by --publish")
     trial.add_argument("--record", default="", metavar="FILE.mcap",
                        help="record every message of the trial (log time = sim time)")
+    trial.add_argument("--foxglove", action="store_true",
+                       help="with --record: also write Foxglove's schemas")
     add_zenoh_args(trial)
 
     camp = sub.add_parser("campaign", help="run many randomized trials on worker processes",
@@ -167,10 +169,12 @@ def _run_with_sinks(args: argparse.Namespace, spec, out: Path | None) -> dict:
     with ExitStack() as stack:
         sinks = []
         if args.record:
+            from services.record.commands import foxglove_view
             from services.record.mcapfile import Recorder, TrialRecording
             recorder = stack.enter_context(Recorder(Path(args.record), {
                 "world": spec.world, "seed": str(spec.seed), "trial_id": spec.trial_id,
-                "command": shlex.join(["zencomp", *sys.argv[1:]])}))
+                "command": shlex.join(["zencomp", *sys.argv[1:]])},
+                foxglove=foxglove_view(spec.world) if args.foxglove else None))
             sinks.append(TrialRecording(recorder))
         if args.publish:
             from services.trials.mirror import TrialMirror

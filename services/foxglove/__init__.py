@@ -1,0 +1,1 @@
+"""Foxglove: zencomp runs in Foxglove or Lichtblick, recorded and live."""

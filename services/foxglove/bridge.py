@@ -1,0 +1,135 @@
+"""The live bridge: the robot's Zenoh keys served to Foxglove or Lichtblick over WebSocket.
+
+Samples are taken from Zenoh's threads into a queue and converted in the bridge's own
+loop (:class:`services.foxglove.convert.FoxgloveView`), then logged on the Foxglove SDK's
+server. A Teleop panel publishing ``geometry_msgs/Twist`` JSON on a topic ending in
+``cmd_vel`` or ``cmd/teleop`` drives the robot through ``cmd/teleop``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import queue
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import foxglove
+import foxglove.channels
+import zenoh
+from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, ServerListener
+
+from services.foxglove.convert import FoxgloveView
+from shared import keys
+from shared.bus import MAX_PAYLOAD_BYTES, Bus
+from shared.messages import MessageError, VelocityCommand
+
+log = logging.getLogger(__name__)
+STATIC_PERIOD_S = 2.0  # the world and the static transform, again for late subscribers
+TELEOP_TOPICS = ("cmd_vel", "cmd/teleop")
+
+
+class TeleopListener(ServerListener):
+    """Takes Twist messages from Foxglove clients; the bridge's loop publishes them."""
+
+    def __init__(self) -> None:
+        self.channels: set[tuple[int, int]] = set()
+        self.commands: queue.SimpleQueue[tuple[float, float, float]] = queue.SimpleQueue()
+        self.malformed = 0
+        self.subscribed: set[str] = set()
+
+    def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
+        if channel.topic.rstrip("/").endswith(TELEOP_TOPICS) and channel.encoding == "json":
+            self.channels.add((client.id, channel.id))
+
+    def on_client_unadvertise(self, client: Client, client_channel_id: int) -> None:
+        self.channels.discard((client.id, client_channel_id))
+        self.commands.put((0.0, 0.0, 0.0))  # the panel went away: stop now
+
+    def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
+        if (client.id, client_channel_id) not in self.channels:
+            return
+        try:
+            twist = json.loads(data)
+            vx, vy = float(twist["linear"]["x"]), float(twist["linear"]["y"])
+            wz = float(twist["angular"]["z"])
+        except (ValueError, TypeError, KeyError):
+            self.malformed += 1
+            return
+        if all(math.isfinite(v) for v in (vx, vy, wz)):
+            self.commands.put((vx, vy, wz))
+        else:
+            self.malformed += 1
+
+    def on_subscribe(self, client: Client, channel: ChannelView) -> None:
+        self.subscribed.add(channel.topic)
+
+
+class Bridge:
+    """One Foxglove channel per topic, made when its first message comes."""
+
+    def __init__(self, view: FoxgloveView, context: foxglove.Context) -> None:
+        self.view, self.context = view, context
+        self.channels: dict[str, Any] = {}
+        self.malformed = 0
+
+    def log_all(self, outputs: list[tuple[str, Any]], log_time_ns: int) -> None:
+        for topic, out in outputs:
+            channel = self.channels.get(topic)
+            if channel is None:
+                kind = (foxglove.Channel if isinstance(out, dict)
+                        else getattr(foxglove.channels, f"{type(out).__name__}Channel"))
+                channel = self.channels[topic] = kind(topic, context=self.context)
+            channel.log(out, log_time=log_time_ns)
+
+    def take(self, key: str, payload: bytes, log_time_ns: int) -> None:
+        topic = keys.topic_for_key(key)
+        if topic is None:
+            return
+        try:
+            msg = topic.message.from_bytes(payload)
+        except MessageError:
+            self.malformed += 1
+            return
+        self.log_all(self.view.convert(key, msg), log_time_ns)
+
+
+def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int,
+                 stop: threading.Event) -> None:
+    """Serve until ``stop``: Zenoh samples in, Foxglove messages out, teleop back."""
+    context = foxglove.Context()
+    listener = TeleopListener()
+    server = foxglove.start_server(name="zencomp", host=host, port=port, context=context,
+                                   capabilities=[Capability.ClientPublish],
+                                   supported_encodings=["json"], server_listener=listener)
+    log.info("Foxglove bridge on ws://%s:%d (open it in Foxglove or Lichtblick)", host,
+             server.port)
+    bridge = Bridge(view, context)
+    samples: deque[tuple[str, bytes, int]] = deque(maxlen=10_000)
+    ready = threading.Event()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        if len(sample.payload) <= MAX_PAYLOAD_BYTES:
+            samples.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+            ready.set()
+
+    sub = bus.session.declare_subscriber(keys.robot_key(bus.robot_id, "**"), on_sample)
+    last_static = -math.inf
+    try:
+        while not stop.is_set():
+            ready.wait(0.05)
+            ready.clear()
+            if time.monotonic() - last_static >= STATIC_PERIOD_S:
+                bridge.log_all(view.static(), time.time_ns())
+                last_static = time.monotonic()
+            while samples:
+                bridge.take(*samples.popleft())
+            while not listener.commands.empty():
+                vx, vy, wz = listener.commands.get()
+                bus.publish(keys.CMD_TELEOP, VelocityCommand(t=0.0, vx=vx, vy=vy, wz=wz))
+    finally:
+        sub.undeclare()
+        server.stop()
