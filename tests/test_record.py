@@ -238,3 +238,46 @@ def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_esti
     # newest depends on arrival timing, so the same inputs agree to well under a millimetre
     # (measured: 0.12 mm at worst), not bit for bit
     assert worst < 2e-3, f"replayed estimates differ by up to {worst}"
+
+
+@pytest.mark.integration
+def test_a_recording_replayed_into_the_viewer_shows_its_poses(services, router,
+                                                              tmp_path) -> None:
+    from websockets.sync.client import connect
+
+    from tests.conftest import free_port
+    path = tmp_path / "line.mcap"
+    with Recorder(path, {"world": "box1"}) as rec:  # 4 s driving along x at 0.5 m/s, 20 Hz
+        for i in range(80):
+            t = i * 0.05
+            rec.add(POSE_KEY, m.Pose(t=t, x=-1.0 + 0.5 * t, y=0.25, yaw=0.0, vx=0.5, vy=0.0,
+                                     wz=0.0, run="r").to_bytes(), round(t * 1e9))
+    port = free_port()
+    services("viewer", "--connect", router, "--port", str(port), "--world", "box1")
+    deadline = time.monotonic() + 30
+    while True:
+        try:
+            ws = connect(f"ws://127.0.0.1:{port}/ws", open_timeout=2).__enter__()
+            break
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.3)
+    try:
+        replay = subprocess.Popen([sys.executable, "-m", "services", "replay", str(path),
+                                   "--connect", router], cwd=ROOT)
+        xs = []
+        end = time.monotonic() + 15
+        while time.monotonic() < end:  # frames until the replay has ended
+            frame = json.loads(ws.recv(timeout=5))
+            if frame.get("type") == "frame" and "pose" in frame:
+                xs.append((frame["pose"]["x"], frame["pose"]["y"]))
+            if replay.poll() is not None and xs:
+                break
+        replay.wait(timeout=30)
+    finally:
+        ws.__exit__(None, None, None)
+    assert xs, "the viewer never showed a pose"
+    assert all(y == pytest.approx(0.25) for _, y in xs)
+    assert xs[-1][0] - xs[0][0] > 1.0  # the page saw the robot move along the recorded line
+    assert xs == sorted(xs)

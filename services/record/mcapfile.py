@@ -84,9 +84,15 @@ class Recorder:
         except MessageError:
             self.malformed[key] += 1
             return False
-        self._writer.add_message(self._channel(key, topic.message), log_time=log_time_ns,
+        self.add_message(key, msg, payload, log_time_ns)
+        return True
+
+    def add_message(self, key: str, msg: Message, payload: bytes, log_time_ns: int,
+                    seq: int | None = None) -> None:
+        """Write a message known to be valid, with ``payload`` its wire form (no decoding)."""
+        self._writer.add_message(self._channel(key, type(msg)), log_time=log_time_ns,
                                  data=payload, publish_time=round(msg.t * NS_PER_S),
-                                 sequence=msg.seq & 0xFFFFFFFF)
+                                 sequence=(msg.seq if seq is None else seq) & 0xFFFFFFFF)
         self.written[key] += 1
         if self._foxglove is not None:
             if self._last_flush_ns is None:
@@ -97,7 +103,6 @@ class Recorder:
         elif self._flush_ns and log_time_ns - self._last_flush_ns >= self._flush_ns:
             self._writer.flush()
             self._last_flush_ns = log_time_ns
-        return True
 
     def _write_foxglove(self, outputs: list[tuple[str, Any]], log_time_ns: int) -> None:
         """Foxglove messages: protobuf with the SDK's schemas, or schemaless JSON maps."""
@@ -150,7 +155,8 @@ class TrialRecording:
     def __call__(self, topic: keys.Topic, msg: Message) -> None:
         key = topic.key(self.robot_id)
         self._seq[key] += 1
-        self.recorder.add(key, msg.to_bytes(seq=self._seq[key]), round(msg.t * NS_PER_S))
+        seq = self._seq[key]
+        self.recorder.add_message(key, msg, msg.to_bytes(seq=seq), round(msg.t * NS_PER_S), seq)
 
 
 @dataclass(frozen=True)
