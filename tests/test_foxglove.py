@@ -41,7 +41,9 @@ def test_poses_become_quaternions_and_the_odom_frame_starts_with_each_run() -> N
     view = FoxgloveView(load_world("box1"))
     pose = m.Pose(t=2.25, x=1.0, y=-2.0, yaw=2.0, vx=0.0, vy=0.0, wz=0.0, run="a")
     out = view.convert("robot/r0/sim/pose", pose)
-    (topic, in_frame), (_, tf), (_, odom_tf) = [(k, decoded(v)) for k, v in out]
+    (topic, in_frame), (_, tf), (_, odom_tf), (tiles_topic, tiles) = [
+        (k, decoded(v)) for k, v in out]
+    assert tiles_topic == "/robot/r0/coverage/tiles" and len(tiles.entities[0].cubes) == 1
     assert (topic, in_frame.frame_id) == ("/robot/r0/sim/pose", "world")
     q = in_frame.pose.orientation
     assert 2 * math.atan2(q.z, q.w) == pytest.approx(2.0) and q.x == q.y == 0.0
@@ -70,7 +72,8 @@ def test_foxglove_channels_decode_with_the_schemas_the_file_carries(tmp_path) ->
         f.seek(0)
         for _, channel, _, proto in make_reader(
                 f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-                    topics=["/robot/r0/lidar/scan", "/robot/r0/sim/pose", "/tf", "/world"],
+                    topics=["/robot/r0/lidar/scan", "/robot/r0/sim/pose", "/tf", "/world",
+                            "/robot/r0/coverage/tiles"],
                     log_time_order=False):
             decoded.setdefault(channel.topic, []).append(proto)
     scans, clouds = raw["robot/r0/lidar/scan"], decoded["/robot/r0/lidar/scan"]
@@ -86,6 +89,14 @@ def test_foxglove_channels_decode_with_the_schemas_the_file_carries(tmp_path) ->
     frames = {(t.parent_frame_id, t.child_frame_id) for t in decoded["/tf"]}
     assert frames == {("world", "base_link"), ("world", "odom"), ("base_link", "lidar")}
     assert len(decoded["/world"]) == 1
+    # the tiles drawn are the evaluator's: its last tiles_pct of the same grid
+    from services.coverage.evaluator import CoverageConfig, TileGrid
+    grids = [TileGrid(r, CoverageConfig().tile_m, CoverageConfig().tile_alignment == "original")
+             for r in load_world("box1").rooms]
+    total = sum(g.shape[0] * g.shape[1] for g in grids)
+    drawn = len(decoded["/robot/r0/coverage/tiles"][-1].entities[0].cubes)
+    assert drawn == pytest.approx(raw["robot/r0/coverage/stats"][-1]["tiles_pct"] / 100 * total,
+                                  abs=1.0)
     stats = decoded["/robot/r0/coverage/stats"]
     assert [s["tiles_pct"] for s in stats] == [s["tiles_pct"]
                                                for s in raw["robot/r0/coverage/stats"]]

@@ -6,7 +6,8 @@ odometry in ``odom``), the camera as ``CompressedImage``, the localiser's lines 
 corners as a ``SceneUpdate``, and the numeric fields of stats and states as JSON. The
 frame tree goes on ``/tf``: world -> base_link (ground truth), world -> odom (the odom
 frame's origin: the pose where the sim's run began), base_link -> lidar. The world's
-walls and boxes are a ``SceneUpdate`` on ``/world``.
+walls and boxes are a ``SceneUpdate`` on ``/world``, the tiles visited so far (the
+coverage evaluator's grid) one on ``/robot/<id>/coverage/tiles``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 
 import foxglove.messages as fm
 
+from services.coverage.evaluator import CoverageConfig, TileGrid
 from shared import messages as m
 from shared.config import check_numbers
 from shared.world import World
@@ -107,6 +109,20 @@ def features_scene(msg: m.LocaliserFeatures) -> fm.SceneUpdate:
     return fm.SceneUpdate(entities=[entity])
 
 
+def tiles_scene(grids: list[TileGrid], visited: set[tuple[int, int, int]],
+                t_s: float) -> fm.SceneUpdate:
+    """The visited tiles (room, row, col) as flat green squares on the floor."""
+    cubes = []
+    for room, row, col in sorted(visited):
+        grid = grids[room]
+        x0, y0 = grid.origin
+        centre = (x0 + (col + 0.5) * grid.tile_m, y0 + (row + 0.5) * grid.tile_m)
+        cubes.append(_cube(centre, (grid.tile_m * 0.94, grid.tile_m * 0.94, 0.01), 0.0,
+                           (0.2, 0.8, 0.3, 0.35)))
+    return fm.SceneUpdate(entities=[fm.SceneEntity(
+        timestamp=timestamp(t_s), frame_id=WORLD_FRAME, id="coverage/tiles", cubes=cubes)])
+
+
 def numeric_fields(msg: m.Message) -> dict[str, Any]:
     """The fields a plot can use (numbers and short strings), for the JSON channels."""
     return {k: v for k, v in msg.to_dict().items() if isinstance(v, int | float | str)}
@@ -119,6 +135,12 @@ class FoxgloveView:
     world: World | None = None
     config: FoxgloveConfig = field(default_factory=FoxgloveConfig)
     _run: str | None = None
+    _visited: set[tuple[int, int, int]] = field(default_factory=set)
+
+    def __post_init__(self) -> None:
+        coverage = CoverageConfig()  # the evaluator's own grid
+        self._grids = [TileGrid(room, coverage.tile_m, coverage.tile_alignment == "original")
+                       for room in (self.world.rooms if self.world is not None else ())]
 
     def static(self, t_s: float = 0.0) -> list[tuple[str, Any]]:
         """What holds for the whole run: the world scene and base_link -> lidar."""
@@ -140,10 +162,17 @@ class FoxgloveView:
                                           pose=pose3(msg.x, msg.y, msg.yaw))),
                    (TF_TOPIC, transform(msg.t, WORLD_FRAME, BASE_FRAME, msg.x, msg.y,
                                         msg.yaw))]
-            if msg.run != self._run:  # a new run: odometry starts again from here
+            if msg.run != self._run:  # a new run: odometry and coverage start again
                 self._run = msg.run
+                self._visited.clear()
                 out.append((TF_TOPIC, transform(msg.t, WORLD_FRAME, ODOM_FRAME, msg.x, msg.y,
                                                 msg.yaw)))
+            new = {(i, *tile) for i, g in enumerate(self._grids)
+                   if (tile := g.tile_of(msg.x, msg.y)) is not None} - self._visited
+            if new:
+                self._visited |= new
+                out.append((topic.rsplit("/sim/pose", 1)[0] + "/coverage/tiles",
+                            tiles_scene(self._grids, self._visited, msg.t)))
             return out
         if isinstance(msg, m.LidarScan):
             return [(topic, point_cloud(msg))]

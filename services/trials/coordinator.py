@@ -107,9 +107,11 @@ class Coordinator:
         if accepted and result.get("trial_id") != report.trial_id:
             accepted, reason = False, "result is for another trial"
         if accepted:
-            self.journal.append(result)
+            # the map first: the journal line is the commit, so a kill between the two
+            # reruns the trial instead of leaving a recorded trial without its map
             if report.map_png:
                 write_bytes_atomic(self.out / "maps" / f"{report.trial_id}.png", report.map_png)
+            self.journal.append(result)
             self.progress.step()
         else:
             log.info("report for %s from %s ignored: %s", report.trial_id, report.runner, reason)
