@@ -5,6 +5,8 @@ ARG BASE_IMAGE=python:3.11-slim
 
 FROM ${BASE_IMAGE} AS build
 COPY . /src
+# after the install, drop what is never loaded: PyBullet's example assets (pybullet_data) and
+# its EGL renderer plug-in, and the test suites numpy and scipy ship
 RUN python3 -m venv /opt/zencomp \
  && if ls /src/wheelhouse/zencomp-*.whl >/dev/null 2>&1; then \
         /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse zencomp; \
@@ -12,6 +14,9 @@ RUN python3 -m venv /opt/zencomp \
         /opt/zencomp/bin/pip install --no-cache-dir /src; \
     fi \
  && cp -r /src/worlds /opt/zencomp/worlds \
+ && site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
+ && rm -rf "$site/pybullet_data" "$site"/eglRenderer*.so \
+ && find "$site/scipy" "$site/numpy" -type d -name tests -prune -exec rm -rf {} + \
  && find /opt/zencomp -name __pycache__ -prune -exec rm -rf {} +
 
 FROM ${BASE_IMAGE}
