@@ -108,11 +108,24 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
     filters = [zenoh.KeyExpr(e) for e in config.key_exprs]
     sent = 0
     with open_session(options, stop) as session:
-        publishers: dict[str, zenoh.Publisher] = {}
+        # per recorded key, worked out once: its publisher (remapped), or None if filtered out
+        publishers: dict[str, zenoh.Publisher | None] = {}
+
+        def publisher_for(recorded: str) -> zenoh.Publisher | None:
+            if filters and not any(f.intersects(zenoh.KeyExpr(recorded)) for f in filters):
+                return None
+            key = recorded
+            for remap in config.remaps:
+                key = remap.apply(key)
+            return session.declare_publisher(key)
+
         while not stop.is_set():
             first_ns = wall0 = None
             for rec in read_records(path):
-                if filters and not any(f.intersects(zenoh.KeyExpr(rec.key)) for f in filters):
+                if rec.key not in publishers:
+                    publishers[rec.key] = publisher_for(rec.key)
+                pub = publishers[rec.key]
+                if pub is None:
                     continue
                 if config.speed > 0:
                     if first_ns is None:
@@ -122,15 +135,11 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
                         break
                 elif stop.is_set():
                     break
-                key = rec.key
-                for remap in config.remaps:
-                    key = remap.apply(key)
-                if key not in publishers:
-                    publishers[key] = session.declare_publisher(key)
-                publishers[key].put(rec.payload)
+                pub.put(rec.payload)
                 sent += 1
             if not config.loop:
                 break
         for pub in publishers.values():
-            pub.undeclare()
+            if pub is not None:
+                pub.undeclare()
     return sent
