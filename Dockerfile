@@ -18,6 +18,16 @@ RUN python3 -m venv /opt/zencomp \
  && rm -rf "$site/pybullet_data" "$site"/eglRenderer*.so \
  && find "$site/scipy" "$site/numpy" -type d -name tests -prune -exec rm -rf {} + \
  && find /opt/zencomp -name __pycache__ -prune -exec rm -rf {} +
+# PyBullet's module ships with its symbol table (134 MB of its 140 MB), as do zenoh's,
+# foxglove's and zstandard's: strip them, with binutils fetched for this stage only (a
+# build without a package mirror keeps them whole), then check that each still loads
+RUN site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
+ && if command -v strip >/dev/null || (apt-get update -qq \
+        && apt-get install -y -qq --no-install-recommends binutils >/dev/null); then \
+        strip --strip-unneeded "$site"/pybullet*.so "$site"/zenoh/*.so \
+            "$site"/foxglove/*.so "$site"/zstandard/*.so; \
+    else echo "no strip: the shared objects stay whole" >&2; fi \
+ && /opt/zencomp/bin/python -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, scipy.optimize; p.connect(p.DIRECT); p.stepSimulation()"
 
 FROM ${BASE_IMAGE}
 ENV VIRTUAL_ENV=/opt/zencomp \

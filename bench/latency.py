@@ -1,8 +1,10 @@
-"""Live latency through the router: a pose arriving at a subscriber -> the scan cast from it.
+"""Live latency through the router: pose published -> scan cast from it -> the command.
 
-Starts a real router, sim and LiDAR as separate processes (as ``zencomp up`` does);
-a plain Zenoh subscriber timestamps each pose and each scan on arrival and pairs them
-by sim time ``t``.
+Starts a real router, sim, LiDAR and controller as separate processes (as ``zencomp
+up`` does); a plain Zenoh client on the router timestamps every pose, scan and
+``cmd/auto`` on arrival and pairs them by sim time ``t`` (the scan and the command
+carry the pose's). The client hears each command when the sim does: both are one hop
+from the router. ``--compare`` also runs the LiDAR with PyBullet's ray test.
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ sys.path.insert(0, str(ROOT))
 
 from bench.report import emit, percentile  # noqa: E402
 
+KEYS = {"robot/r0/sim/pose": "pose", "robot/r0/lidar/scan": "scan",
+        "robot/r0/cmd/auto": "command"}
+
 
 def free_port() -> int:
     with socket.socket() as s:
@@ -31,46 +36,56 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--seconds", type=float, default=30.0, help="wall seconds to sample")
-    parser.add_argument("--out", default=None)
-    args = parser.parse_args()
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
-    cmds = [["router", "--listen", endpoint],
-            ["sim", "--connect", endpoint, "--world", "box2"],
-            ["lidar", "--connect", endpoint, "--world", "box2"]]
-    procs = [subprocess.Popen([sys.executable, "-m", f"services.{c[0]}", *c[1:]], cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for c in cmds]
-    pose_at: dict[float, float] = {}
-    latencies_ms: list[float] = []
-    lock = threading.Lock()
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        now = time.perf_counter()
-        data = msgpack.unpackb(sample.payload.to_bytes())
-        with lock:
-            if str(sample.key_expr).endswith("sim/pose"):
-                pose_at[data["t"]] = now
-            elif data["t"] in pose_at:
-                latencies_ms.append((now - pose_at[data["t"]]) * 1e3)
-
+def _client(endpoint: str) -> zenoh.Config:
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/timeout_ms", "-1")
+    return conf
+
+
+def _stats(values: list[float]) -> dict:
+    if not values:
+        return {"n": 0}
+    return {"n": len(values), "p50_ms": round(percentile(values, 50), 3),
+            "p99_ms": round(percentile(values, 99), 3), "max_ms": round(max(values), 3)}
+
+
+def measure(world: str, seconds: float, caster: str) -> dict:
+    """Pose -> scan and pose -> command latencies with the given LiDAR caster."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    common = ["--connect", endpoint, "--world", world]
+    cmds = [["router", "--listen", endpoint], ["sim", *common],
+            ["lidar", *common, "--caster", caster], ["controller", *common]]
+    procs = [subprocess.Popen([sys.executable, "-m", f"services.{c[0]}", *c[1:]], cwd=ROOT,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for c in cmds]
+    pose_at: dict[float, float] = {}
+    got: dict[str, list[float]] = {"scan": [], "command": []}
+    lock = threading.Lock()
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        now = time.perf_counter()
+        kind = KEYS[str(sample.key_expr)]
+        t = msgpack.unpackb(sample.payload.to_bytes())["t"]
+        with lock:
+            if kind == "pose":
+                pose_at[t] = now
+            elif t in pose_at:
+                got[kind].append((now - pose_at[t]) * 1e3)
+
     try:
-        with zenoh.open(conf) as session:
-            subs = [session.declare_subscriber(k, on_sample)
-                    for k in ("robot/r0/sim/pose", "robot/r0/lidar/scan")]
-            deadline = time.monotonic() + 30
-            while not latencies_ms and time.monotonic() < deadline:
+        with zenoh.open(_client(endpoint)) as session:
+            subs = [session.declare_subscriber(k, on_sample) for k in KEYS]
+            deadline = time.monotonic() + 60
+            while not got["command"] and time.monotonic() < deadline:
                 time.sleep(0.1)
+            time.sleep(2.0)  # past every service's start-up
             with lock:
-                latencies_ms.clear()
-            time.sleep(args.seconds)
+                for values in got.values():
+                    values.clear()
+            time.sleep(seconds)
             for sub in subs:
                 sub.undeclare()
     finally:
@@ -79,11 +94,22 @@ def main() -> None:
         for p in procs:
             p.wait(timeout=10)
     with lock:
-        values = list(latencies_ms)
-    emit("latency_pose_to_scan", {
-        "scans": len(values), "wall_s": args.seconds, "world": "box2",
-        "p50_ms": round(percentile(values, 50), 3), "p99_ms": round(percentile(values, 99), 3),
-        "max_ms": round(max(values), 3)}, args.out)
+        return {"caster": caster, "pose_to_scan": _stats(got["scan"]),
+                "pose_to_command": _stats(got["command"])}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--seconds", type=float, default=30.0, help="wall seconds to sample")
+    parser.add_argument("--world", default="box2")
+    parser.add_argument("--compare", action="store_true",
+                        help="also measure with the LiDAR on PyBullet's ray test")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    casters = ["pybullet", "boxes"] if args.compare else ["boxes"]
+    rows = [measure(args.world, args.seconds, c) for c in casters]
+    emit("latency_loop", {"world": args.world, "wall_s": args.seconds, "rows": rows},
+         args.out)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""LiDAR ray-casting cost of the default sensor model, per world (ms per scan)."""
+"""LiDAR ray-casting cost per world (ms per scan): PyBullet's ray test and the numpy caster."""
 
 from __future__ import annotations
 
@@ -31,7 +31,8 @@ def measure(world_name: str, config: LidarConfig, scans: int) -> dict:
             preprocess(points.astype(float))
             cast.append((t1 - t0) * 1e3)
             filt.append((time.perf_counter() - t1) * 1e3)
-    return {"world": world_name, "rays": config.rays, "threads": config.threads,
+    return {"world": world_name, "caster": config.caster, "rays": config.rays,
+            "threads": config.threads,
             "scan_ms_mean": round(statistics.fmean(cast), 3),
             "scan_ms_p99": round(percentile(cast, 99), 3),
             "filters_ms_mean": round(statistics.fmean(filt), 3)}
@@ -42,8 +43,10 @@ def main() -> None:
     parser.add_argument("--scans", type=int, default=300)
     parser.add_argument("--out", default=None, help="also write the JSON here")
     args = parser.parse_args()
-    rows = [measure(w, LidarConfig(threads=t), args.scans)
-            for t in (1, 0) for w in ("simple", "box1", "box2", "two_rooms")]
+    configs = [LidarConfig(caster="pybullet", threads=1), LidarConfig(caster="pybullet",
+                                                                      threads=0), LidarConfig()]
+    rows = [measure(w, c, args.scans) for c in configs
+            for w in ("simple", "box1", "box2", "two_rooms")]
     emit("lidar_scan", {"default_model": LidarConfig().__dict__, "rows": rows}, args.out)
 
 

@@ -1,53 +1,106 @@
-"""One 180 s coverage trial in lock-step on one core: wall time, real-time factor, breakdown.
+"""Lock-step coverage trials: inside-the-trial and whole-process speed, and a campaign.
 
-Optionally also times a whole campaign (``--campaign``) with the given worker count.
+``--compare`` measures the ``reference`` engine (240 Hz physics, PyBullet's ray test) and
+the ``fast`` one side by side in one run; ``--before REV`` also times the code of a git
+revision (checked out into a temporary worktree) with the same commands, so the figures
+before and after a change come from the same machine in the same minutes.
 """
 
 from __future__ import annotations
 
 import argparse
-import io
-import shutil
+import json
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
 
 from bench.report import emit  # noqa: E402
-from services.trials.campaign import run_campaign  # noqa: E402
-from services.trials.lockstep import run_trial  # noqa: E402
-from services.trials.spec import CampaignSpec, TrialSpec  # noqa: E402
 from shared.schedule import TRIAL_DURATION_S  # noqa: E402
+
+PROTOCOL = ["--worlds", "simple,box1,box2", "--trials", "10", "--seed", "1"]
+
+
+def _zencomp(code: Path, args: list[str], out: Path) -> tuple[float, list[dict]]:
+    """Run ``python -m services ARGS --out OUT`` with ``code``'s sources; (wall s, results)."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "services", *args, "--out", str(out)], cwd=code,
+                   check=True, capture_output=True)
+    wall_s = time.perf_counter() - t0
+    jsonl = out / "trials.jsonl"
+    if jsonl.exists():
+        return wall_s, [json.loads(line) for line in jsonl.read_text().splitlines() if line]
+    return wall_s, [json.loads(p.read_text()) for p in sorted(out.glob("*.json"))]
+
+
+def _variants(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Path, list[str]]]:
+    """(label, source tree, extra flags) of every variant to time."""
+    variants = []
+    if args.before:
+        tree = tmp / "before"
+        subprocess.run(["git", "worktree", "add", "--detach", str(tree), args.before],
+                       cwd=ROOT, check=True, capture_output=True)
+        variants.append((f"before ({args.before})", tree, []))
+    if args.compare:
+        variants.append(("reference engine", ROOT, ["--engine", "reference"]))
+    variants.append(("fast engine" if args.compare else "this tree", ROOT, []))
+    return variants
+
+
+def _trials(label: str, code: Path, flags: list[str], args, tmp: Path) -> dict:
+    rows = []
+    for seed in range(args.seeds):
+        out = tmp / f"{label}-{seed}".replace(" ", "_")
+        process_s, [result] = _zencomp(code, ["trial", "--world", args.world, "--seed",
+                                              str(seed), *flags], out)
+        rows.append({"seed": seed, "inside_s": result["wall_s"], "process_s": process_s,
+                     "tiles_pct": result["tiles_pct"], "distance_m": result["distance_m"],
+                     "cost_ms_per_period": result.get("cost_ms_per_tick")})
+    inside = statistics.median(r["inside_s"] for r in rows)
+    process = statistics.median(r["process_s"] for r in rows)
+    return {"trials": rows, "inside_s_median": round(inside, 3),
+            "inside_x_real_time": round(TRIAL_DURATION_S / inside, 1),
+            "process_s_median": round(process, 3),
+            "process_x_real_time": round(TRIAL_DURATION_S / process, 1)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--world", default="box1")
     parser.add_argument("--seeds", type=int, default=3, help="trials to time (seeds 0..N-1)")
+    parser.add_argument("--compare", action="store_true",
+                        help="time the reference engine and the fast one in the same run")
+    parser.add_argument("--before", default="", metavar="REV",
+                        help="also time the code of this git revision")
     parser.add_argument("--campaign", action="store_true",
-                        help="also time simple,box1,box2 x 10 trials, paper preset")
+                        help="also time the 30-trial protocol (simple,box1,box2 x 10)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    rows = []
-    for seed in range(args.seeds):
-        for preset in ("paper", "final"):
-            r = run_trial(TrialSpec(world=args.world, seed=seed, preset=preset))
-            rows.append({k: r[k] for k in ("preset", "seed", "wall_s", "real_time_factor",
-                                           "cost_ms_per_tick", "tiles_pct")})
-    results: dict = {"world": args.world, "sim_s": TRIAL_DURATION_S, "trials": rows,
-                     "wall_s_max": max(r["wall_s"] for r in rows),
-                     "real_time_factor_min": min(r["real_time_factor"] for r in rows)}
-    if args.campaign:
-        tmp = Path(tempfile.mkdtemp())
-        t0 = time.perf_counter()
-        run_campaign(CampaignSpec(worlds=("simple", "box1", "box2"), trials=10, seed=1),
-                     tmp, workers=args.workers, stream=io.StringIO())
-        results["campaign_30_trials_wall_s"] = round(time.perf_counter() - t0, 1)
-        results["campaign_workers"] = args.workers
-        shutil.rmtree(tmp)
+    results: dict = {"world": args.world, "sim_s": TRIAL_DURATION_S, "variants": {}}
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        variants = _variants(args, tmp)
+        try:
+            for label, code, flags in variants:
+                row = _trials(label, code, flags, args, tmp)
+                if args.campaign:
+                    out = tmp / f"campaign-{len(results['variants'])}"
+                    wall_s, done = _zencomp(code, ["campaign", *PROTOCOL, "--workers",
+                                                   str(args.workers), *flags], out)
+                    row["campaign_30_trials_wall_s"] = round(wall_s, 1)
+                    row["campaign_trials"] = len(done)
+                    row["campaign_workers"] = args.workers
+                results["variants"][label] = row
+        finally:
+            if args.before:
+                subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "before")],
+                               cwd=ROOT, capture_output=True)
     emit("trial_lockstep", results, args.out)
 
 

@@ -7,7 +7,6 @@ Order used by the controllers: :func:`range_cap`, :func:`closest_per_bin`,
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 
 def azimuth(points: np.ndarray) -> np.ndarray:
@@ -17,7 +16,8 @@ def azimuth(points: np.ndarray) -> np.ndarray:
 
 def ranges(points: np.ndarray) -> np.ndarray:
     """3-D distance of each point from the robot origin (what the original compared)."""
-    return np.linalg.norm(points, axis=1)
+    x, y, z = points[:, 0], points[:, 1], points[:, 2]
+    return np.sqrt(x * x + y * y + z * z)  # what np.linalg.norm gives, bit for bit, faster
 
 
 def planar_ranges(points: np.ndarray) -> np.ndarray:
@@ -52,7 +52,33 @@ def closest_per_bin(points: np.ndarray, bin_rad: float = 0.01, metric: str = "3d
 
 
 def isolation_filter(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
-    """Keep a point only if another point lies within ``radius_m`` of it in x-y."""
+    """Keep a point only if another point lies within ``radius_m`` of it in x-y.
+
+    Exact, and cheap on a scan: a point whose neighbour in the array is that close
+    is kept at once; only the rest (on a sorted scan, the few isolated ones) are
+    compared with every point.
+    """
+    if len(points) < 2:
+        return points[:0]
+    x, y = points[:, 0].astype(float), points[:, 1].astype(float)
+    r2 = radius_m * radius_m
+    step = np.diff(x) ** 2 + np.diff(y) ** 2 <= r2          # point i and i + 1 are close
+    keep = np.zeros(len(x), dtype=bool)
+    keep[:-1] |= step
+    keep[1:] |= step
+    rest = np.flatnonzero(~keep)
+    if len(rest):
+        d2 = (x[rest, None] - x[None, :]) ** 2 + (y[rest, None] - y[None, :]) ** 2
+        d2[np.arange(len(rest)), rest] = np.inf              # not itself
+        keep[rest] = (d2 <= r2).any(axis=1)
+    return points[keep]
+
+
+def isolation_filter_kdtree(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
+    """:func:`isolation_filter` with scipy's k-d tree (the first implementation, kept
+    as the reference the tests compare with)."""
+    from scipy.spatial import cKDTree
+
     if len(points) < 2:
         return points[:0]
     pairs = cKDTree(points[:, :2]).query_pairs(radius_m, output_type="ndarray")

@@ -82,13 +82,19 @@ class Message:
     v: int = wire_field("", "schema version", SCHEMA_VERSION)
 
     _checks: ClassVar[tuple[tuple[str, Any], ...]]
+    _other_checks: ClassVar[tuple[tuple[str, Any], ...]]
+    _floats: ClassVar[Any]
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         cls._checks = ()
 
     def __post_init__(self) -> None:
-        for name, check in self._checks or self._field_checks():
+        checks = self._checks or self._field_checks()
+        floats = self._floats(self)
+        if all(type(v) is float for v in floats) and math.isfinite(sum(floats)):
+            checks = self._other_checks  # every float field is a finite float already
+        for name, check in checks:
             object.__setattr__(self, name, check(name, getattr(self, name)))
         if self.v != SCHEMA_VERSION:
             raise MessageError(f"{type(self).__name__}: schema version {self.v}, "
@@ -106,6 +112,11 @@ class Message:
             (f.name, _CHECKS["np.ndarray" if hints[f.name] is np.ndarray
                              else hints[f.name].__name__])
             for f in dataclasses.fields(cls))
+        # the fast path: a sum of finite floats is finite unless it overflows (then the
+        # field-by-field checks decide), so one pass clears every float field at once
+        float_names = [name for name, check in cls._checks if check is _check_float]
+        cls._floats = staticmethod(lambda msg: tuple(getattr(msg, n) for n in float_names))
+        cls._other_checks = tuple(c for c in cls._checks if c[1] is not _check_float)
         return cls._checks
 
     @classmethod

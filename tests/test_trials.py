@@ -111,9 +111,12 @@ REFERENCE = ROOT / "tests" / "data" / "activity1-reference.jsonl"
 @pytest.mark.parametrize("line", REFERENCE.read_text().splitlines(),
                          ids=lambda line: json.loads(line)["trial_id"])
 def test_activity1_trials_match_the_stored_results_bit_for_bit(line: str) -> None:
-    """Two full 180 s trials of the published Activity-1 campaign, stored as it ran them."""
+    """Two full 180 s trials of the published Activity-1 campaign, stored as the first
+    implementation ran them: the reference engine still gives them bit for bit."""
     stored = json.loads(line)
     spec = TrialSpec(**{k: stored[k] for k in ("world", "seed", "preset", "duration_s",
-                                                "task", "index")})
+                                                "task", "index")}, engine="reference")
     fresh = json.loads(json.dumps(deterministic_part(run_trial(spec))))
-    assert json.dumps(fresh, sort_keys=True) == line
+    assert fresh.pop("engine") == "reference"
+    assert fresh.pop("trial_id") == stored.pop("trial_id") + "-reference"
+    assert json.dumps(fresh, sort_keys=True) == json.dumps(stored, sort_keys=True)

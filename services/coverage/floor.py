@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from shared.config import ConfigError
-from shared.geometry import Pose2D, points_in_convex_polygon
+from shared.geometry import Pose2D, counter_clockwise
 from shared.robot import RobotConfig
 from shared.world import World
 
@@ -41,19 +41,26 @@ class FloorGrid:
         return np.zeros((self.rows, self.cols), dtype=np.uint8)
 
     def fill(self, mask: np.ndarray, polygon: np.ndarray) -> None:
-        """Set every cell whose centre lies inside (or on) a convex polygon (metres)."""
-        poly = np.asarray(polygon, dtype=float)
-        c0, r0 = np.floor((poly.min(axis=0) - (self.x0_m, self.y0_m)) / self.cell_m - 0.5)
-        c1, r1 = np.ceil((poly.max(axis=0) - (self.x0_m, self.y0_m)) / self.cell_m - 0.5)
-        c0, r0 = max(int(c0), 0), max(int(r0), 0)
-        c1, r1 = min(int(c1) + 1, self.cols), min(int(r1) + 1, self.rows)
+        """Set every cell whose centre lies inside (or on) a convex polygon (metres).
+
+        The edge test of :func:`~shared.geometry.points_in_convex_polygon`, with each
+        edge's row and column terms worked out once and crossed by broadcasting.
+        """
+        poly = counter_clockwise(np.asarray(polygon, dtype=float))
+        (xlo, ylo), (xhi, yhi) = poly.min(axis=0).tolist(), poly.max(axis=0).tolist()
+        c0 = max(math.floor((xlo - self.x0_m) / self.cell_m - 0.5), 0)
+        r0 = max(math.floor((ylo - self.y0_m) / self.cell_m - 0.5), 0)
+        c1 = min(math.ceil((xhi - self.x0_m) / self.cell_m - 0.5) + 1, self.cols)
+        r1 = min(math.ceil((yhi - self.y0_m) / self.cell_m - 0.5) + 1, self.rows)
         if c0 >= c1 or r0 >= r1:
             return
         xs = self.x0_m + (np.arange(c0, c1) + 0.5) * self.cell_m
         ys = self.y0_m + (np.arange(r0, r1) + 0.5) * self.cell_m
-        gx, gy = np.meshgrid(xs, ys)
-        mask[r0:r1, c0:c1] |= points_in_convex_polygon(gx, gy, poly).astype(np.uint8)
-
+        edge = np.roll(poly, -1, axis=0) - poly
+        rows = edge[:, :1] * (ys - poly[:, 1:])          # (edges, rows)
+        cols = edge[:, 1:] * (xs - poly[:, :1])          # (edges, cols)
+        inside = (rows[:, :, None] - cols[:, None, :] >= -1e-12).all(axis=0)
+        mask[r0:r1, c0:c1] |= inside
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         return (int((y - self.y0_m) // self.cell_m), int((x - self.x0_m) // self.cell_m))
 

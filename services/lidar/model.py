@@ -1,9 +1,10 @@
-"""Ray-cast model of a multi-layer 3D LiDAR (the original Lidar3D), on PyBullet.
+"""Ray-cast model of a multi-layer 3D LiDAR (the original Lidar3D).
 
-The world is static, so the model keeps its own PyBullet client with the scene
-(as one triangle mesh) and no robot: rays never hit the robot itself. Returns hit
-points in the robot frame (x forward, y left, z up from the floor) with seeded
-range noise.
+The world is static and holds no robot, so rays never hit the robot itself. Two
+casters give the same hits (within a micrometre): ``boxes``, exact slab tests in
+numpy (the default, several times faster), and ``pybullet``, PyBullet's batched ray
+test on the scene as one triangle mesh in a client of its own. Returns hit points in
+the robot frame (x forward, y left, z up from the floor) with seeded range noise.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as pb
 
+from services.lidar.boxes import BoxCaster
 from services.scene import OwnClient, build_mesh_scene
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
@@ -38,7 +40,8 @@ class LidarConfig:
     noise_sigma_m: float = doc(0.01, "Gaussian range noise, 1 sigma")
     dropout_prob: float = doc(0.0, "probability that a hit is lost")
     min_point_z_m: float = doc(0.05, "points lower than this (floor returns) are dropped")
-    threads: int = doc(1, "ray-casting threads (0 = all cores)")
+    caster: str = doc("boxes", "ray caster: boxes (exact, numpy) or pybullet (its ray test)")
+    threads: int = doc(1, "PyBullet ray-casting threads (0 = all cores)")
 
     def __post_init__(self) -> None:
         checks = [
@@ -56,6 +59,7 @@ class LidarConfig:
             (0 <= self.dropout_prob < 1, "dropout_prob must be in [0, 1)"),
             (self.mount_z_m > 0, "mount_z_m must be > 0"),
             (self.threads >= 0, "threads must be >= 0 (0 = all cores)"),
+            (self.caster in CASTERS, f"caster must be one of {sorted(CASTERS)}"),
         ]
         for ok, problem in checks:
             if not ok:
@@ -80,7 +84,38 @@ class LidarConfig:
                         axis=-1).reshape(-1, 3)
 
 
-class LidarModel(OwnClient):
+class MeshCaster(OwnClient):
+    """PyBullet's batched ray test on the world as one static triangle mesh."""
+
+    def __init__(self, world: World, threads: int = 1) -> None:
+        super().__init__()
+        self.threads = threads
+        build_mesh_scene(self.client, world)
+
+    def cast(self, origin: np.ndarray, dirs: np.ndarray, near_m: float, far_m: float
+             ) -> np.ndarray:
+        """Distance to each ray's first hit in ``[near_m, far_m]``, NaN for none."""
+        hits = pb.rayTestBatch(origin + near_m * dirs, origin + far_m * dirs,
+                               numThreads=self.threads, physicsClientId=self.client)
+        fraction = np.fromiter((h[2] if h[0] >= 0 else np.nan for h in hits),
+                               dtype=float, count=len(hits))
+        return near_m + fraction * (far_m - near_m)
+
+
+class _NumpyCaster(BoxCaster):
+    """:class:`BoxCaster` with the ``close`` that every caster has."""
+
+    def __init__(self, world: World, threads: int = 1) -> None:
+        super().__init__(world)
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+CASTERS = {"boxes": _NumpyCaster, "pybullet": MeshCaster}
+
+
+class LidarModel:
     """Casts one sweep per call to :meth:`scan` from a given ground-truth pose."""
 
     def __init__(self, world: World, config: LidarConfig | None = None, seed: int = 0) -> None:
@@ -88,8 +123,7 @@ class LidarModel(OwnClient):
         self._rng = stream(seed, "lidar")
         self._dirs = self.config.directions()
         self._mount = np.array([self.config.mount_x_m, 0.0, self.config.mount_z_m])
-        super().__init__()
-        build_mesh_scene(self.client, world)
+        self.caster = CASTERS[self.config.caster](world, self.config.threads)
 
     def scan(self, pose: Pose2D) -> np.ndarray:
         """Hit points ``(N, 3)`` float32 in the robot frame for the robot at ``pose``."""
@@ -97,14 +131,7 @@ class LidarModel(OwnClient):
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         origin = np.array([pose.x, pose.y, 0.0]) + rot @ self._mount
-        world_dirs = self._dirs @ rot.T
-        starts = origin + cfg.range_min_m * world_dirs
-        ends = origin + cfg.range_max_m * world_dirs
-        hits = pb.rayTestBatch(starts, ends, numThreads=cfg.threads,
-                               physicsClientId=self.client)
-        fraction = np.fromiter((h[2] if h[0] >= 0 else np.nan for h in hits),
-                               dtype=float, count=len(hits))
-        dist = cfg.range_min_m + fraction * (cfg.range_max_m - cfg.range_min_m)
+        dist = self.caster.cast(origin, self._dirs @ rot.T, cfg.range_min_m, cfg.range_max_m)
         dist = dist + cfg.noise_sigma_m * self._rng.standard_normal(len(dist))
         keep = np.isfinite(dist) & (dist > cfg.range_min_m) & (dist < cfg.range_max_m)
         if cfg.dropout_prob > 0:
@@ -112,3 +139,12 @@ class LidarModel(OwnClient):
         points = self._mount + dist[keep, None] * self._dirs[keep]
         points = points[points[:, 2] >= cfg.min_point_z_m]
         return points.astype(np.float32)
+
+    def close(self) -> None:
+        self.caster.close()
+
+    def __enter__(self) -> LidarModel:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

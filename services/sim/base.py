@@ -15,6 +15,7 @@ from shared.robot import Twist
 from shared.schedule import CONTROL_PERIOD_S
 
 SOURCES = ("teleop", "auto")  # highest priority first
+STILL = Twist()
 
 
 @dataclass(frozen=True)
@@ -117,16 +118,19 @@ class OmniBase:
 
     def target(self, now_s: float) -> Twist:
         source = self.active_source(now_s)
-        return self._latest[source].twist if source else Twist()
+        return self._latest[source].twist if source else STILL
 
     def step(self, now_s: float, dt_s: float) -> Twist:
         """Advance the setpoint by ``dt_s`` toward the arbitrated target and return it."""
-        target = self.target(now_s)
+        source = self.active_source(now_s)
+        target = self._latest[source].twist if source else STILL
+        cur = self.setpoint
+        if cur == target:  # at the target already: nothing to ramp (the common case)
+            return cur
         lim = self.limits
-        braking = self.active_source(now_s) is None
+        braking = source is None
         lin = (lim.brake_linear_mps2 if braking else lim.accel_linear_mps2) * dt_s
         ang = (lim.brake_angular_radps2 if braking else lim.accel_angular_radps2) * dt_s
-        cur = self.setpoint
         dvx, dvy = target.vx - cur.vx, target.vy - cur.vy
         norm = math.hypot(dvx, dvy)
         k = min(1.0, lin / norm) if norm > 0 else 0.0

@@ -29,7 +29,7 @@ ROBOT_RGBA = (0.15, 0.35, 0.8, 1.0)
 class SimConfig:
     """Physics and publishing rates plus the robot, base and odometry models."""
 
-    physics_hz: int = doc(240, "physics steps per sim second")
+    physics_hz: int = doc(120, "physics steps per sim second (240: the first, finer step)")
     tick_hz: int = doc(TICK_HZ, "state messages (clock, pose, odom) per sim second")
     robot: RobotConfig = field(default_factory=RobotConfig)
     limits: BaseLimits = field(default_factory=BaseLimits)
@@ -67,6 +67,7 @@ class Simulator:
         self.contacts = 0
         self._touching = False
         self._pose = self.start
+        self._targets: tuple[float, float, float] | None = None  # last sent to the motors
 
     @property
     def t(self) -> float:
@@ -122,10 +123,12 @@ class Simulator:
             # heading at mid-step, predicted from the setpoint (read back once per tick)
             mid = yaw + 0.5 * sp.wz * dt
             c, s = math.cos(mid), math.sin(mid)
-            pb.setJointMotorControlArray(
-                self.robot, (0, 1, 2), pb.VELOCITY_CONTROL,
-                targetVelocities=(c * sp.vx - s * sp.vy, s * sp.vx + c * sp.vy, sp.wz),
-                forces=forces, physicsClientId=self.client)
+            targets = (c * sp.vx - s * sp.vy, s * sp.vx + c * sp.vy, sp.wz)
+            if targets != self._targets:  # the motors keep their targets between steps
+                pb.setJointMotorControlArray(
+                    self.robot, (0, 1, 2), pb.VELOCITY_CONTROL, targetVelocities=targets,
+                    forces=forces, physicsClientId=self.client)
+                self._targets = targets
             pb.stepSimulation(physicsClientId=self.client)
             self.steps += 1
             yaw += sp.wz * dt

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from services.registry import CONTROLLERS, ESTIMATORS, TASKS
+from services.trials.engine import DEFAULT_ENGINE, ENGINES
 from shared.bus import (
     SessionAbortedError,
     StopFlag,
@@ -39,6 +40,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial.add_argument("--controller-config", default="",
                        help="TOML file of the plug-in's settings (given to it as a dict)")
     trial.add_argument("--out", default=None, help="folder for the JSON result and PNG map")
+    trial.add_argument("--engine", choices=ENGINES, default=DEFAULT_ENGINE,
+                       help="physics step and LiDAR ray caster (reference: 240 Hz, PyBullet rays)")
     add_sync_args(trial)
     trial.add_argument("--publish", action="store_true",
                        help="mirror the trial onto Zenoh under trials/<campaign>/<trial>/...")
@@ -68,6 +71,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp.add_argument("--duration", type=float, default=None,
                       help=f"sim seconds per trial (default: the task's, {TRIAL_DURATION_S:g})")
     camp.add_argument("--workers", type=int, default=os.cpu_count() or 1)
+    camp.add_argument("--engine", choices=ENGINES, default=DEFAULT_ENGINE,
+                      help="physics step and LiDAR ray caster (reference: 240 Hz, PyBullet rays)")
     camp.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/campaign"))
     camp.add_argument("--distributed", action="store_true",
                       help="coordinate runners over Zenoh instead of local workers")
@@ -136,7 +141,8 @@ def run_trial_command(args: argparse.Namespace) -> int:
     spec = TrialSpec(world=args.world, seed=args.seed, preset=controller[1] or args.preset
                      or preset, duration_s=args.duration or duration_s, task=args.task,
                      controller=controller[0],
-                     controller_config=_config_path(args.controller_config))
+                     controller_config=_config_path(args.controller_config),
+                     engine=args.engine)
     trial_parts(spec)  # a bad preset fails here, before any session opens
     out = Path(args.out) if args.out else None
     if args.sync:
@@ -195,7 +201,8 @@ def run_campaign_command(args: argparse.Namespace) -> int:
                         trials=args.trials, seed=args.seed,
                         duration_s=args.duration or duration_s, task=args.task,
                         controllers=controllers,
-                        controller_config=_config_path(args.controller_config))
+                        controller_config=_config_path(args.controller_config),
+                        engine=args.engine)
     for world in spec.worlds:  # fail before any worker starts
         load_world(world)
     for trial in spec.trial_specs()[:: spec.trials]:  # one per world and preset

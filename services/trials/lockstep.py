@@ -20,6 +20,7 @@ from pathlib import Path
 from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import CommandIntake, state_messages
+from services.trials.engine import engine
 from services.trials.spec import TrialSpec
 from shared.keys import Topic
 from shared.messages import Message
@@ -140,7 +141,8 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
             controller = controller or build_controller(spec, world)
             control = ControllerNode(controller)
             stack.callback(control.close)
-            sim = stack.enter_context(Simulator(world, SimConfig(), seed=spec.seed, start=start))
+            physics = SimConfig(physics_hz=engine(spec.engine).physics_hz)
+            sim = stack.enter_context(Simulator(world, physics, seed=spec.seed, start=start))
             nodes = _sensing_nodes(task, spec, world, start, controller, on_demand, stack)
             router = Router([*nodes, control, EvaluatorNode(evaluator, task.service),
                              CommandIntake(sim)], sinks)
@@ -173,7 +175,9 @@ def _sensing_nodes(task: Task, spec: TrialSpec, world: World, start, controller:
     """The task's sensors and estimators, closed with ``stack``."""
     nodes: list[Node] = []
     for name in task.sensors:
-        sensor = SENSORS.get(name).make(world, spec.seed)
+        sensor_kind = SENSORS.get(name)
+        sensor = sensor_kind.make(world, spec.seed,
+                                  engine(spec.engine).sensor_config(sensor_kind.config))
         nodes.append(SensorNode(sensor, _demand(controller, sensor.topic, on_demand)))
         stack.callback(nodes[-1].close)
     for name in task.estimators:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from services.registry import TASKS
+from services.trials.engine import DEFAULT_ENGINE, engine
 from shared.config import ConfigError
 from shared.schedule import TRIAL_DURATION_S
 
@@ -32,9 +33,11 @@ class TrialSpec:
     index: int | None = None  # position in a campaign, for a readable id
     controller: str = ""         # empty: the task's own; else NAME:PRESET or /abs/file.py:Class
     controller_config: str = ""  # a plug-in's TOML settings file
+    engine: str = DEFAULT_ENGINE  # physics step and ray caster (services.trials.engine)
 
     def __post_init__(self) -> None:
         TASKS.check(self.task)
+        engine(self.engine)
         if not self.duration_s > 0 or self.seed < 0:
             raise ConfigError("duration_s must be > 0 and seed >= 0")
 
@@ -45,6 +48,8 @@ class TrialSpec:
     @property
     def trial_id(self) -> str:
         tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
+        if self.engine != DEFAULT_ENGINE:
+            tail = f"{tail}-{self.engine}"
         if not self.controller:
             return f"{self.task}-{self.world}-{self.preset}-{tail}"
         return f"{self.task}-{self.world}-{self.controller_label.replace(':', '-')}-{tail}"
@@ -78,6 +83,7 @@ class CampaignSpec:
     # (TrialSpec.controller, preset) pairs to compare; empty: the task's own with ``presets``
     controllers: tuple[tuple[str, str], ...] = ()
     controller_config: str = ""
+    engine: str = DEFAULT_ENGINE
 
     def __post_init__(self) -> None:
         if not self.worlds or not self.presets or self.trials < 1 or self.seed < 0:
@@ -98,5 +104,6 @@ class CampaignSpec:
         """Every trial, in a fixed order: world, then controller or preset, then index."""
         return [TrialSpec(world=w, seed=trial_seed(self.seed, w, i), preset=p,
                           duration_s=self.duration_s, task=self.task, index=i, controller=c,
-                          controller_config=self.controller_config if c else "")
+                          controller_config=self.controller_config if c else "",
+                          engine=self.engine)
                 for w in self.worlds for c, p in self.drivers() for i in range(self.trials)]
