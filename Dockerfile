@@ -5,8 +5,9 @@ ARG BASE_IMAGE=python:3.11-slim
 
 FROM ${BASE_IMAGE} AS build
 COPY . /src
-# after the install, drop what is never loaded: PyBullet's example assets (pybullet_data) and
-# its EGL renderer plug-in, and the test suites numpy and scipy ship
+# after the install, drop what is never loaded: PyBullet's example assets (pybullet_data and
+# pybullet_envs) and its EGL renderer plug-in, the test suites numpy and scipy ship, and pip
+# and setuptools (nothing is installed into the image's environment after this stage)
 RUN python3 -m venv /opt/zencomp \
  && if ls /src/wheelhouse/zencomp-*.whl >/dev/null 2>&1; then \
         /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse zencomp; \
@@ -15,7 +16,8 @@ RUN python3 -m venv /opt/zencomp \
     fi \
  && cp -r /src/worlds /opt/zencomp/worlds \
  && site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
- && rm -rf "$site/pybullet_data" "$site"/eglRenderer*.so \
+ && rm -rf "$site/pybullet_data" "$site/pybullet_envs" "$site"/eglRenderer*.so \
+ && /opt/zencomp/bin/python -m pip uninstall --yes --quiet pip setuptools \
  && find "$site/scipy" "$site/numpy" -type d -name tests -prune -exec rm -rf {} + \
  && find /opt/zencomp -name __pycache__ -prune -exec rm -rf {} +
 # PyBullet's module ships with its symbol table (134 MB of its 140 MB), as do zenoh's,

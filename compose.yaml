@@ -39,9 +39,11 @@ x-service: &service
   volumes:
     - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
 
+# started with the router, not after its health check: every client retries its connection
+# (every 250 ms at first), so the services import and load their worlds while it starts
 x-after-router: &after_router
   router:
-    condition: service_healthy
+    condition: service_started
 
 services:
   router:

@@ -39,7 +39,10 @@ if ! docker image inspect "$base_tag" >/dev/null 2>&1; then
     echo "debootstrap $release from $mirror into $root" >&2
     debootstrap --variant=minbase --include=python3,python3-venv,python3-pip,ca-certificates \
         "$release" "$root" "$mirror" >&2
-    rm -rf "$root"/var/cache/apt/archives/*.deb "$root"/var/lib/apt/lists/*
+    # documentation, manual pages and message translations are never read in a container
+    rm -rf "$root"/var/cache/apt/archives/*.deb "$root"/var/lib/apt/lists/* \
+        "$root"/usr/share/doc/* "$root"/usr/share/man/* "$root"/usr/share/info/* \
+        "$root"/usr/share/locale/*
     tar -C "$root" -c . | docker import \
         --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$base_tag" >&2
 fi

@@ -27,6 +27,9 @@ class Topic:
     publisher: str
     summary: str
 
+    def __hash__(self) -> int:  # equal topics share a leaf; hashing it alone is cheaper
+        return hash(self.leaf)
+
     def key(self, robot_id: str = DEFAULT_ROBOT_ID) -> str:
         """Full key expression for one robot, e.g. ``robot/r0/sim/pose``."""
         return robot_key(robot_id, self.leaf)

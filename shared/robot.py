@@ -33,8 +33,9 @@ class RobotConfig:
 
     def footprint(self, pose: Pose2D) -> np.ndarray:
         """World-frame corners ``(4, 2)`` of the body at ``pose``."""
-        center = pose.transform_points(np.array([[self.body_offset_x_m, 0.0]]))[0]
-        return rectangle_corners(tuple(center), (self.length_m, self.width_m), pose.yaw)
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        center = (pose.x + c * self.body_offset_x_m, pose.y + s * self.body_offset_x_m)
+        return rectangle_corners(center, (self.length_m, self.width_m), pose.yaw)
 
     @property
     def circumscribed_radius_m(self) -> float:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import typing
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Self
@@ -115,7 +116,8 @@ class Message:
         # the fast path: a sum of finite floats is finite unless it overflows (then the
         # field-by-field checks decide), so one pass clears every float field at once
         float_names = [name for name, check in cls._checks if check is _check_float]
-        cls._floats = staticmethod(lambda msg: tuple(getattr(msg, n) for n in float_names))
+        get = operator.attrgetter(*float_names) if float_names else (lambda _: ())
+        cls._floats = staticmethod(get if len(float_names) != 1 else lambda msg: (get(msg),))
         cls._other_checks = tuple(c for c in cls._checks if c[1] is not _check_float)
         return cls._checks
 

@@ -41,11 +41,14 @@ def max_penetration(sim: Simulator, pose: Pose2D) -> float:
     (Twist(1.0, 0.0, 0.0), Pose2D(-3.0, -1.5, -2.5)),         # at an angle into a corner
     (Twist(1.2, 0.0, 0.8), Pose2D(4.0, -1.0, 0.0)),           # turning while pushing
 ])
-def test_driving_at_a_wall_stops_at_the_wall(twist: Twist, start: Pose2D) -> None:
-    with Simulator(load_world("simple"), start=start) as sim:
+@pytest.mark.parametrize("physics_hz", [120, 240])  # the fast and the reference engine
+def test_driving_at_a_wall_stops_at_the_wall(twist: Twist, start: Pose2D,
+                                             physics_hz: int) -> None:
+    with Simulator(load_world("simple"), SimConfig(physics_hz=physics_hz), start=start) as sim:
         states = drive(sim, twist, 6.0)
         depths = [max_penetration(sim, s.pose) for s in states]
-        # measured: 2.3-4.9 mm at the impact (up to 1.5 m/s), 10 micrometres once resting
+        # measured at the impact (up to 1.5 m/s): 1.0-4.0 mm at 120 Hz, 2.3-4.9 mm at 240 Hz;
+        # 10 micrometres once resting at both
         assert max(depths) <= 0.006, f"footprint {max(depths) * 1000:.1f} mm inside a wall"
         assert max(depths[-30:]) <= 2e-5, f"resting {max(depths[-30:]) * 1e6:.0f} um deep"
         assert states[-1].contacts >= 1

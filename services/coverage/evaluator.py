@@ -137,6 +137,11 @@ class CoverageEvaluator:
     def done(self) -> bool:
         return self.elapsed_s >= self.config.duration_s - 1e-9
 
+    def due(self, t: float) -> bool:
+        """Whether a pose at ``t`` would be sampled (else :meth:`update` ignores it)."""
+        return self.t0 is None or not (
+            self.done or t - self._last_t < self.config.sample_period_s - 1e-9)
+
     def update(self, t: float, pose: Pose2D, continuous: bool = True) -> None:
         """Add the robot's pose at sim time ``t``.
 
@@ -147,7 +152,7 @@ class CoverageEvaluator:
         """
         if self.t0 is None:
             self.t0 = t
-        elif self.done or t - self._last_t < self.config.sample_period_s - 1e-9:
+        elif not self.due(t):
             return
         self._last_t = t
         self.elapsed_s = t - self.t0

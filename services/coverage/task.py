@@ -43,6 +43,9 @@ class CoverageTrial:
             return []
         if not isinstance(msg, m.Pose) or self._final_sent:
             return []
+        if self.ev is not None and not self.ev.due(msg.t) and not self.ev.done \
+                and msg.t < self._next_stats_t - TOLERANCE_S:
+            return []  # between two samples and two stats: nothing to do (5 poses in 6)
         pose = Pose2D(msg.x, msg.y, msg.yaw)
         if self.ev is None:  # the trial starts at the first pose
             self.ev = CoverageEvaluator(self.world, pose, self.config)

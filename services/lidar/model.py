@@ -136,9 +136,10 @@ class LidarModel:
         keep = np.isfinite(dist) & (dist > cfg.range_min_m) & (dist < cfg.range_max_m)
         if cfg.dropout_prob > 0:
             keep &= self._rng.random(len(dist)) >= cfg.dropout_prob
-        points = self._mount + dist[keep, None] * self._dirs[keep]
-        points = points[points[:, 2] >= cfg.min_point_z_m]
-        return points.astype(np.float32)
+        with np.errstate(invalid="ignore"):  # a lost ray's NaN height is no floor return
+            keep &= self._mount[2] + dist * self._dirs[:, 2] >= cfg.min_point_z_m
+        rows = np.flatnonzero(keep)
+        return (self._mount + dist[rows, None] * self._dirs[rows]).astype(np.float32)
 
     def close(self) -> None:
         self.caster.close()
