@@ -31,6 +31,12 @@ class PeriodSchedule:
         self.period_s = period_s
         self.next_t: float | None = None
 
+    def would_be_due(self, t: float) -> bool:
+        """What :meth:`due` would answer for ``t``, without claiming anything."""
+        if self.next_t is None or t < self.next_t - 1.5 * self.period_s:
+            return True
+        return t >= self.next_t - TOLERANCE_S
+
     def due(self, t: float) -> bool:
         """True if ``t`` is the first time seen in its slot (and claims the slot)."""
         if self.next_t is not None and t < self.next_t - 1.5 * self.period_s:

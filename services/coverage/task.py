@@ -36,16 +36,21 @@ class CoverageTrial:
     def done(self) -> bool:
         return self.ev is not None and self.ev.done
 
+    def wants_at(self, topic: keys.Topic, t: float) -> bool:
+        """False for a pose between two samples and two stats (5 poses in 6): ignored."""
+        if topic != keys.POSE or self.ev is None:
+            return True
+        ev = self.ev
+        return not self._final_sent and (ev.due(t) or ev.done
+                                         or t >= self._next_stats_t - TOLERANCE_S)
+
     def feed(self, topic: keys.Topic, msg: m.Message) -> list[Output]:
         if isinstance(msg, m.Contact):
             if self.ev is not None and not self.ev.done:
                 self.ev.add_contacts(1)
             return []
-        if not isinstance(msg, m.Pose) or self._final_sent:
+        if not isinstance(msg, m.Pose) or not self.wants_at(topic, msg.t):
             return []
-        if self.ev is not None and not self.ev.due(msg.t) and not self.ev.done \
-                and msg.t < self._next_stats_t - TOLERANCE_S:
-            return []  # between two samples and two stats: nothing to do (5 poses in 6)
         pose = Pose2D(msg.x, msg.y, msg.yaw)
         if self.ev is None:  # the trial starts at the first pose
             self.ev = CoverageEvaluator(self.world, pose, self.config)

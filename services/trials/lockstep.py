@@ -57,6 +57,18 @@ class Router:
         """Whether anyone would see a message on ``topic`` (else it need not be made)."""
         return bool(self.sinks) or topic in self.takers
 
+    def wanted_at(self, t: float) -> Callable[[Topic], bool]:
+        """:meth:`wanted`, for messages at sim time ``t``: a message that every taker says
+        it would ignore then (``wants_at(topic, t)``) need not be made either. Sinks see
+        everything, so with a sink every message is made."""
+        def wanted(topic: Topic) -> bool:
+            if self.sinks:
+                return True
+            takers = self.takers.get(topic, ())
+            return any(getattr(n, "wants_at", None) is None or n.wants_at(topic, t)
+                       for n in takers)
+        return wanted
+
     def publish(self, topic: Topic, msg: Message) -> None:
         """Deliver ``msg``, then what it caused, in order: every node sees a message
         before anything made in reply to it (as on the bus, where a reply comes later)."""
@@ -194,7 +206,7 @@ def _ticks(sim: Simulator, router: Router, evaluator, duration_s: float) -> Iter
     last_t = duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends
     while True:
         t0 = time.perf_counter()
-        messages = state_messages(state, 0.0, router.wanted)
+        messages = state_messages(state, 0.0, router.wanted_at(state.t))
         router.cost_s["sim"] += time.perf_counter() - t0
         for topic, msg in messages:
             router.publish(topic, msg)

@@ -67,6 +67,11 @@ class EvaluatorNode:
     def done(self) -> bool:
         return self.evaluator.done
 
+    def wants_at(self, topic: Topic, t: float) -> bool:
+        """Whether the evaluator would act on ``topic`` at ``t`` (always, unless it says)."""
+        wants = getattr(self.evaluator, "wants_at", None)
+        return True if wants is None else wants(topic, t)
+
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if isinstance(msg, m.Pose):
             reason = self.watch.check(msg)

@@ -59,6 +59,10 @@ class SensorNode:
         self.schedule = PeriodSchedule(sensor.period_s)
         self.wanted = wanted  # in one process: skip the work when no one would look
 
+    def wants_at(self, topic: Topic, t: float) -> bool:
+        """Whether a pose at sim time ``t`` would be sensed from (its period's first)."""
+        return self.schedule.would_be_due(t)
+
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if not isinstance(msg, m.Pose) or not self.schedule.due(msg.t):
             return []
