@@ -108,12 +108,18 @@ def points_in_convex_polygon(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> 
 
 def points_polygon_distance(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Distance from each of ``(N, 2)`` points to a counter-clockwise convex polygon (0 inside)."""
-    a = poly[None, :, :]
-    ab = np.roll(poly, -1, axis=0)[None, :, :] - a
-    ap = points[:, None, :] - a
+    return points_polygons_distance(points, poly[None])[0]
+
+
+def points_polygons_distance(points: np.ndarray, polys: np.ndarray) -> np.ndarray:
+    """``(M, N)`` distances from ``(N, 2)`` points to ``M`` counter-clockwise convex polygons
+    of ``K`` vertices each, ``(M, K, 2)``, all at once (0 inside)."""
+    a = polys[:, None, :, :]                                   # (M, 1, K, 2)
+    ab = np.roll(polys, -1, axis=1)[:, None, :, :] - a
+    ap = points[None, :, None, :] - a                          # (M, N, K, 2)
     cross = ab[..., 0] * ap[..., 1] - ab[..., 1] * ap[..., 0]
-    inside = np.all(cross >= 0.0, axis=1)
-    s = np.clip(np.sum(ap * ab, axis=2) / np.sum(ab * ab, axis=2), 0.0, 1.0)
+    inside = np.all(cross >= 0.0, axis=2)
+    s = np.clip(np.sum(ap * ab, axis=3) / np.sum(ab * ab, axis=3), 0.0, 1.0)
     nearest = a + s[..., None] * ab
-    dist = np.min(np.linalg.norm(points[:, None, :] - nearest, axis=2), axis=1)
+    dist = np.min(np.linalg.norm(points[None, :, None, :] - nearest, axis=3), axis=2)
     return np.where(inside, 0.0, dist)

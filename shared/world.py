@@ -6,6 +6,7 @@ geometry is defined once. Files are found and parsed by :mod:`shared.world_loade
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from shared.config import ConfigError
-from shared.geometry import Pose2D, points_polygon_distance, rectangle_corners
+from shared.geometry import Pose2D, points_polygons_distance, rectangle_corners
 
 OVERLAP_TOLERANCE_M = 1e-6
 
@@ -128,11 +129,17 @@ class World:
         return ([(f"walls.{w.name}", w.footprint()) for w in self.walls]
                 + [(f"boxes.{b.name}", b.footprint()) for b in self.boxes])
 
+    @functools.cached_property
+    def _footprints(self) -> np.ndarray:
+        """Every obstacle's footprint, stacked ``(M, 4, 2)``."""
+        return np.array([poly for _, poly in self.obstacles()], dtype=float).reshape(-1, 4, 2)
+
     def clearance(self, points: np.ndarray) -> np.ndarray:
         """Distance from each ``(N, 2)`` point to the nearest wall or box surface."""
         pts = np.atleast_2d(np.asarray(points, dtype=float))
-        dists = [points_polygon_distance(pts, poly) for _, poly in self.obstacles()]
-        return np.min(dists, axis=0) if dists else np.full(len(pts), np.inf)
+        if not len(self._footprints):
+            return np.full(len(pts), np.inf)
+        return np.min(points_polygons_distance(pts, self._footprints), axis=0)
 
     def sample_start(self, rng: np.random.Generator, max_tries: int = 10_000) -> Pose2D:
         """A uniform random start in the region, ``clearance_m`` from every obstacle."""
