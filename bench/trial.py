@@ -24,6 +24,7 @@ from bench.report import emit  # noqa: E402
 from shared.schedule import TRIAL_DURATION_S  # noqa: E402
 
 PROTOCOL = ["--worlds", "simple,box1,box2", "--trials", "10", "--seed", "1"]
+OUTCOMES = ("tiles_pct", "distance_m", "success")  # what each trial's row quotes
 
 
 def _zencomp(code: Path, args: list[str], out: Path) -> tuple[float, list[dict]]:
@@ -56,21 +57,24 @@ def _trials(label: str, code: Path, flags: list[str], args, tmp: Path) -> dict:
     rows = []
     for seed in range(args.seeds):
         out = tmp / f"{label}-{seed}".replace(" ", "_")
-        process_s, [result] = _zencomp(code, ["trial", "--world", args.world, "--seed",
-                                              str(seed), *flags], out)
+        process_s, [result] = _zencomp(code, ["trial", "--task", args.task, "--world",
+                                              args.world, "--seed", str(seed), *flags], out)
         rows.append({"seed": seed, "inside_s": result["wall_s"], "process_s": process_s,
-                     "tiles_pct": result["tiles_pct"], "distance_m": result["distance_m"],
+                     "sim_s": result.get("sim_duration_s"),
+                     **{k: result[k] for k in OUTCOMES if k in result},
                      "cost_ms_per_period": result.get("cost_ms_per_tick")})
     inside = statistics.median(r["inside_s"] for r in rows)
     process = statistics.median(r["process_s"] for r in rows)
+    sim_s = statistics.median(r["sim_s"] or TRIAL_DURATION_S for r in rows)
     return {"trials": rows, "inside_s_median": round(inside, 3),
-            "inside_x_real_time": round(TRIAL_DURATION_S / inside, 1),
+            "inside_x_real_time": round(sim_s / inside, 1),
             "process_s_median": round(process, 3),
-            "process_x_real_time": round(TRIAL_DURATION_S / process, 1)}
+            "process_x_real_time": round(sim_s / process, 1)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--task", default="coverage")
     parser.add_argument("--world", default="box1")
     parser.add_argument("--seeds", type=int, default=3, help="trials to time (seeds 0..N-1)")
     parser.add_argument("--compare", action="store_true",
@@ -82,7 +86,7 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    results: dict = {"world": args.world, "sim_s": TRIAL_DURATION_S, "variants": {}}
+    results: dict = {"task": args.task, "world": args.world, "variants": {}}
     with tempfile.TemporaryDirectory() as name:
         tmp = Path(name)
         variants = _variants(args, tmp)
