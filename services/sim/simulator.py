@@ -110,8 +110,8 @@ class Simulator:
         self.base.forget(source)
 
     def _joints(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        states = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
-        return (tuple(s[0] for s in states), tuple(s[1] for s in states))  # type: ignore[return-value]
+        jx, jy, jyaw = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
+        return (jx[0], jy[0], jyaw[0]), (jx[1], jy[1], jyaw[1])
 
     def tick(self) -> RobotState:
         """Advance one tick of physics substeps and report the new state."""
@@ -147,9 +147,15 @@ class Simulator:
 
     def _observe(self) -> RobotState:
         pose, velocity = self._read_pose()
-        delta = self._pose.inverse().compose(pose)
-        odom_pose = self.odometry.update(delta.x, delta.y, delta.yaw,
-                                         1.0 / self.config.tick_hz)
+        # the tick's motion in the robot frame: last pose inverted, composed with this one
+        # (the arithmetic of Pose2D.inverse and Pose2D.compose, without the objects)
+        last = self._pose
+        c, s = math.cos(last.yaw), math.sin(last.yaw)
+        ix, iy, iyaw = -c * last.x - s * last.y, s * last.x - c * last.y, wrap_angle(-last.yaw)
+        c, s = math.cos(iyaw), math.sin(iyaw)
+        odom_pose = self.odometry.update(ix + c * pose.x - s * pose.y,
+                                         iy + s * pose.x + c * pose.y,
+                                         wrap_angle(iyaw + pose.yaw), 1.0 / self.config.tick_hz)
         self._pose = pose
         return RobotState(self.t, pose, velocity, odom_pose, Twist(*self.odometry.velocity),
                           self._contact_began(), self.contacts)
