@@ -165,6 +165,28 @@ def test_a_live_run_is_recorded_whole_and_replayed_in_order_and_time(router, zen
 
 
 @pytest.mark.integration
+def test_a_replay_as_fast_as_possible_loses_nothing(router, tmp_path) -> None:
+    out = tmp_path / "trial.mcap"
+    subprocess.run([sys.executable, "-m", "services", "trial", "--world", "box1",
+                    "--duration", "60", "--record", str(out), "--out", str(tmp_path / "r")],
+                   cwd=ROOT, check=True, capture_output=True, timeout=120)
+    recorded = [(r.key, r.payload) for r in read_records(out)]
+    assert len(recorded) > 10_000
+    with zenoh.open(client_config(router)) as session:
+        heard = Keeper(session, "robot/**")
+        time.sleep(0.5)
+        subprocess.run([sys.executable, "-m", "services", "replay", str(out), "--speed", "0",
+                        "--connect", router], cwd=ROOT, check=True, capture_output=True,
+                       timeout=120)
+        deadline = time.monotonic() + 10
+        while len(heard.got) < len(recorded) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        heard.sub.undeclare()
+    with heard.lock:
+        assert [(k, p) for _, k, p in heard.got] == recorded  # all of them, in order
+
+
+@pytest.mark.integration
 def test_a_killed_recorder_leaves_a_file_that_reads(zencomp_up, tmp_path) -> None:
     up = zencomp_up("--world", "box1", "--behaviour", "none", "--no-viewer",
                     "--record", str(tmp_path / "up.mcap"))

@@ -117,7 +117,10 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
             key = recorded
             for remap in config.remaps:
                 key = remap.apply(key)
-            return session.declare_publisher(key)
+            # a recording is played back whole: wait for room rather than drop (at speed 0
+            # the default, drop under congestion, lost about one message in 2,000)
+            return session.declare_publisher(key,
+                                             congestion_control=zenoh.CongestionControl.BLOCK)
 
         while not stop.is_set():
             first_ns = wall0 = None
