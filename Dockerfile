@@ -2,6 +2,8 @@
 # Offline builds: put wheels in wheelhouse/ (pip wheel -w wheelhouse .) and the install uses
 # them with no package index.
 ARG BASE_IMAGE=python:3.11-slim
+# the final stage's base: the same by default; .ci/base-image.sh passes one without pip
+ARG RUNTIME_IMAGE=${BASE_IMAGE}
 
 FROM ${BASE_IMAGE} AS build
 COPY . /src
@@ -22,16 +24,29 @@ RUN python3 -m venv /opt/zencomp \
  && find /opt/zencomp -name __pycache__ -prune -exec rm -rf {} +
 # PyBullet's module ships with its symbol table (134 MB of its 140 MB), as do zenoh's,
 # foxglove's and zstandard's: strip them, with binutils fetched for this stage only (a
-# build without a package mirror keeps them whole), then check that each still loads
+# build without a package mirror keeps them whole), then check that each still loads and
+# works (numpy's and scipy's modules are left alone: stripping them saves 3 MB)
 RUN site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
  && if command -v strip >/dev/null || (apt-get update -qq \
         && apt-get install -y -qq --no-install-recommends binutils >/dev/null); then \
         strip --strip-unneeded "$site"/pybullet*.so "$site"/zenoh/*.so \
             "$site"/foxglove/*.so "$site"/zstandard/*.so; \
     else echo "no strip: the shared objects stay whole" >&2; fi \
- && /opt/zencomp/bin/python -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, scipy.optimize; p.connect(p.DIRECT); p.stepSimulation()"
+ && /opt/zencomp/bin/python -B -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, numpy as np; \
+from scipy.optimize import linear_sum_assignment; from scipy.spatial import cKDTree; from scipy import stats; \
+p.connect(p.DIRECT); p.stepSimulation(); linear_sum_assignment(np.eye(3)); \
+cKDTree(np.eye(3)).query_pairs(1.5); stats.t.ppf(0.975, 9); np.linalg.lstsq(np.eye(3), np.ones(3))"
 
-FROM ${BASE_IMAGE}
+# byte-compile what the services import (and only that, about 8 MB): a container then starts
+# without compiling numpy, scipy and the rest on each start (the image never writes bytecode)
+RUN /opt/zencomp/bin/python -c "import importlib, importlib.util, pkgutil, services; \
+from services.registry import TASKS; \
+[importlib.import_module(f'services.{m.name}.__main__') for m in pkgutil.iter_modules(services.__path__) \
+ if m.ispkg and importlib.util.find_spec(f'services.{m.name}.__main__')]; \
+[TASKS.get(name) for name in TASKS.names()]; \
+import services.cli, services.trials.runner, services.trials.lockstep, services.trials.coordinator"
+
+FROM ${RUNTIME_IMAGE}
 ENV VIRTUAL_ENV=/opt/zencomp \
     PATH=/opt/zencomp/bin:$PATH \
     PYTHONUNBUFFERED=1 \

@@ -5,10 +5,14 @@
 #
 #   .ci/base-image.sh [BASE_TAG] [IMAGE_TAG]     (defaults: zencomp-base:local, zencomp:latest)
 #
+# It also makes BASE_TAG's runtime twin (zencomp-base-runtime:local) for the final stage.
+#
 # The Debian release and package mirror are read from this machine's own apt configuration.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+root="" rt=""
+trap 'rm -rf ${root:+"$root"} ${rt:+"$rt"}' EXIT
 base_tag=${1:-zencomp-base:local}
 image_tag=${2:-zencomp:latest}
 
@@ -35,7 +39,6 @@ mirror=$(mirror_from_apt | grep -v security | head -n 1 || true)
 if ! docker image inspect "$base_tag" >/dev/null 2>&1; then
     command -v debootstrap >/dev/null || { apt-get update -qq && apt-get install -y -qq debootstrap; }
     root=$(mktemp -d)
-    trap 'rm -rf "$root"' EXIT
     echo "debootstrap $release from $mirror into $root" >&2
     debootstrap --variant=minbase --include=python3,python3-venv,python3-pip,ca-certificates \
         "$release" "$root" "$mirror" >&2
@@ -47,9 +50,25 @@ if ! docker image inspect "$base_tag" >/dev/null 2>&1; then
         --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$base_tag" >&2
 fi
 
+# the image's final stage runs on the base without pip, setuptools and venv (28 MB that only
+# the build stage uses), made from the base itself
+runtime_tag="${base_tag%:*}-runtime:${base_tag##*:}"
+if ! docker image inspect "$runtime_tag" >/dev/null 2>&1; then
+    rt=$(mktemp -d)
+    cid=$(docker create "$base_tag")
+    docker export "$cid" | tar -C "$rt" -x
+    docker rm "$cid" >/dev/null
+    chroot "$rt" dpkg --purge python3-pip python3-pip-whl python3-setuptools \
+        python3-setuptools-whl python3-wheel python3-venv python3.11-venv >&2
+    rm -rf "$rt"/var/cache/* "$rt"/var/log/*
+    tar -C "$rt" -c . | docker import \
+        --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$runtime_tag" >&2
+fi
+
 # the image installs from wheelhouse/ with no index: this project's wheel (always rebuilt)
 # and every dependency's (pip reuses its cache for those)
 rm -f wheelhouse/zencomp-*.whl
 python3 -m pip wheel --quiet -w wheelhouse . >&2
-docker build --build-arg BASE_IMAGE="$base_tag" -t "$image_tag" . >&2
+docker build --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \
+    -t "$image_tag" . >&2
 echo "$image_tag"
