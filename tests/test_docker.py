@@ -100,10 +100,11 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
             after = listen.of("sim/pose", since=t_kill)
             assert after, "the sim stopped publishing when the controller died"
             assert moving(before[0][1]), "the robot was standing when the controller died"
-            # the auto timeout (0.25 s) plus the brake (up to 0.19 s) would end near 0.44 s;
-            # standing well before that is the controller's token vanishing
+            # the auto timeout (0.25 s) plus the brake (up to 0.19 s from top speed) would end
+            # near 0.44 s; standing before 0.35 s is the controller's token vanishing (braking
+            # at once from top speed ends near 0.19 s plus the token's travel; 0.24 s seen)
             still = [t - t_kill for t, p in after if moving(p)]
-            assert not still or max(still) < 0.25, f"moving {max(still):.2f} s after the kill"
+            assert not still or max(still) < 0.35, f"moving {max(still):.2f} s after the kill"
             assert listen.of("lidar/scan", since=t_kill + 1.0), "lidar stopped too"
 
             t_start = time.monotonic()
