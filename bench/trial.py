@@ -53,16 +53,17 @@ def _variants(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Path, list
     return variants
 
 
-def _trials(label: str, code: Path, flags: list[str], args, tmp: Path) -> dict:
-    rows = []
-    for seed in range(args.seeds):
-        out = tmp / f"{label}-{seed}".replace(" ", "_")
-        process_s, [result] = _zencomp(code, ["trial", "--task", args.task, "--world",
-                                              args.world, "--seed", str(seed), *flags], out)
-        rows.append({"seed": seed, "inside_s": result["wall_s"], "process_s": process_s,
-                     "sim_s": result.get("sim_duration_s"),
-                     **{k: result[k] for k in OUTCOMES if k in result},
-                     "cost_ms_per_period": result.get("cost_ms_per_tick")})
+def _trial_row(label: str, code: Path, flags: list[str], seed: int, args, tmp: Path) -> dict:
+    out = tmp / f"{label}-{seed}".replace(" ", "_")
+    process_s, [result] = _zencomp(code, ["trial", "--task", args.task, "--world", args.world,
+                                          "--seed", str(seed), *flags], out)
+    return {"seed": seed, "inside_s": result["wall_s"], "process_s": process_s,
+            "sim_s": result.get("sim_duration_s"),
+            **{k: result[k] for k in OUTCOMES if k in result},
+            "cost_ms_per_period": result.get("cost_ms_per_tick")}
+
+
+def _summary(rows: list[dict]) -> dict:
     inside = statistics.median(r["inside_s"] for r in rows)
     process = statistics.median(r["process_s"] for r in rows)
     sim_s = statistics.median(r["sim_s"] or TRIAL_DURATION_S for r in rows)
@@ -91,8 +92,14 @@ def main() -> None:
         tmp = Path(name)
         variants = _variants(args, tmp)
         try:
+            # seed by seed, every variant in turn: a machine whose speed drifts during the run
+            # (a shared one does) shifts all of them alike
+            rows: dict[str, list[dict]] = {label: [] for label, _, _ in variants}
+            for seed in range(args.seeds):
+                for label, code, flags in variants:
+                    rows[label].append(_trial_row(label, code, flags, seed, args, tmp))
             for label, code, flags in variants:
-                row = _trials(label, code, flags, args, tmp)
+                row = _summary(rows[label])
                 if args.campaign:
                     out = tmp / f"campaign-{len(results['variants'])}"
                     wall_s, done = _zencomp(code, ["campaign", *PROTOCOL, "--workers",

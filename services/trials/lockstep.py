@@ -52,6 +52,11 @@ class Router:
                 self.takers[topic].append(node)
         self.sinks = tuple(sinks)
         self.cost_s: dict[str, float] = defaultdict(float)
+        # per topic with takers: their wants_at gates, or None if one of them takes all
+        self._gates: dict[Topic, tuple[Callable[[Topic, float], bool], ...] | None] = {}
+        for topic, takers in self.takers.items():
+            gates = tuple(getattr(n, "wants_at", None) for n in takers)
+            self._gates[topic] = None if self.sinks or None in gates else gates
 
     def wanted(self, topic: Topic) -> bool:
         """Whether anyone would see a message on ``topic`` (else it need not be made)."""
@@ -61,12 +66,13 @@ class Router:
         """:meth:`wanted`, for messages at sim time ``t``: a message that every taker says
         it would ignore then (``wants_at(topic, t)``) need not be made either. Sinks see
         everything, so with a sink every message is made."""
+        gates, sinks = self._gates, bool(self.sinks)
+
         def wanted(topic: Topic) -> bool:
-            if self.sinks:
-                return True
-            takers = self.takers.get(topic, ())
-            return any(getattr(n, "wants_at", None) is None or n.wants_at(topic, t)
-                       for n in takers)
+            if topic not in gates:
+                return sinks
+            takers = gates[topic]
+            return takers is None or any(w(topic, t) for w in takers)
         return wanted
 
     def publish(self, topic: Topic, msg: Message) -> None:
