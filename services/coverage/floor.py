@@ -61,6 +61,7 @@ class FloorGrid:
         cols = edge[:, 1:] * (xs - poly[:, :1])          # (edges, cols)
         inside = (rows[:, :, None] - cols[:, None, :] >= -1e-12).all(axis=0)
         mask[r0:r1, c0:c1] |= inside
+
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         return (int((y - self.y0_m) // self.cell_m), int((x - self.x0_m) // self.cell_m))
 

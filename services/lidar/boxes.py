@@ -88,3 +88,6 @@ class BoxCaster:
         t = np.where(t_in >= near_m, t_in, t_out)          # from inside: the face it leaves by
         t[(t < near_m) | (t_out < t_in)] = np.inf
         return t.min(axis=0)
+
+    def close(self) -> None:
+        """Nothing to release (the PyBullet caster has a client to close)."""

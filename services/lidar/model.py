@@ -102,17 +102,7 @@ class MeshCaster(OwnClient):
         return near_m + fraction * (far_m - near_m)
 
 
-class _NumpyCaster(BoxCaster):
-    """:class:`BoxCaster` with the ``close`` that every caster has."""
-
-    def __init__(self, world: World, threads: int = 1) -> None:
-        super().__init__(world)
-
-    def close(self) -> None:
-        """Nothing to release."""
-
-
-CASTERS = {"boxes": _NumpyCaster, "pybullet": MeshCaster}
+CASTERS = {"boxes": lambda world, threads: BoxCaster(world), "pybullet": MeshCaster}
 
 
 class LidarModel:

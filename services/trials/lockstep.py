@@ -58,14 +58,11 @@ class Router:
             gates = tuple(getattr(n, "wants_at", None) for n in takers)
             self._gates[topic] = None if self.sinks or None in gates else gates
 
-    def wanted(self, topic: Topic) -> bool:
-        """Whether anyone would see a message on ``topic`` (else it need not be made)."""
-        return bool(self.sinks) or topic in self.takers
-
     def wanted_at(self, t: float) -> Callable[[Topic], bool]:
-        """:meth:`wanted`, for messages at sim time ``t``: a message that every taker says
-        it would ignore then (``wants_at(topic, t)``) need not be made either. Sinks see
-        everything, so with a sink every message is made."""
+        """Whether anyone would act on a message of a topic at sim time ``t`` (else it need
+        not be made): a topic with no taker, or whose every taker says it would ignore it
+        then (``wants_at(topic, t)``), is not wanted. Sinks see everything, so with a sink
+        every message is made."""
         gates, sinks = self._gates, bool(self.sinks)
 
         def wanted(topic: Topic) -> bool:
