@@ -26,6 +26,7 @@ def planar_ranges(points: np.ndarray) -> np.ndarray:
 
 
 METRICS = {"3d": ranges, "planar": planar_ranges}
+BIN16_MIN_RAD = 2 * np.pi / 2**15  # finer bins than this do not all fit in 16 bits
 
 
 def range_cap(points: np.ndarray, range_max_m: float = 12.0) -> np.ndarray:
@@ -43,11 +44,16 @@ def closest_per_bin(points: np.ndarray, bin_rad: float = 0.01, metric: str = "3d
     """
     if len(points) == 0:
         return points.reshape(0, 3)
-    bins = np.floor(azimuth(points) / bin_rad).astype(np.int64)
-    order = np.lexsort((METRICS[metric](points), bins))
-    sorted_bins = bins[order]
-    first = np.ones(len(order), dtype=bool)
-    first[1:] = sorted_bins[1:] != sorted_bins[:-1]
+    bins = np.floor(azimuth(points) / bin_rad)
+    # sorted by range, then stably by bin: np.lexsort((range, bin)) exactly, but with
+    # the bins as 16-bit integers numpy sorts them by radix, in linear time
+    order = np.argsort(METRICS[metric](points), kind="stable")
+    bins = bins[order].astype(np.int16 if bin_rad > BIN16_MIN_RAD else np.int64)
+    by_bin = np.argsort(bins, kind="stable")
+    order, sorted_bins = order[by_bin], bins[by_bin]
+    first = np.empty(len(order), dtype=bool)
+    first[0] = True
+    np.not_equal(sorted_bins[1:], sorted_bins[:-1], out=first[1:])
     return points[order[first]]
 
 
@@ -62,13 +68,14 @@ def isolation_filter(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
         return points[:0]
     x, y = points[:, 0].astype(float), points[:, 1].astype(float)
     r2 = radius_m * radius_m
-    step = np.diff(x) ** 2 + np.diff(y) ** 2 <= r2          # point i and i + 1 are close
+    dx, dy = np.diff(x), np.diff(y)
+    step = dx * dx + dy * dy <= r2                           # point i and i + 1 are close
     keep = np.zeros(len(x), dtype=bool)
-    keep[:-1] |= step
+    keep[:-1] = step
     keep[1:] |= step
     rest = np.flatnonzero(~keep)
     if len(rest):
-        d2 = (x[rest, None] - x[None, :]) ** 2 + (y[rest, None] - y[None, :]) ** 2
+        d2 = (x[rest, None] - x) ** 2 + (y[rest, None] - y) ** 2
         d2[np.arange(len(rest)), rest] = np.inf              # not itself
         keep[rest] = (d2 <= r2).any(axis=1)
     return points[keep]

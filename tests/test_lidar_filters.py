@@ -9,6 +9,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from shared.lidar_filters import (
+    BIN16_MIN_RAD,
+    METRICS,
     azimuth,
     closest_per_bin,
     isolation_filter,
@@ -43,6 +45,24 @@ def test_closest_per_bin_caps_at_one_point_per_bin() -> None:
     out = closest_per_bin(ring, 0.01)
     assert len(out) == len(np.unique(np.floor(a / 0.01)))
     assert len(out) <= 630  # floor(-pi/0.01) .. floor(pi/0.01)
+
+
+@given(st.lists(st.tuples(st.sampled_from([-2.0, -0.5, 0.0, 0.5, 1.0, 2.0]) | st.floats(-9, 9),
+                          st.sampled_from([-1.0, 0.0, 1.0]) | st.floats(-9, 9),
+                          st.floats(0, 1)), max_size=120),
+       st.sampled_from([0.01, 0.1, 1.0, BIN16_MIN_RAD * 1.01, BIN16_MIN_RAD / 2, 1e-5]),
+       st.sampled_from(sorted(METRICS)))
+def test_closest_per_bin_is_the_lexsort_of_bin_then_range(points, bin_rad: float,
+                                                         metric: str) -> None:
+    # the definition: sort by bin, ties by range, ties by input order; first of each bin
+    # (the sampled coordinates make equal ranges and shared bins common)
+    cloud = np.array(points, dtype=float).reshape(-1, 3)
+    bins = np.floor(azimuth(cloud) / bin_rad).astype(np.int64)
+    order = np.lexsort((METRICS[metric](cloud), bins))
+    first = np.ones(len(order), dtype=bool)
+    first[1:] = bins[order][1:] != bins[order][:-1]
+    expected = cloud[order[first]]
+    np.testing.assert_array_equal(closest_per_bin(cloud, bin_rad, metric), expected)
 
 
 def test_isolation_filter_examples() -> None:

@@ -184,3 +184,36 @@ def test_same_seed_and_commands_give_the_same_trajectory_bit_for_bit() -> None:
 def test_sim_config_is_validated() -> None:
     with pytest.raises(ValueError, match="multiple"):
         SimConfig(physics_hz=240, tick_hz=70)
+
+
+def test_quiet_ticks_change_nothing_and_still_report_a_contact() -> None:
+    # ticking quietly (no state built) between full ticks, as lock-step trials do, must
+    # leave the physics, contacts and odometry exactly as ticking fully would
+    start, twist = Pose2D(3.8, -1.0, 0.0), Twist(1.0, 0.1, 0.2)   # turning into a wall
+    with Simulator(load_world("simple"), seed=4, start=start) as full, \
+            Simulator(load_world("simple"), seed=4, start=start) as quiet:
+        reported = []
+        for i in range(round(4.0 / TICK_S)):
+            if i % 6 == 0:
+                full.command("auto", twist)
+                quiet.command("auto", twist)
+            a, b = full.tick(), quiet.tick(quiet=i % 6 != 5)
+            if i % 6 == 5:
+                assert b == a
+            elif b is not None:
+                reported.append(i)
+                assert b == a and b.contact_xy is not None
+            if a.contact_xy is not None and i % 6 != 5:
+                assert i in reported
+        assert a.contacts >= 1 and reported
+
+
+def test_odometry_off_leaves_the_truth_and_the_contacts_as_they_were() -> None:
+    start, twist = Pose2D(3.5, -1.0, 0.3), Twist(1.2, 0.2, 0.8)
+    with Simulator(load_world("simple"), seed=4, start=start) as on, \
+            Simulator(load_world("simple"), seed=4, start=start) as off:
+        off.odometry_on = False
+        a, b = drive(on, twist, 3.0), drive(off, twist, 3.0)
+    assert [(s.pose, s.velocity, s.contacts) for s in a] == \
+        [(s.pose, s.velocity, s.contacts) for s in b]
+    assert b[-1].odom_pose == Pose2D.identity() != a[-1].odom_pose

@@ -56,7 +56,7 @@ class FloorGrid:
             return
         xs = self.x0_m + (np.arange(c0, c1) + 0.5) * self.cell_m
         ys = self.y0_m + (np.arange(r0, r1) + 0.5) * self.cell_m
-        edge = np.roll(poly, -1, axis=0) - poly
+        edge = np.concatenate([poly[1:], poly[:1]]) - poly  # each vertex to the next
         rows = edge[:, :1] * (ys - poly[:, 1:])          # (edges, rows)
         cols = edge[:, 1:] * (xs - poly[:, :1])          # (edges, cols)
         inside = (rows[:, :, None] - cols[:, None, :] >= -1e-12).all(axis=0)

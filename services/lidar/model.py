@@ -122,11 +122,11 @@ class LidarModel:
         rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         origin = np.array([pose.x, pose.y, 0.0]) + rot @ self._mount
         dist = self.caster.cast(origin, self._dirs @ rot.T, cfg.range_min_m, cfg.range_max_m)
-        dist = dist + cfg.noise_sigma_m * self._rng.standard_normal(len(dist))
-        keep = np.isfinite(dist) & (dist > cfg.range_min_m) & (dist < cfg.range_max_m)
-        if cfg.dropout_prob > 0:
-            keep &= self._rng.random(len(dist)) >= cfg.dropout_prob
-        with np.errstate(invalid="ignore"):  # a lost ray's NaN height is no floor return
+        dist += cfg.noise_sigma_m * self._rng.standard_normal(len(dist))
+        with np.errstate(invalid="ignore"):  # a lost ray's NaN compares False: not kept
+            keep = (dist > cfg.range_min_m) & (dist < cfg.range_max_m)
+            if cfg.dropout_prob > 0:
+                keep &= self._rng.random(len(dist)) >= cfg.dropout_prob
             keep &= self._mount[2] + dist * self._dirs[:, 2] >= cfg.min_point_z_m
         rows = np.flatnonzero(keep)
         return (self._mount + dist[rows, None] * self._dirs[rows]).astype(np.float32)

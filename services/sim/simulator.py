@@ -68,11 +68,17 @@ class Simulator:
         self._touching = False
         self._pose = self.start
         self._targets: tuple[float, float, float] | None = None  # last sent to the motors
+        self.odometry_on = True  # off when nobody reads odometry (its own random stream)
 
     @property
     def t(self) -> float:
         """Sim time in seconds, derived from the step count (never accumulated)."""
         return self.steps / self.config.physics_hz
+
+    @property
+    def next_tick_t(self) -> float:
+        """Sim time after the next :meth:`tick`."""
+        return (self.steps + self.config.substeps) / self.config.physics_hz
 
     def _build_robot(self, start: Pose2D) -> int:
         rc, c = self.config.robot, self.client
@@ -113,8 +119,13 @@ class Simulator:
         jx, jy, jyaw = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
         return (jx[0], jy[0], jyaw[0]), (jx[1], jy[1], jyaw[1])
 
-    def tick(self) -> RobotState:
-        """Advance one tick of physics substeps and report the new state."""
+    def tick(self, quiet: bool = False) -> RobotState | None:
+        """Advance one tick of physics substeps and report the new state.
+
+        ``quiet`` is for a tick whose state nobody reads (lock-step trials between
+        periods): the same physics, contacts and odometry, but no state is built and
+        None is returned, unless a contact began.
+        """
         rc, dt = self.config.robot, 1.0 / self.config.physics_hz
         forces = (rc.motor_force_n, rc.motor_force_n, rc.motor_torque_nm)
         yaw = self._pose.yaw
@@ -132,33 +143,38 @@ class Simulator:
             pb.stepSimulation(physicsClientId=self.client)
             self.steps += 1
             yaw += sp.wz * dt
-        return self._observe()
+        (x, y, yaw), joint_velocity = self._joints()
+        pose = Pose2D(x, y, wrap_angle(yaw))
+        odom_pose = self._dead_reckon(pose) if self.odometry_on else self.odometry.pose
+        self._pose = pose
+        contact_xy = self._contact_began()
+        if quiet and contact_xy is None:
+            return None
+        return RobotState(self.t, pose, self._velocity(yaw, joint_velocity), odom_pose,
+                          Twist(*self.odometry.velocity), contact_xy, self.contacts)
 
-    def _read_pose(self) -> tuple[Pose2D, Twist]:
-        (x, y, yaw), (vxw, vyw, wz) = self._joints()
-        c, s = math.cos(yaw), math.sin(yaw)
-        return Pose2D(x, y, wrap_angle(yaw)), Twist(c * vxw + s * vyw, -s * vxw + c * vyw, wz)
+    @staticmethod
+    def _velocity(yaw: float, world_velocity: tuple[float, float, float]) -> Twist:
+        """The joints' world-frame velocity in the robot frame at (unwrapped) ``yaw``."""
+        (vxw, vyw, wz), c, s = world_velocity, math.cos(yaw), math.sin(yaw)
+        return Twist(c * vxw + s * vyw, -s * vxw + c * vyw, wz)
 
     def observe(self) -> RobotState:
         """The current state without advancing time (no contact event, odometry as is)."""
-        pose, velocity = self._read_pose()
-        return RobotState(self.t, pose, velocity, self.odometry.pose,
+        (x, y, yaw), joint_velocity = self._joints()
+        return RobotState(self.t, Pose2D(x, y, wrap_angle(yaw)),
+                          self._velocity(yaw, joint_velocity), self.odometry.pose,
                           Twist(*self.odometry.velocity), None, self.contacts)
 
-    def _observe(self) -> RobotState:
-        pose, velocity = self._read_pose()
-        # the tick's motion in the robot frame: last pose inverted, composed with this one
-        # (the arithmetic of Pose2D.inverse and Pose2D.compose, without the objects)
+    def _dead_reckon(self, pose: Pose2D) -> Pose2D:
+        """Feed the tick's motion (the last pose inverted, composed with ``pose``: the
+        arithmetic of Pose2D.inverse and .compose without the objects) to the odometry."""
         last = self._pose
         c, s = math.cos(last.yaw), math.sin(last.yaw)
         ix, iy, iyaw = -c * last.x - s * last.y, s * last.x - c * last.y, wrap_angle(-last.yaw)
         c, s = math.cos(iyaw), math.sin(iyaw)
-        odom_pose = self.odometry.update(ix + c * pose.x - s * pose.y,
-                                         iy + s * pose.x + c * pose.y,
-                                         wrap_angle(iyaw + pose.yaw), 1.0 / self.config.tick_hz)
-        self._pose = pose
-        return RobotState(self.t, pose, velocity, odom_pose, Twist(*self.odometry.velocity),
-                          self._contact_began(), self.contacts)
+        return self.odometry.update(ix + c * pose.x - s * pose.y, iy + s * pose.x + c * pose.y,
+                                    wrap_angle(iyaw + pose.yaw), 1.0 / self.config.tick_hz)
 
     def _contact_began(self) -> tuple[float, float] | None:
         points = pb.getContactPoints(bodyA=self.robot, physicsClientId=self.client)

@@ -22,9 +22,11 @@ from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import CommandIntake, state_messages
 from services.trials.engine import engine
 from services.trials.spec import TrialSpec
+from shared import keys
 from shared.keys import Topic
 from shared.messages import Message
 from shared.results import write_bytes_atomic
+from shared.robot import RobotState
 from shared.roles.controller import Controller, ControllerKind, ControllerNode
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.node import Node
@@ -38,6 +40,7 @@ from shared.world_loader import load_world
 
 log = logging.getLogger("zencomp.trial")
 Sink = Callable[[Topic, Message], None]
+STATE_TOPICS = (keys.CLOCK, keys.ODOM, keys.POSE)  # what the simulator sends every tick
 WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing",
                      "controller_timing", "sync")
 
@@ -71,6 +74,22 @@ class Router:
             takers = gates[topic]
             return takers is None or any(w(topic, t) for w in takers)
         return wanted
+
+    def takes(self, topic: Topic) -> bool:
+        """Whether any node or sink ever takes ``topic``."""
+        return bool(self.sinks) or topic in self._gates
+
+    def state_wanted_at(self, t: float) -> bool:
+        """Whether a sim state at ``t`` would make a message anyone acts on (a contact
+        event aside, which the simulator reports however quietly it ticks)."""
+        if self.sinks:
+            return True
+        for topic in STATE_TOPICS:
+            if topic in self._gates:
+                takers = self._gates[topic]
+                if takers is None or any(w(topic, t) for w in takers):
+                    return True
+        return False
 
     def publish(self, topic: Topic, msg: Message) -> None:
         """Deliver ``msg``, then what it caused, in order: every node sees a message
@@ -204,20 +223,27 @@ def _sensing_nodes(task: Task, spec: TrialSpec, world: World, start, controller:
 
 
 def _ticks(sim: Simulator, router: Router, evaluator, duration_s: float) -> Iterator[float]:
-    """Publish each tick's state and step the simulator; yields sim time until the end."""
-    state = sim.observe()
+    """Publish each tick's state and step the simulator; yields sim time until the end.
+
+    A tick whose state no one would take is stepped quietly (no state built), and the
+    odometry is not integrated when no one takes it: the same results, less work.
+    """
+    state: RobotState | None = sim.observe()
+    sim.odometry_on = router.takes(keys.ODOM)
     last_t = duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends
     while True:
-        t0 = time.perf_counter()
-        messages = state_messages(state, 0.0, router.wanted_at(state.t))
-        router.cost_s["sim"] += time.perf_counter() - t0
-        for topic, msg in messages:
-            router.publish(topic, msg)
-        yield state.t
-        if evaluator.done or state.t >= last_t:
+        if state is not None:
+            t0 = time.perf_counter()
+            messages = state_messages(state, 0.0, router.wanted_at(state.t))
+            router.cost_s["sim"] += time.perf_counter() - t0
+            for topic, msg in messages:
+                router.publish(topic, msg)
+        t = sim.t
+        yield t
+        if evaluator.done or t >= last_t:
             return
         t0 = time.perf_counter()
-        state = sim.tick()
+        state = sim.tick(quiet=not router.state_wanted_at(sim.next_tick_t))
         router.cost_s["sim"] += time.perf_counter() - t0
 
 
