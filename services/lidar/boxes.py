@@ -80,14 +80,18 @@ class BoxCaster:
         with np.errstate(**QUIET):
             np.reciprocal(inv, out=inv)
             near = (-self._half_xy - local_o) * inv
-            far = (self._half_xy - local_o) * inv
+            far = np.multiply(self._half_xy - local_o, inv, out=inv)
             lo = np.fmin(near, far)
             np.fmax(near, far, out=far)
-            t_in = np.fmax(np.fmax(lo[:n], lo[n:]), self._z_slab[0])
-            t_out = np.fmin(np.fmin(far[:n], far[n:]), self._z_slab[1])
-        t = np.where(t_in >= near_m, t_in, t_out)          # from inside: the face it leaves by
-        t[(t < near_m) | (t_out < t_in)] = np.inf
-        return t.min(axis=0)
+            t_in = np.fmax(lo[:n], lo[n:], out=lo[:n])     # entry: the latest of the slabs'
+            np.fmax(t_in, self._z_slab[0], out=t_in)
+            t_out = np.fmin(far[:n], far[n:], out=far[:n])  # exit: the earliest
+            np.fmin(t_out, self._z_slab[1], out=t_out)
+        miss = t_out < t_in
+        np.copyto(t_in, t_out, where=t_in < near_m)        # from inside: the face it leaves by
+        miss |= t_in < near_m
+        t_in[miss] = np.inf
+        return t_in.min(axis=0)
 
     def close(self) -> None:
         """Nothing to release (the PyBullet caster has a client to close)."""

@@ -15,7 +15,6 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import TextIO
 
-from services.trials.lockstep import run_trial
 from services.trials.progress import Progress
 from services.trials.scoreboard import write_summaries
 from services.trials.spec import CampaignSpec, TrialSpec
@@ -25,6 +24,8 @@ log = logging.getLogger("zencomp.campaign")
 
 
 def _run_one(job: tuple[TrialSpec, str]) -> dict:
+    from services.trials.lockstep import run_trial  # physics and sensors: in workers only
+
     spec, out = job
     return run_trial(spec, Path(out))
 

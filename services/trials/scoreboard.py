@@ -15,7 +15,6 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from scipy import stats
 
 from services.registry import TASKS
 from services.trials.spec import CampaignSpec, controller_label
@@ -45,7 +44,9 @@ def interval95(values: list[float]) -> tuple[float, float]:
     mean = float(np.mean(values))
     if len(values) < 2:
         return mean, mean
-    half = stats.t.ppf(0.975, len(values) - 1) * np.std(values, ddof=1) / math.sqrt(len(values))
+    from scipy.special import stdtrit  # Student's t quantile; imported here, as only the
+    # summaries need it and campaign workers, which import this module, should start fast
+    half = stdtrit(len(values) - 1, 0.975) * np.std(values, ddof=1) / math.sqrt(len(values))
     return mean - half, mean + half
 
 
