@@ -8,8 +8,10 @@ ARG RUNTIME_IMAGE=${BASE_IMAGE}
 FROM ${BASE_IMAGE} AS build
 COPY . /src
 # after the install, drop what is never loaded: PyBullet's example assets (pybullet_data and
-# pybullet_envs) and its EGL renderer plug-in, the test suites numpy and scipy ship, and pip
-# and setuptools (nothing is installed into the image's environment after this stage)
+# pybullet_envs) and its EGL renderer plug-in, the test suites numpy and scipy ship, pip and
+# setuptools (nothing is installed into the image's environment after this stage), and what
+# only compiling against the packages uses (C headers, static and Cython sources, type stubs,
+# numpy's SIMD test module); a library that two packages bundle byte for byte is kept once
 RUN python3 -m venv /opt/zencomp \
  && if ls /src/wheelhouse/zencomp-*.whl >/dev/null 2>&1; then \
         /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse zencomp; \
@@ -21,6 +23,13 @@ RUN python3 -m venv /opt/zencomp \
  && rm -rf "$site/pybullet_data" "$site/pybullet_envs" "$site"/eglRenderer*.so \
  && /opt/zencomp/bin/python -m pip uninstall --yes --quiet pip setuptools \
  && find "$site/scipy" "$site/numpy" -type d -name tests -prune -exec rm -rf {} + \
+ && find "$site" \( -name '*.h' -o -name '*.a' -o -name '*.pxd' -o -name '*.pyx' -o -name '*.pyi' \
+        -o -name '_simd.*.so' \) -delete \
+ && rm -rf "$site/numpy/_core/include" \
+ && for lib in "$site"/scipy.libs/*; do \
+        twin="$site/numpy.libs/${lib##*/}"; \
+        if [ -f "$twin" ] && cmp -s "$lib" "$twin"; then ln -sf "../numpy.libs/${lib##*/}" "$lib"; fi; \
+    done \
  && find /opt/zencomp -name __pycache__ -prune -exec rm -rf {} +
 # PyBullet's module ships with its symbol table (134 MB of its 140 MB), as do zenoh's,
 # foxglove's and zstandard's: strip them, with binutils fetched for this stage only (a
@@ -35,7 +44,8 @@ RUN site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_pat
  && /opt/zencomp/bin/python -B -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, numpy as np; \
 from scipy.optimize import linear_sum_assignment; from scipy.spatial import cKDTree; from scipy import stats; \
 p.connect(p.DIRECT); p.stepSimulation(); linear_sum_assignment(np.eye(3)); \
-cKDTree(np.eye(3)).query_pairs(1.5); stats.t.ppf(0.975, 9); np.linalg.lstsq(np.eye(3), np.ones(3))"
+cKDTree(np.eye(3)).query_pairs(1.5); stats.t.ppf(0.975, 9); np.linalg.lstsq(np.eye(3), np.ones(3)); \
+from scipy.linalg import solve; solve(np.eye(3), np.ones(3)); cv2.imencode('.png', np.zeros((4, 4), np.uint8))"
 
 # byte-compile what the services import (and only that, about 8 MB): a container then starts
 # without compiling numpy, scipy and the rest on each start (the image never writes bytecode)

@@ -60,7 +60,29 @@ if ! docker image inspect "$runtime_tag" >/dev/null 2>&1; then
     docker rm "$cid" >/dev/null
     chroot "$rt" dpkg --purge python3-pip python3-pip-whl python3-setuptools \
         python3-setuptools-whl python3-wheel python3-venv python3.11-venv >&2
-    rm -rf "$rt"/var/cache/* "$rt"/var/log/*
+    # nothing is installed into a running container either: drop the package tools (apt,
+    # its signature checker and TLS stack, dpkg's per-package file lists; its status file
+    # stays for image scanners) and Perl, which only they run, the openssl command, glibc's
+    # iconv modules (Python converts text itself), and the parts of Python's library for
+    # building and porting code (40 MB in all)
+    lib="$rt"/usr/lib/x86_64-linux-gnu
+    rm -rf "$rt"/var/cache/* "$rt"/var/log/* \
+        "$rt"/usr/bin/apt* "$rt"/usr/lib/apt "$lib"/libapt-* "$rt"/usr/bin/gpgv \
+        "$lib"/libgnutls.so* "$lib"/libp11-kit.so* "$lib"/libtasn1.so* "$lib"/libidn2.so* \
+        "$lib"/libunistring.so* "$lib"/libhogweed.so* "$lib"/libnettle.so* \
+        "$rt"/etc/apt "$rt"/var/lib/apt "$rt"/var/lib/dpkg/info/* "$rt"/usr/bin/openssl \
+        "$rt"/usr/bin/perl* "$lib"/perl-base "$rt"/usr/share/perl5 "$lib"/gconv \
+        "$rt"/usr/lib/python3.11/lib2to3 "$rt"/usr/lib/python3.11/pydoc_data \
+        "$rt"/usr/lib/python3.11/distutils "$rt"/usr/lib/python3.11/test
+    # every program and library left still finds the libraries it links, and what the
+    # image's final stage and its services need works
+    broken=$(chroot "$rt" sh -c 'for f in /usr/bin/* /usr/sbin/* /usr/lib/python3.11/lib-dynload/*.so \
+        $(find /usr/lib/x86_64-linux-gnu -name "*.so*" -type f); do
+            ldd "$f" 2>/dev/null | grep -q "not found" && echo "$f"; done; true')
+    [ -z "$broken" ] || { echo "the trimmed base broke: $broken" >&2; exit 1; }
+    chroot "$rt" env LANG=C.UTF-8 python3 -c "import ssl, sqlite3, ctypes, lzma, bz2, zlib, hashlib, decimal, \
+uuid, json, multiprocessing, asyncio, locale, encodings.idna; locale.setlocale(locale.LC_ALL, '')"
+    chroot "$rt" useradd --help >/dev/null
     tar -C "$rt" -c . | docker import \
         --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$runtime_tag" >&2
 fi

@@ -126,11 +126,11 @@ class Simulator:
         periods): the same physics, contacts and odometry, but no state is built and
         None is returned, unless a contact began.
         """
-        rc, dt = self.config.robot, 1.0 / self.config.physics_hz
-        forces = (rc.motor_force_n, rc.motor_force_n, rc.motor_torque_nm)
+        rc, hz, client = self.config.robot, self.config.physics_hz, self.client
+        dt, forces = 1.0 / hz, (rc.motor_force_n, rc.motor_force_n, rc.motor_torque_nm)
         yaw = self._pose.yaw
         for _ in range(self.config.substeps):
-            sp = self.base.step(self.t, dt)
+            sp = self.base.step(self.steps / hz, dt)  # self.t, without the property
             # heading at mid-step, predicted from the setpoint (read back once per tick)
             mid = yaw + 0.5 * sp.wz * dt
             c, s = math.cos(mid), math.sin(mid)
@@ -138,9 +138,9 @@ class Simulator:
             if targets != self._targets:  # the motors keep their targets between steps
                 pb.setJointMotorControlArray(
                     self.robot, (0, 1, 2), pb.VELOCITY_CONTROL, targetVelocities=targets,
-                    forces=forces, physicsClientId=self.client)
+                    forces=forces, physicsClientId=client)
                 self._targets = targets
-            pb.stepSimulation(physicsClientId=self.client)
+            pb.stepSimulation(physicsClientId=client)
             self.steps += 1
             yaw += sp.wz * dt
         (x, y, yaw), joint_velocity = self._joints()
