@@ -68,17 +68,30 @@ def isolation_filter(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:
         return points[:0]
     x, y = points[:, 0].astype(float), points[:, 1].astype(float)
     r2 = radius_m * radius_m
-    dx, dy = np.diff(x), np.diff(y)
-    step = dx * dx + dy * dy <= r2                           # point i and i + 1 are close
-    keep = np.zeros(len(x), dtype=bool)
-    keep[:-1] = step
-    keep[1:] |= step
+    keep = adjacent_close(x, y, r2)
     rest = np.flatnonzero(~keep)
     if len(rest):
-        d2 = (x[rest, None] - x) ** 2 + (y[rest, None] - y) ** 2
-        d2[np.arange(len(rest)), rest] = np.inf              # not itself
-        keep[rest] = (d2 <= r2).any(axis=1)
+        keep[rest] = has_neighbour(x, y, rest, r2)
     return points[keep]
+
+
+def adjacent_close(x: np.ndarray, y: np.ndarray, r2: float) -> np.ndarray:
+    """Whether the point before or after each one in the array lies within ``sqrt(r2)``
+    in x-y: on a scan sorted by azimuth, almost every point the isolation filter keeps."""
+    dx, dy = np.diff(x), np.diff(y)
+    step = dx * dx + dy * dy <= r2                           # point i and i + 1 are close
+    close = np.zeros(len(x), dtype=bool)
+    close[:-1] = step
+    close[1:] |= step
+    return close
+
+
+def has_neighbour(x: np.ndarray, y: np.ndarray, idx: np.ndarray, r2: float) -> np.ndarray:
+    """Whether each point ``idx`` has another point within ``sqrt(r2)`` in x-y (each
+    compared with every point)."""
+    d2 = (x[idx, None] - x) ** 2 + (y[idx, None] - y) ** 2
+    d2[np.arange(len(idx)), idx] = np.inf                    # not itself
+    return (d2 <= r2).any(axis=1)
 
 
 def isolation_filter_kdtree(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:

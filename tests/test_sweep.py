@@ -6,8 +6,19 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from services.controller.sweep import FINAL, PAPER, PRESETS, SweepController, SweepParams
+from services.controller.sweep import (
+    FINAL,
+    PAPER,
+    PRESETS,
+    SweepController,
+    SweepParams,
+    _nearest,
+    _not_isolated,
+)
+from shared.lidar_filters import METRICS, azimuth, closest_per_bin, preprocess, range_cap
 
 Z_M = 0.3
 
@@ -173,3 +184,43 @@ def test_presets_and_validation() -> None:
         SweepParams(turn_fast_prob=1.5)
     with pytest.raises(ValueError):
         SweepParams(turn_trigger_m=-1.0)
+
+
+@st.composite
+def scans_with_specks(draw) -> np.ndarray:
+    """A wall (points close along the array) plus lone points and pairs of points close to
+    each other but not along the array, at ranges below, equal to and above the wall's,
+    ahead and to the side: the cases where isolation decides which point is nearest."""
+    wall_m = draw(st.sampled_from([0.8, 1.5, 3.0]))
+    a0 = draw(st.floats(-3.0, 2.0))
+    arc = np.arange(a0, a0 + draw(st.floats(0.05, 1.0)), 0.004)
+    polar = [(wall_m, a) for a in arc]
+    ranges = st.sampled_from([wall_m - 0.5, wall_m - 0.01, wall_m, wall_m + 0.3])
+    bearings = st.sampled_from([0.0, 0.2, -0.25, 0.6, 1.2, -2.0]) | st.floats(-3.1, 3.1)
+    for _ in range(draw(st.integers(0, 6))):
+        r, a = draw(ranges), draw(bearings)
+        polar.append((r, a))
+        if draw(st.booleans()):  # a partner within 0.2 m, with a far point between them
+            polar += [(r + 0.05, a + 0.06), (r + 4.0, a + 0.03)]
+    return np.array([(r * math.cos(a), r * math.sin(a), 0.2) for r, a in polar])
+
+
+@settings(max_examples=300)
+@given(scans_with_specks(), st.sampled_from(sorted(PRESETS)))
+def test_the_nearest_points_are_those_of_the_fully_filtered_scan(cloud, preset: str) -> None:
+    # the controller checks isolation only where it can change the nearest points; its
+    # nearest points overall and ahead must be those of the whole original pipeline
+    params = PRESETS[preset]
+    full = preprocess(cloud, params.range_max_m, params.bin_rad, params.isolation_radius_m,
+                      params.range_metric)
+    ranges, bearings = METRICS[params.range_metric](full), azimuth(full)
+    ahead = np.abs(bearings) < params.frontal_half_angle_rad
+    expected = (_nearest(ranges, bearings), _nearest(ranges, bearings, ahead))
+
+    pts = closest_per_bin(range_cap(cloud, params.range_max_m), params.bin_rad,
+                          params.range_metric)
+    ranges, bearings = METRICS[params.range_metric](pts), azimuth(pts)
+    ahead = np.abs(bearings) < params.frontal_half_angle_rad
+    kept = _not_isolated(pts, ranges, ahead, params.isolation_radius_m)
+    assert (_nearest(ranges, bearings, kept), _nearest(ranges, bearings, kept & ahead)) \
+        == expected

@@ -15,7 +15,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from shared.config import ConfigError, check_numbers
-from shared.lidar_filters import METRICS, azimuth, preprocess
+from shared.lidar_filters import (
+    METRICS,
+    adjacent_close,
+    azimuth,
+    closest_per_bin,
+    has_neighbour,
+    range_cap,
+)
 from shared.roles.controller import ControllerKind
 from shared.roles.plugin import Command, Observation, built_in
 
@@ -105,6 +112,29 @@ class _Nearest:
     left: bool = False
 
 
+def _not_isolated(points: np.ndarray, ranges: np.ndarray, frontal: np.ndarray,
+                  radius_m: float) -> np.ndarray:
+    """The points the isolation filter keeps, among those that could be the nearest
+    overall or ahead; any other point is left out unchecked, as it cannot be either.
+
+    A point with a close neighbour in the array is kept at once; one without is
+    compared with every point only if it is no farther than the nearest point kept so
+    far (overall, or ahead if it lies ahead), ties included, so the nearest survivor,
+    the first of equals, is what the filtered scan would give.
+    """
+    if len(points) < 2:
+        return np.zeros(len(points), dtype=bool)
+    x, y, r2 = points[:, 0], points[:, 1], radius_m * radius_m
+    kept = adjacent_close(x, y, r2)
+    nearest = ranges[kept].min(initial=math.inf)
+    nearest_ahead = ranges[kept & frontal].min(initial=math.inf)
+    unsure = np.flatnonzero(~kept & ((ranges <= nearest)
+                                     | (frontal & (ranges <= nearest_ahead))))
+    if len(unsure):
+        kept[unsure] = has_neighbour(x, y, unsure, r2)
+    return kept
+
+
 def _nearest(ranges: np.ndarray, bearings: np.ndarray, mask: np.ndarray | None = None
              ) -> _Nearest:
     if mask is not None:
@@ -135,12 +165,15 @@ class SweepController:
     def step(self, points: np.ndarray) -> SweepCommand:
         """Decide from one scan (``(N, 3)`` robot-frame points)."""
         p = self.params
-        pts = preprocess(np.asarray(points, dtype=float), p.range_max_m, p.bin_rad,
-                         p.isolation_radius_m, p.range_metric)
+        # the original preprocessing (shared.lidar_filters.preprocess), with the isolation
+        # filter's verdict worked out only where it can change the nearest points
+        pts = closest_per_bin(range_cap(np.asarray(points, dtype=float), p.range_max_m),
+                              p.bin_rad, p.range_metric)
         ranges, bearings = METRICS[p.range_metric](pts), azimuth(pts)
         frontal = np.abs(bearings) < p.frontal_half_angle_rad
-        closest = _nearest(ranges, bearings)
-        front = _nearest(ranges, bearings, frontal)
+        kept = _not_isolated(pts, ranges, frontal, p.isolation_radius_m)
+        closest = _nearest(ranges, bearings, kept)
+        front = _nearest(ranges, bearings, kept & frontal)
         handler = {"SPIRAL": self._spiral, "TURN": self._turn, "FORWARD": self._forward,
                    "FOLLOW_WALL": self._follow_wall}[self.state]
         state, vx, wz = handler(closest, front)
