@@ -44,17 +44,26 @@ def closest_per_bin(points: np.ndarray, bin_rad: float = 0.01, metric: str = "3d
     """
     if len(points) == 0:
         return points.reshape(0, 3)
-    bins = np.floor(azimuth(points) / bin_rad)
-    # sorted by range, then stably by bin: np.lexsort((range, bin)) exactly, but with
+    return points[bin_winners(azimuth(points), METRICS[metric](points), bin_rad)]
+
+
+def bin_winners(bearings: np.ndarray, dist: np.ndarray, bin_rad: float) -> np.ndarray:
+    """Index of the nearest point (the first of equals) in each bin of ``floor(bearing /
+    bin_rad)``, in bin order: what :func:`closest_per_bin` keeps, from the points'
+    bearings and distances."""
+    if len(dist) == 0:
+        return np.zeros(0, dtype=np.intp)
+    # sorted by distance, then stably by bin: np.lexsort((dist, bin)) exactly, but with
     # the bins as 16-bit integers numpy sorts them by radix, in linear time
-    order = np.argsort(METRICS[metric](points), kind="stable")
-    bins = bins[order].astype(np.int16 if bin_rad > BIN16_MIN_RAD else np.int64)
+    order = np.argsort(dist, kind="stable")
+    bins = np.floor(bearings[order] / bin_rad)
+    bins = bins.astype(np.int16 if bin_rad > BIN16_MIN_RAD else np.int64)
     by_bin = np.argsort(bins, kind="stable")
     order, sorted_bins = order[by_bin], bins[by_bin]
     first = np.empty(len(order), dtype=bool)
     first[0] = True
     np.not_equal(sorted_bins[1:], sorted_bins[:-1], out=first[1:])
-    return points[order[first]]
+    return order[first]
 
 
 def isolation_filter(points: np.ndarray, radius_m: float = 0.2) -> np.ndarray:

@@ -16,9 +16,9 @@ from services.controller.sweep import (
     SweepController,
     SweepParams,
     _nearest,
-    _not_isolated,
+    nearest_points,
 )
-from shared.lidar_filters import METRICS, azimuth, closest_per_bin, preprocess, range_cap
+from shared.lidar_filters import METRICS, azimuth, preprocess
 
 Z_M = 0.3
 
@@ -191,11 +191,11 @@ def scans_with_specks(draw) -> np.ndarray:
     """A wall (points close along the array) plus lone points and pairs of points close to
     each other but not along the array, at ranges below, equal to and above the wall's,
     ahead and to the side: the cases where isolation decides which point is nearest."""
-    wall_m = draw(st.sampled_from([0.8, 1.5, 3.0]))
+    wall_m = draw(st.sampled_from([0.8, 1.5, 3.0, 12.2]))  # the last beyond the range cap
     a0 = draw(st.floats(-3.0, 2.0))
     arc = np.arange(a0, a0 + draw(st.floats(0.05, 1.0)), 0.004)
     polar = [(wall_m, a) for a in arc]
-    ranges = st.sampled_from([wall_m - 0.5, wall_m - 0.01, wall_m, wall_m + 0.3])
+    ranges = st.sampled_from([wall_m - 0.5, wall_m - 0.01, wall_m, wall_m + 0.3, 11.99, 12.5])
     bearings = st.sampled_from([0.0, 0.2, -0.25, 0.6, 1.2, -2.0]) | st.floats(-3.1, 3.1)
     for _ in range(draw(st.integers(0, 6))):
         r, a = draw(ranges), draw(bearings)
@@ -208,19 +208,13 @@ def scans_with_specks(draw) -> np.ndarray:
 @settings(max_examples=300)
 @given(scans_with_specks(), st.sampled_from(sorted(PRESETS)))
 def test_the_nearest_points_are_those_of_the_fully_filtered_scan(cloud, preset: str) -> None:
-    # the controller checks isolation only where it can change the nearest points; its
-    # nearest points overall and ahead must be those of the whole original pipeline
+    # the controller computes each distance once and checks isolation only where it can
+    # change the nearest points; its nearest points overall and ahead must be those of
+    # the whole original pipeline
     params = PRESETS[preset]
     full = preprocess(cloud, params.range_max_m, params.bin_rad, params.isolation_radius_m,
                       params.range_metric)
     ranges, bearings = METRICS[params.range_metric](full), azimuth(full)
     ahead = np.abs(bearings) < params.frontal_half_angle_rad
     expected = (_nearest(ranges, bearings), _nearest(ranges, bearings, ahead))
-
-    pts = closest_per_bin(range_cap(cloud, params.range_max_m), params.bin_rad,
-                          params.range_metric)
-    ranges, bearings = METRICS[params.range_metric](pts), azimuth(pts)
-    ahead = np.abs(bearings) < params.frontal_half_angle_rad
-    kept = _not_isolated(pts, ranges, ahead, params.isolation_radius_m)
-    assert (_nearest(ranges, bearings, kept), _nearest(ranges, bearings, kept & ahead)) \
-        == expected
+    assert nearest_points(cloud, params) == expected

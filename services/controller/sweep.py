@@ -19,9 +19,9 @@ from shared.lidar_filters import (
     METRICS,
     adjacent_close,
     azimuth,
-    closest_per_bin,
+    bin_winners,
     has_neighbour,
-    range_cap,
+    planar_ranges,
 )
 from shared.roles.controller import ControllerKind
 from shared.roles.plugin import Command, Observation, built_in
@@ -112,6 +112,23 @@ class _Nearest:
     left: bool = False
 
 
+def nearest_points(cloud: np.ndarray, p: SweepParams) -> tuple[_Nearest, _Nearest]:
+    """The nearest point overall and ahead after the original preprocessing
+    (:func:`shared.lidar_filters.preprocess`: range cap, closest point per bin,
+    isolation filter), with each distance and bearing computed once and the isolation
+    filter's verdict worked out only where it can change the answer."""
+    planar = planar_ranges(cloud)
+    capped = planar < p.range_max_m
+    cloud, planar = cloud[capped], planar[capped]
+    dist = planar if p.range_metric == "planar" else METRICS[p.range_metric](cloud)
+    bearings = azimuth(cloud)
+    winners = bin_winners(bearings, dist, p.bin_rad)
+    pts, ranges, bearings = cloud[winners], dist[winners], bearings[winners]
+    frontal = np.abs(bearings) < p.frontal_half_angle_rad
+    kept = _not_isolated(pts, ranges, frontal, p.isolation_radius_m)
+    return _nearest(ranges, bearings, kept), _nearest(ranges, bearings, kept & frontal)
+
+
 def _not_isolated(points: np.ndarray, ranges: np.ndarray, frontal: np.ndarray,
                   radius_m: float) -> np.ndarray:
     """The points the isolation filter keeps, among those that could be the nearest
@@ -164,16 +181,7 @@ class SweepController:
 
     def step(self, points: np.ndarray) -> SweepCommand:
         """Decide from one scan (``(N, 3)`` robot-frame points)."""
-        p = self.params
-        # the original preprocessing (shared.lidar_filters.preprocess), with the isolation
-        # filter's verdict worked out only where it can change the nearest points
-        pts = closest_per_bin(range_cap(np.asarray(points, dtype=float), p.range_max_m),
-                              p.bin_rad, p.range_metric)
-        ranges, bearings = METRICS[p.range_metric](pts), azimuth(pts)
-        frontal = np.abs(bearings) < p.frontal_half_angle_rad
-        kept = _not_isolated(pts, ranges, frontal, p.isolation_radius_m)
-        closest = _nearest(ranges, bearings, kept)
-        front = _nearest(ranges, bearings, kept & frontal)
+        closest, front = nearest_points(np.asarray(points, dtype=float), self.params)
         handler = {"SPIRAL": self._spiral, "TURN": self._turn, "FORWARD": self._forward,
                    "FOLLOW_WALL": self._follow_wall}[self.state]
         state, vx, wz = handler(closest, front)
