@@ -16,6 +16,7 @@ from shared.robot import RobotState, Twist
 from shared.roles.node import Output
 
 SOURCE_OF_TOPIC = {keys.CMD_TELEOP: "teleop", keys.CMD_AUTO: "auto"}
+STATE_TOPICS = (keys.CLOCK, keys.ODOM, keys.POSE)  # what state_messages sends every tick
 
 
 def state_messages(state: RobotState, speed: float,

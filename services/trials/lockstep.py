@@ -19,7 +19,7 @@ from pathlib import Path
 
 from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from services.sim.simulator import SimConfig, Simulator
-from services.sim.wire import CommandIntake, state_messages
+from services.sim.wire import STATE_TOPICS, CommandIntake, state_messages
 from services.trials.engine import engine
 from services.trials.spec import TrialSpec
 from shared import keys
@@ -40,7 +40,6 @@ from shared.world_loader import load_world
 
 log = logging.getLogger("zencomp.trial")
 Sink = Callable[[Topic, Message], None]
-STATE_TOPICS = (keys.CLOCK, keys.ODOM, keys.POSE)  # what the simulator sends every tick
 WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing",
                      "controller_timing", "sync")
 
@@ -61,19 +60,19 @@ class Router:
             gates = tuple(getattr(n, "wants_at", None) for n in takers)
             self._gates[topic] = None if self.sinks or None in gates else gates
 
-    def wanted_at(self, t: float) -> Callable[[Topic], bool]:
-        """Whether anyone would act on a message of a topic at sim time ``t`` (else it need
-        not be made): a topic with no taker, or whose every taker says it would ignore it
-        then (``wants_at(topic, t)``), is not wanted. Sinks see everything, so with a sink
-        every message is made."""
-        gates, sinks = self._gates, bool(self.sinks)
+    def wants(self, topic: Topic, t: float) -> bool:
+        """Whether anyone would act on a message of ``topic`` at sim time ``t`` (else it
+        need not be made): a topic with no taker, or whose every taker says it would ignore
+        it then (``wants_at(topic, t)``), is not wanted. Sinks see everything, so with a
+        sink every message is made."""
+        if topic not in self._gates:
+            return bool(self.sinks)
+        takers = self._gates[topic]
+        return takers is None or any(w(topic, t) for w in takers)
 
-        def wanted(topic: Topic) -> bool:
-            if topic not in gates:
-                return sinks
-            takers = gates[topic]
-            return takers is None or any(w(topic, t) for w in takers)
-        return wanted
+    def wanted_at(self, t: float) -> Callable[[Topic], bool]:
+        """:meth:`wants` at sim time ``t``, as a predicate on topics."""
+        return lambda topic: self.wants(topic, t)
 
     def takes(self, topic: Topic) -> bool:
         """Whether any node or sink ever takes ``topic``."""
@@ -82,14 +81,7 @@ class Router:
     def state_wanted_at(self, t: float) -> bool:
         """Whether a sim state at ``t`` would make a message anyone acts on (a contact
         event aside, which the simulator reports however quietly it ticks)."""
-        if self.sinks:
-            return True
-        for topic in STATE_TOPICS:
-            if topic in self._gates:
-                takers = self._gates[topic]
-                if takers is None or any(w(topic, t) for w in takers):
-                    return True
-        return False
+        return any(self.wants(topic, t) for topic in STATE_TOPICS)
 
     def publish(self, topic: Topic, msg: Message) -> None:
         """Deliver ``msg``, then what it caused, in order: every node sees a message
