@@ -16,6 +16,7 @@ from services.record.mcapfile import NS_PER_S, Recorder, read_records
 from shared.bus import MAX_PAYLOAD_BYTES, ZenohOptions, open_session
 from shared.config import ConfigError
 
+DRAIN_S = 0.5  # time given to queued messages before the replay's session closes
 log = logging.getLogger(__name__)
 BACKLOG_MAX = 200_000  # samples waiting for the writer before the oldest are dropped
 
@@ -142,6 +143,10 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
                 sent += 1
             if not config.loop:
                 break
+        # a session that closes drops what its transport still queues: at speed 0 the
+        # last few hundred messages are often still on their way, so let them go first
+        if sent:
+            stop.wait(DRAIN_S)
         for pub in publishers.values():
             if pub is not None:
                 pub.undeclare()
