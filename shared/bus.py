@@ -27,6 +27,7 @@ import zenoh
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROUTER_ENDPOINT, Topic, alive_key
 from shared.messages import Message, MessageError
+from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
@@ -159,7 +160,6 @@ class StopFlag:
         return self._event.wait(max(0.0, timeout_s))
 
 
-MAX_PAYLOAD_BYTES = 4 * 1024 * 1024  # a 16,000-point scan is 192 kB; nothing near 4 MiB
 
 
 class Inbox(Generic[M]):

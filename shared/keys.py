@@ -146,19 +146,22 @@ def key_table_markdown() -> str:
         f"version, int, currently {m.SCHEMA_VERSION}), `t` (sim time, s, float) and `seq` (int).",
         "Units are SI; frames follow REP-103 (x forward, y left, z up, yaw counter-clockwise).",
         "",
-        "| key | message | publisher | field | unit | meaning |",
-        "|---|---|---|---|---|---|",
+        "A value outside its field's range makes the whole message malformed: the receiving",
+        "service drops it and counts it, exactly as it does a wrong type or a NaN.",
+        "",
+        "| key | message | publisher | field | unit | range | meaning |",
+        "|---|---|---|---|---|---|---|",
+        "| (every key) | (every message) | | "
+        + " / ".join(f"`{name}` {rng}" for name, _, rng, _ in m.Message.describe(header=True))
+        + " | | | the common header |",
     ]
-    for topic in TOPICS:
+    for topic in (*TOPICS, status_topic("<service>")):
         head = f"`robot/<id>/{topic.leaf}`"
-        fields = topic.message.describe() or [("", "", "")]
-        for i, (name, unit, doc) in enumerate(fields):
+        fields = topic.message.describe() or [("", "", "", "")]
+        for i, (name, unit, rng, doc) in enumerate(fields):
             left = (f"| {head} | {topic.message.__name__} | {topic.publisher} " if i == 0
                     else "| | | ")
-            lines.append(f"{left}| `{name}` | {unit} | {doc} |")
-    lines.append(f"| `robot/<id>/<service>/{STATUS_LEAF}` | ServiceStatus | every served "
-                 "service and the sim | (fields) | | a service's health at 1 Hz: "
-                 + ", ".join(f"`{n}`" for n, _, _ in m.ServiceStatus.describe()) + " |")
+            lines.append(f"{left}| `{name}` | {unit} | {rng} | {doc} |")
     lines += ["", "## Presence, campaigns and mirrored trials", "",
               "| key | kind | meaning |", "|---|---|---|",
               f"| `{alive_key('<id>', '<service>')}` | liveliness token | held by each running "

@@ -15,21 +15,30 @@ from hypothesis import strategies as st
 from shared import campaign_messages as cm
 from shared import keys
 from shared import messages as m
+from shared.wire import TIME_MAX_S, FieldSpec
 
-FINITE = st.floats(allow_nan=False, allow_infinity=False, width=64)
+TIMES = st.floats(0.0, TIME_MAX_S)
 INTS = st.integers(min_value=0, max_value=2**63 - 1)
 SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand,
                 m.ControllerState, m.CoverageStats, cm.LeaseRequest, cm.TrialLease,
                 cm.TrialReport, cm.TrialAck]
-STRATEGIES = {"int": st.integers(min_value=0, max_value=2**63 - 1),
-              "float": st.floats(allow_nan=False, allow_infinity=False, width=64),
-              "str": st.text(max_size=20), "bytes": st.binary(max_size=40)}
+
+
+def in_range(spec: FieldSpec) -> st.SearchStrategy:
+    """Any value a field of this spec must accept."""
+    if spec.kind == "float":
+        return st.floats(spec.lo, spec.hi, allow_nan=False, allow_infinity=False)
+    if spec.kind == "int":
+        return st.integers(spec.lo, spec.hi)
+    if spec.kind == "str":
+        return st.text(max_size=min(spec.max_len, 20))
+    return st.binary(max_size=min(spec.max_len, 40))
 
 
 def simple_message(cls: type[m.Message]) -> st.SearchStrategy:
-    kinds = cls.field_kinds()
-    fields = {f.name: STRATEGIES[kinds[f.name]] for f in dataclasses.fields(cls) if f.name != "v"}
-    return st.builds(cls, **fields)
+    specs = cls.field_specs()
+    return st.builds(cls, **{name: in_range(spec) for name, spec in specs.items()
+                             if name != "v"})
 
 
 @st.composite
@@ -37,8 +46,8 @@ def scans(draw) -> m.LidarScan:
     n = draw(st.integers(0, 50))
     coords = draw(st.lists(st.floats(-100, 100, width=32), min_size=3 * n, max_size=3 * n))
     points = np.array(coords, dtype=np.float32).reshape(n, 3)
-    return m.LidarScan(t=draw(FINITE), seq=draw(INTS), n=n, points=points,
-                       layers=draw(st.integers(1, 128)), range_max=draw(FINITE))
+    return m.LidarScan(t=draw(TIMES), seq=draw(INTS), n=n, points=points,
+                       layers=draw(st.integers(1, 128)), range_max=draw(st.floats(0, 1000)))
 
 
 @pytest.mark.parametrize("cls", SIMPLE_TYPES, ids=lambda c: c.__name__)
@@ -85,8 +94,8 @@ GOOD = {"t": 0.0, "seq": 1, "v": 1, "vx": 0.1, "vy": 0.0, "wz": 0.0}
     (msgpack.packb({k: v for k, v in GOOD.items() if k != "vx"}), "missing field(s) vx"),
     (msgpack.packb({**GOOD, "vx": "fast"}), "'vx' must be a number"),
     (msgpack.packb({**GOOD, "vx": True}), "'vx' must be a number"),
-    (msgpack.packb({**GOOD, "vx": float("nan")}), "'vx' must be finite"),
-    (msgpack.packb({**GOOD, "wz": float("inf")}), "'wz' must be finite"),
+    (msgpack.packb({**GOOD, "vx": float("nan")}), "'vx' = nan is outside"),
+    (msgpack.packb({**GOOD, "wz": float("inf")}), "'wz' = inf is outside"),
     (msgpack.packb({**GOOD, "seq": 1.5}), "'seq' must be an integer"),
     (msgpack.packb({**GOOD, "v": 99}), "schema version 99"),
 ], ids=["garbage", "empty", "array", "missing", "string", "bool", "nan", "inf", "seq", "version"])
@@ -123,7 +132,7 @@ def test_every_topic_has_a_distinct_leaf_and_documented_fields() -> None:
     leaves = [t.leaf for t in keys.TOPICS]
     assert len(leaves) == len(set(leaves))
     for topic in keys.TOPICS:
-        for name, _unit, doc in topic.message.describe():
+        for name, _unit, _range, doc in topic.message.describe():
             assert doc, f"{topic.message.__name__}.{name} has no description"
 
 
@@ -139,9 +148,9 @@ def test_topic_for_key_and_robot_ids() -> None:
 def images(draw) -> m.CameraImage:
     w, h = draw(st.integers(1, 8)), draw(st.integers(1, 8))
     if draw(st.booleans()):
-        return m.CameraImage(t=draw(FINITE), width=w, height=h, encoding="bgr8",
+        return m.CameraImage(t=draw(TIMES), width=w, height=h, encoding="bgr8",
                              data=draw(st.binary(min_size=w * h * 3, max_size=w * h * 3)))
-    return m.CameraImage(t=draw(FINITE), width=w, height=h, encoding="jpeg",
+    return m.CameraImage(t=draw(TIMES), width=w, height=h, encoding="jpeg",
                          data=draw(st.binary(max_size=40)))
 
 
@@ -153,14 +162,16 @@ def triples(draw, n: int) -> np.ndarray:
 @st.composite
 def localiser_messages(draw) -> m.Message:
     if draw(st.booleans()):
-        return m.LocaliserFeatures(t=draw(FINITE), lines=triples(draw, 2 * draw(st.integers(0, 4))),
+        return m.LocaliserFeatures(t=draw(TIMES),
+                                   lines=triples(draw, 2 * draw(st.integers(0, 4))),
                                    corners=triples(draw, draw(st.integers(0, 4))),
                                    model=triples(draw, 4), pairs=triples(draw, 2))
-    return m.LocaliserPose(t=draw(FINITE), x=draw(FINITE), y=draw(FINITE), yaw=draw(FINITE),
+    pos, dist = st.floats(-1000, 1000), st.floats(0, 1000)
+    return m.LocaliserPose(t=draw(TIMES), x=draw(pos), y=draw(pos), yaw=draw(st.floats(-6, 6)),
                            valid=draw(st.integers(0, 1)), ambiguous=draw(st.integers(0, 1)),
                            alternatives=triples(draw, draw(st.integers(0, 3))),
-                           matches=draw(st.integers(0, 8)), max_match_error_m=draw(FINITE),
-                           residual_m=draw(FINITE), solve_ms=draw(FINITE))
+                           matches=draw(st.integers(0, 8)), max_match_error_m=draw(dist),
+                           residual_m=draw(dist), solve_ms=draw(st.floats(0, 1e7)))
 
 
 @given(st.one_of(images(), localiser_messages()))
@@ -206,3 +217,83 @@ def test_any_msgpack_map_decodes_or_raises_only_message_error(case) -> None:
 def test_any_msgpack_value_decodes_or_raises_only_message_error(cls, value) -> None:
     with contextlib.suppress(m.MessageError):
         cls.from_bytes(msgpack.packb(value, use_bin_type=True))
+
+
+KEY_TABLE_TYPES = sorted({t.message for t in keys.TOPICS} | {keys.status_topic("x").message},
+                         key=lambda c: c.__name__)
+
+
+def test_every_field_of_the_key_table_declares_its_range() -> None:
+    for cls in KEY_TABLE_TYPES:
+        for name, spec in cls.field_specs().items():
+            assert spec.declared, f"{cls.__name__}.{name} declares no range"
+            if spec.kind in ("float", "int"):
+                assert spec.lo is not None and spec.hi is not None and spec.lo <= spec.hi
+                assert -2**63 <= spec.lo and spec.hi <= 2**63 - 1 or spec.kind == "float"
+
+
+def a_valid(cls: type[m.Message]) -> dict:
+    """The wire map of one valid message of ``cls``, from the suite's own samples."""
+    samples = {m.LidarScan: m.LidarScan(t=1.0, n=1, points=np.ones((1, 3), np.float32),
+                                        layers=1, range_max=10.0),
+               m.CameraImage: m.CameraImage(t=1.0, width=1, height=1, encoding="bgr8",
+                                            data=b"abc"),
+               m.ControllerMarkers: m.ControllerMarkers(
+                   t=1.0, points=np.zeros((1, 3)), labels="target",
+                   segments=np.zeros((2, 3)), image_boxes=np.zeros((0, 3)))}
+    if cls in samples:
+        return samples[cls].to_dict()
+    specs = cls.field_specs()
+    zeros = {"float": 0.0, "int": 0, "str": "", "bytes": b"",
+             "np.ndarray": np.zeros((0, 3), np.float32)}
+    return cls(**{n: zeros[s.kind] for n, s in specs.items() if n != "v"}).to_dict()
+
+
+def outside(spec: FieldSpec) -> st.SearchStrategy:
+    """Values just past a field's range, far past it, and beyond what a float holds."""
+    if spec.kind == "float":
+        return st.sampled_from([np.nextafter(spec.hi, np.inf), np.nextafter(spec.lo, -np.inf),
+                                1e308, -1e308, 10**400, float("nan")]).filter(
+            lambda v: not (isinstance(v, float) and spec.lo <= v <= spec.hi))
+    if spec.kind == "int":
+        return st.sampled_from([spec.hi + 1, spec.lo - 1, 2**64, -2**64 - 1, 10**400])
+    if spec.kind == "str":
+        return st.just("x" * (spec.max_len + 1))
+    if spec.kind == "bytes":
+        return st.just(b"\x00" * (spec.max_len + 1))
+    return st.sampled_from([np.full((1, 3), np.nextafter(np.float32(spec.hi), np.float32(np.inf)),
+                                    np.float32), np.full((1, 3), np.nan, np.float32)])
+
+
+@st.composite
+def one_field_out_of_range(draw) -> tuple[type[m.Message], str, object]:
+    cls = draw(st.sampled_from(KEY_TABLE_TYPES))
+    name = draw(st.sampled_from([n for n in cls.field_specs() if n != "v"]))
+    return cls, name, draw(outside(cls.field_specs()[name]))
+
+
+@given(one_field_out_of_range())
+def test_a_value_outside_its_range_makes_the_message_malformed(case) -> None:
+    cls, name, value = case
+    data = a_valid(cls)
+    cls(**data)  # the sample itself is valid
+    data[name] = value
+    with pytest.raises(m.MessageError):
+        cls(**data)
+    if not isinstance(value, int) or -2**63 <= value < 2**64:  # what msgpack can carry
+        wire = {k: v.tobytes() if isinstance(v, np.ndarray) else v for k, v in data.items()}
+        with pytest.raises(m.MessageError):
+            cls.from_bytes(msgpack.packb(wire, use_bin_type=True))
+
+
+@pytest.mark.parametrize("cls", KEY_TABLE_TYPES, ids=lambda c: c.__name__)
+def test_every_range_boundary_is_itself_valid(cls) -> None:
+    for name, spec in cls.field_specs().items():
+        if spec.kind not in ("float", "int") or name == "v":
+            continue
+        for edge in (spec.lo, spec.hi):
+            data = {**a_valid(cls), name: edge}
+            try:
+                cls(**data)
+            except m.MessageError as exc:  # only a cross-field rule may refuse an edge
+                assert name in ("n", "width", "height"), (cls.__name__, name, edge, exc)
