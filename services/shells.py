@@ -85,7 +85,7 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
             raise SystemExit(1) from exc
         log.info("controller %s, seed %d", ref.label, args.seed)
         try:
-            serve(node, args, stop)
+            serve(node, args, stop, passes=(ControllerError,))
         except ControllerError as exc:  # the controller's own fault: say so, then stop
             log.error("%s; the controller stops (the base brakes on its timeout)\n%s", exc,
                       exc.details)

@@ -29,6 +29,7 @@ from shared.bus import (
     options_from_args,
 )
 from shared.config import ConfigError
+from shared.faults import Faults
 from shared.keys import DEFAULT_ROBOT_ID, status_topic
 from shared.roles.node import Node
 
@@ -99,8 +100,8 @@ def on_bus(service: str, args: argparse.Namespace, stop: StopFlag) -> Iterator[B
 class Health:
     """A served node's ``<service>/status``, put on the bus once a second of wall time."""
 
-    def __init__(self, node: Node, inboxes: list) -> None:
-        self.node, self.inboxes = node, inboxes
+    def __init__(self, node: Node, inboxes: list, faults: Faults) -> None:
+        self.node, self.inboxes, self.faults = node, inboxes, faults
         self.start_s = self.last_s = time.monotonic()
         self.busy_s, self.sim_t = 0.0, 0.0
 
@@ -108,7 +109,7 @@ class Health:
         now = time.monotonic()
         if now - self.last_s < STATUS_PERIOD_S:
             return
-        busy_pct = 100.0 * self.busy_s / (now - self.last_s)
+        busy_pct = min(100.0, 100.0 * self.busy_s / (now - self.last_s))
         self.last_s, self.busy_s = now, 0.0
         ins = self.inboxes
         bus.publish(status_topic(self.node.name), m.ServiceStatus(
@@ -117,24 +118,29 @@ class Health:
             published=bus.published, malformed=sum(i.malformed for _, i in ins),
             dropped=sum(i.overflowed for _, i in ins), oversized=sum(i.oversized for _, i in ins),
             restarts=int(getattr(self.node, "restarts", 0)),
-            inputs=json.dumps({topic.leaf: i.received for topic, i in ins})))
+            inputs=json.dumps({topic.leaf: i.received for topic, i in ins}),
+            errors=self.faults.errors, foreign=int(getattr(self.node, "foreign", 0))))
 
 
 @dataclass(frozen=True)
 class ServeReport:
-    """What a served node saw: messages in, dropped, malformed, and messages out."""
+    """What a served node saw: messages in, dropped, malformed, failed, and messages out."""
 
     received: int
     malformed: int
     dropped: int
     published: int
     oversized: int = 0
+    errors: int = 0
 
 
-def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
+def serve(node: Node, args: argparse.Namespace, stop: StopFlag,
+          passes: tuple[type[BaseException], ...] = ()) -> ServeReport:
     """Run ``node`` on the bus until ``stop`` is set or the node is done.
 
     Messages waiting at once are fed in time order (ties in the node's input order).
+    An exception while the node handles one message costs that message only (see
+    :mod:`shared.faults`), except the types in ``passes``, which end the service.
     """
     with on_bus(node.name, args, stop) as bus:
         wake = threading.Event()
@@ -143,7 +149,8 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
         rank = {topic: i for i, topic in enumerate(node.inputs)}
         log.info("%s on robot %s: takes %s", node.name, args.robot,
                  ", ".join(t.leaf for t in node.inputs))
-        health = Health(node, inboxes)
+        faults = Faults(node.name, passes=passes)
+        health = Health(node, inboxes, faults)
         while not stop.is_set() and not node.done:
             wake.wait(IDLE_WAIT_S)
             wake.clear()
@@ -152,8 +159,9 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
             batch.sort(key=lambda tm: (tm[1].t, rank[tm[0]]))
             for topic, msg in batch:
                 health.sim_t = max(health.sim_t, msg.t)
-                for out_topic, out_msg in node.receive(topic, msg):
-                    bus.publish(out_topic, out_msg)
+                with faults.guard(f"{topic.leaf} at t={msg.t:.3f}"):
+                    for out_topic, out_msg in node.receive(topic, msg):
+                        bus.publish(out_topic, out_msg)
                 if node.done:
                     break
             health.busy_s += time.monotonic() - t0
@@ -162,10 +170,11 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag) -> ServeReport:
                              malformed=sum(i.malformed for _, i in inboxes),
                              dropped=sum(i.overflowed for _, i in inboxes),
                              published=bus.published,
-                             oversized=sum(i.oversized for _, i in inboxes))
-    log.info("%s stopping: %d messages in (%d malformed, %d dropped, %d oversized), %d out",
-             node.name, report.received, report.malformed, report.dropped, report.oversized,
-             report.published)
+                             oversized=sum(i.oversized for _, i in inboxes),
+                             errors=faults.errors)
+    log.info("%s stopping: %d messages in (%d malformed, %d dropped, %d oversized, %d failed),"
+             " %d out", node.name, report.received, report.malformed, report.dropped,
+             report.oversized, report.errors, report.published)
     if report.dropped:
         log.warning("%s fell behind its inputs: %d messages were dropped unseen", node.name,
                     report.dropped)

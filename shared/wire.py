@@ -219,6 +219,13 @@ class Message:
         return dict(cls._specs)
 
     @classmethod
+    def check_field(cls, name: str, value: Any) -> Any:
+        """One field's value as the wire rules take it (a float from an int, ...), or
+        :class:`MessageError`: for inputs that are not msgpack, such as page messages."""
+        checks = dict(cls._checks or cls._field_checks())
+        return checks[name](name, value)
+
+    @classmethod
     def field_kinds(cls) -> dict[str, str]:
         """Field name -> wire kind (float, int, str, bytes or np.ndarray)."""
         return {name: spec.kind for name, spec in cls.field_specs().items()}

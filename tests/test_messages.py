@@ -229,7 +229,7 @@ def test_every_field_of_the_key_table_declares_its_range() -> None:
             assert spec.declared, f"{cls.__name__}.{name} declares no range"
             if spec.kind in ("float", "int"):
                 assert spec.lo is not None and spec.hi is not None and spec.lo <= spec.hi
-                assert -2**63 <= spec.lo and spec.hi <= 2**63 - 1 or spec.kind == "float"
+                assert spec.kind == "float" or spec.lo >= -2**63 and spec.hi <= 2**63 - 1
 
 
 def a_valid(cls: type[m.Message]) -> dict:

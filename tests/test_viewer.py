@@ -36,7 +36,7 @@ def pose(t: float, x: float, y: float = 0.0, seq: int = 0) -> bytes:
 
 def test_page_commands_are_clamped_to_the_teleop_limits() -> None:
     gate = PageTeleop()
-    out = gate.handle(1, json.dumps({"op": "cmd", "vx": 9.0, "vy": -9.0, "wz": 99}), 0.0)
+    out = gate.handle(1, json.dumps({"op": "cmd", "vx": 9.0, "vy": -9.0, "wz": 19}), 0.0)
     assert isinstance(out, Command)
     lin, ang = gate.config.max_linear_mps, gate.config.max_angular_radps
     assert (out.twist.vx, out.twist.vy, out.twist.wz) == (lin, -lin, ang)
@@ -47,7 +47,10 @@ def test_page_commands_are_clamped_to_the_teleop_limits() -> None:
     "not json", "[1, 2]", '{"op": "fly"}', '{"op": "cmd", "vx": 1}',
     '{"op": "cmd", "vx": NaN, "vy": 0, "wz": 0}', '{"op": "cmd", "vx": true, "vy": 0, "wz": 0}',
     '{"op": "cmd", "vx": "1", "vy": 0, "wz": 0}', '{"op": "estop", "engaged": 1}',
-    '{"op": "cmd", "vx": 0, "vy": 0, "wz": 0, "pad": "' + "x" * 600 + '"}', b"\xff\xfe"])
+    '{"op": "cmd", "vx": 0, "vy": 0, "wz": 0, "pad": "' + "x" * 600 + '"}', b"\xff\xfe",
+    '{"op": "cmd", "vx": ' + "9" * 400 + ', "vy": 0, "wz": 0}',   # beyond any float
+    '{"op": "cmd", "vx": 1e308, "vy": 0, "wz": 0}', '{"op": "cmd", "vx": 11, "vy": 0, "wz": 0}',
+    '{"op": "cmd", "vx": 0, "vy": 0, "wz": -21}', "[" * 500, '{"op": "cmd", "vx": 1e999}'])
 def test_malformed_page_messages_are_counted_and_make_nothing(text) -> None:
     gate = PageTeleop()
     assert gate.handle(1, text, 0.0) is None
@@ -154,8 +157,8 @@ def frames_of(ws, n: int, timeout_s: float = 20.0) -> list[dict]:
 def test_ten_pages_and_a_page_that_never_reads_all_keep_the_feed(viewer) -> None:
     _, url = viewer
     stuck = socket.create_connection(("127.0.0.1", int(url.split(":")[2].split("/")[0])))
-    stuck.sendall(b"GET /ws HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
-                  b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13"
+    stuck.sendall(b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
+                  b"Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13"
                   b"\r\n\r\n")  # and never reads a byte
     with contextlib.ExitStack() as stack:
         stack.callback(stuck.close)
@@ -201,6 +204,72 @@ def test_another_sites_page_may_not_open_the_feed(viewer) -> None:
     host = url.split("/")[2]
     with connect(url, origin=f"http://{host}") as ws:  # the page's own origin
         assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+    with connect(url.replace("127.0.0.1", "localhost"), origin=f"http://{host}") as ws:
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+
+
+def rebound(url: str, name: str, origin: bool = True):
+    """A WebSocket to the viewer's port that names ``name`` in Host (and Origin), as a page
+    of a site whose name was rebound to 127.0.0.1 would."""
+    port = int(url.split(":")[2].split("/")[0])
+    sock = socket.create_connection(("127.0.0.1", port))
+    return connect(f"ws://{name}:{port}/ws", sock=sock, max_size=2**22,
+                   origin=f"http://{name}:{port}" if origin else None)
+
+
+def http_status(url: str, host: str) -> int:
+    port = int(url.split(":")[2].split("/")[0])
+    with socket.create_connection(("127.0.0.1", port)) as sock:
+        sock.sendall(f"GET / HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n".encode())
+        return int(sock.recv(64).split()[1])
+
+
+@pytest.mark.integration
+def test_a_rebound_name_gets_403_whatever_its_headers_say(viewer) -> None:
+    _, url = viewer
+    for origin in (True, False):  # matching Host and Origin, or Host alone
+        with pytest.raises(InvalidStatus, match="403"):
+            rebound(url, "evil.example", origin)
+    port = url.split(":")[2].split("/")[0]
+    assert http_status(url, f"evil.example:{port}") == 403  # the page itself too
+    assert http_status(url, f"127.0.0.1:{port}") == 200
+    assert http_status(url, "[::1]") == 200
+    with rebound(url, "127.0.0.1") as ws:
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+
+
+@pytest.mark.integration
+def test_a_name_given_with_allowed_host_is_served(router, services) -> None:
+    port = free_port()
+    services("viewer", "--connect", router, "--world", "box1", "--port", str(port),
+             "--allowed-host", "robot.lab")
+    url = f"ws://127.0.0.1:{port}/ws"
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        with contextlib.suppress(OSError):
+            socket.create_connection(("127.0.0.1", port)).close()
+            break
+        time.sleep(0.1)
+    with rebound(url, "robot.lab") as ws:
+        assert json.loads(ws.recv(timeout=10))["type"] == "hello"
+    with pytest.raises(InvalidStatus, match="403"):
+        rebound(url, "robot.lab.evil.example")
+
+
+@pytest.mark.integration
+def test_an_absurd_number_from_a_page_is_malformed_and_the_page_stays(viewer) -> None:
+    _, url = viewer
+    with connect(url, max_size=2**22) as ws:
+        ws.send('{"op": "cmd", "vx": ' + "9" * 400 + ', "vy": 0, "wz": 0}')
+        ws.send(b"\x00\xff" * 100)  # a binary frame
+        ws.send("[" * 500)
+        ws.send(json.dumps({"op": "cmd", "vx": 0.0, "vy": 0.0, "wz": 0.0}))
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline:
+            frame = json.loads(ws.recv(timeout=10))
+            if frame["type"] == "frame" and frame["viewer"]["page_malformed"] >= 3:
+                break
+        assert frame["viewer"]["page_malformed"] == 3
 
 
 @pytest.mark.integration
@@ -217,3 +286,37 @@ def test_the_viewer_reports_its_status_like_every_service(viewer) -> None:
     assert len(got) >= 2 and got[-1].service == "viewer"
     assert got[-1].received > got[0].received > 0
     assert json.loads(got[-1].inputs)["sim/pose"] > 0
+
+
+# ---- host gate -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("host, origin, allowed", [
+    ("127.0.0.1:8080", None, True), ("localhost:8080", "http://localhost:8080", True),
+    ("[::1]:8080", "http://[::1]:8080", True), ("127.3.4.5", None, True),
+    ("app.localhost:8080", None, True), ("LOCALHOST", None, True),
+    ("evil.example:8080", "http://evil.example:8080", False),
+    ("evil.example:8080", None, False), ("127.0.0.1:8080", "http://evil.example", False),
+    ("127.0.0.1:8080", "null", False), ("127.0.0.1:8080", "file://", False),
+    ("10.1.2.3:8080", None, False), (None, None, False), ("", None, False),
+    ("localhost.evil.example", None, False), ("127.0.0.1@evil.example", None, False),
+    ("robot.lab:8080", "https://robot.lab:8080", True),
+])
+def test_the_host_gate_answers_loopback_and_allowed_names_only(host, origin, allowed) -> None:
+    from services.viewer.hosts import HostGate
+    assert HostGate("127.0.0.1", ("robot.lab",)).allows(host, origin) is allowed
+
+
+def test_bound_to_every_interface_any_ip_literal_passes_but_no_other_name() -> None:
+    from services.viewer.hosts import HostGate
+    gate = HostGate("0.0.0.0")
+    assert gate.allows("10.1.2.3:8080", "http://10.1.2.3:8080")
+    assert not gate.allows("evil.example", None)
+    assert HostGate("127.0.0.1", ("*",)).allows("evil.example", "http://evil.example")
+
+
+@given(st.text(max_size=40))
+def test_the_host_gate_never_raises(text) -> None:
+    from services.viewer.hosts import HostGate
+    gate = HostGate()
+    assert gate.allows(text, text) in (True, False)
+    assert gate.allows(text, None) in (True, False)

@@ -22,6 +22,7 @@ from services.sim.wire import CommandIntake, state_messages
 from shared import keys
 from shared.bus import StopFlag
 from shared.config import ConfigError, add_config_flags, config_from_flags
+from shared.faults import Faults
 from shared.geometry import Pose2D
 from shared.seeding import stream
 from shared.service import (
@@ -91,7 +92,8 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         log.info("world %s, seed %d, start (%.2f, %.2f, %.2f), speed %g, run %s", world.name,
                  args.seed, start.x, start.y, start.yaw, args.speed, run_id)
         pacer, state = Pacer(args.speed), sim.observe()
-        health = Health(intake, inboxes)
+        faults = Faults("sim")
+        health = Health(intake, inboxes, faults)
         while True:
             for topic, msg in state_messages(state, args.speed, run=run_id):
                 bus.publish(topic, msg)
@@ -104,7 +106,8 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
             t0 = time.monotonic()
             for topic, inbox in inboxes:
                 for msg in inbox.drain():  # in order: the newest valid one wins
-                    intake.receive(topic, msg)
+                    with faults.guard(f"{topic.leaf} at t={msg.t:.3f}"):
+                        intake.receive(topic, msg)
             state = sim.tick()
             health.busy_s += time.monotonic() - t0
             health.sim_t = state.t

@@ -14,6 +14,7 @@ import asyncio
 import os
 
 from services.viewer.feed import FeedConfig, ViewFeed
+from services.viewer.hosts import HostGate
 from services.viewer.page_teleop import PageTeleop, PageTeleopConfig
 from services.viewer.server import Listen, Viewer
 from shared.bus import StopFlag
@@ -22,7 +23,12 @@ from shared.service import add_world_args, on_bus, run_service, service_parser
 from shared.world_loader import load_world
 
 
+def _split(text: str | None) -> list[str]:
+    return [part.strip() for part in (text or "").split(",") if part.strip()]
+
+
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
+    env = os.environ
     world = load_world(args.world)
     feed = ViewFeed(world, config_from_flags(args, FeedConfig))
     teleop = PageTeleop(config_from_flags(args, PageTeleopConfig))
@@ -30,7 +36,9 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         raise ConfigError(f"--port {args.port}: use 0 (any free port) to 65535")
     with on_bus("viewer", args, stop) as bus:
         try:
-            asyncio.run(Viewer(bus, feed, teleop).run(Listen(args.bind, args.port), stop))
+            hosts = HostGate(args.bind, tuple(args.allowed_host or
+                                              _split(env.get("ZENCOMP_ALLOWED_HOSTS"))))
+            asyncio.run(Viewer(bus, feed, teleop, hosts).run(Listen(args.bind, args.port), stop))
         except OSError as exc:
             raise ConfigError(f"cannot serve on {args.bind}:{args.port}: {exc.strerror}; "
                               "pick another --port or --bind") from exc
@@ -45,6 +53,11 @@ def main(argv: list[str] | None = None) -> int:
                              "%(default)s: this machine only)")
     parser.add_argument("--port", type=int, default=int(env.get("ZENCOMP_VIEWER_PORT", "8080")),
                         help="port (env ZENCOMP_VIEWER_PORT; default %(default)s; 0: any free)")
+    parser.add_argument("--allowed-host", action="append", metavar="NAME",
+                        help="a host name the page may be reached by besides loopback names, "
+                             "IP addresses and the bind address, repeatable; requests naming "
+                             "any other host get 403 (a DNS-rebinding defence); * allows all "
+                             "(env ZENCOMP_ALLOWED_HOSTS, comma separated)")
     add_config_flags(parser, FeedConfig)
     add_config_flags(parser, PageTeleopConfig)
     args = parser.parse_args(argv)

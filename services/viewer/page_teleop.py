@@ -12,10 +12,10 @@ last line of defence. Anything malformed is counted and ignored.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 
 from shared.config import check_numbers, doc
+from shared.messages import MessageError, VelocityCommand
 from shared.robot import TELEOP_FAST, TELEOP_SLOW, Twist
 
 
@@ -66,7 +66,7 @@ class PageTeleop:
             return None
         try:
             data = json.loads(text)
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, RecursionError):  # UnicodeDecodeError is a ValueError
             return None
         if not isinstance(data, dict):
             return None
@@ -74,9 +74,9 @@ class PageTeleop:
             return Estop(data["engaged"])
         if data.get("op") != "cmd":
             return None
-        values = [data.get(k) for k in ("vx", "vy", "wz")]
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                   for v in values):
+        try:  # the bus's range rules: a 400-digit integer is malformed, not an overflow
+            values = [VelocityCommand.check_field(k, data.get(k)) for k in ("vx", "vy", "wz")]
+        except MessageError:
             return None
         lin, ang = self.config.max_linear_mps, self.config.max_angular_radps
         return Command(Twist(_clamp(values[0], lin), _clamp(values[1], lin),

@@ -18,7 +18,6 @@ from collections import deque
 from dataclasses import dataclass
 from http import HTTPStatus
 from pathlib import Path
-from urllib.parse import urlsplit
 
 import zenoh
 from websockets.asyncio.server import ServerConnection, serve
@@ -27,10 +26,12 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from services.viewer.feed import ViewFeed
+from services.viewer.hosts import HostGate
 from services.viewer.page_teleop import Command, Estop, PageTeleop
 from shared import keys
 from shared import messages as m
 from shared.bus import MAX_PAYLOAD_BYTES, Bus, StopFlag
+from shared.faults import Faults
 
 log = logging.getLogger("zencomp.viewer")
 STATIC = Path(__file__).with_name("static")
@@ -72,12 +73,13 @@ class SampleQueue:
         name = str(sample.key_expr).rsplit("/", 1)[-1]
         self.presence.append((name, sample.kind != zenoh.SampleKind.DELETE))
 
-    def drain_into(self, feed: ViewFeed) -> None:
+    def drain_into(self, feed: ViewFeed, faults: Faults) -> None:
         while self.presence:
             feed.service(*self.presence.popleft())
         while self.samples:
             key, payload, arrived_s = self.samples.popleft()
-            feed.take(key, payload, arrived_s)
+            with faults.guard(f"a sample on {key}"):
+                feed.take(key, payload, arrived_s)
 
     def close(self) -> None:
         for sub in self._subs:
@@ -101,8 +103,12 @@ def _static_response(path: str) -> Response:
 class Viewer:
     """The feed, the pages and the teleop gate, on one asyncio loop."""
 
-    def __init__(self, bus: Bus, feed: ViewFeed, teleop: PageTeleop) -> None:
+    def __init__(self, bus: Bus, feed: ViewFeed, teleop: PageTeleop,
+                 hosts: HostGate | None = None) -> None:
         self.bus, self.feed, self.teleop = bus, feed, teleop
+        self.hosts = hosts or HostGate()
+        self.refused = 0
+        self.faults = Faults("viewer")
         self.queue = SampleQueue(bus.session, bus.robot_id)
         self.frame_text = ""
         self.frame_no = 0
@@ -113,13 +119,17 @@ class Viewer:
         self.start_s = self.status_s = time.monotonic()
 
     def process_request(self, connection: ServerConnection, request: Request) -> Response | None:
+        host, origin = request.headers.get("Host"), request.headers.get("Origin")
+        if not self.hosts.allows(host, origin):
+            # a page of another site (or a name rebound to this machine) may not drive the robot
+            self.refused += 1
+            if self.refused == 1 or self.refused % 100 == 0:
+                log.warning("refused a request for host %.80r from origin %.80r (%d so far); "
+                            "add --allowed-host NAME to serve a name of your own", host, origin,
+                            self.refused)
+            return connection.respond(HTTPStatus.FORBIDDEN, "host or origin not allowed\n")
         if request.path != "/ws" or "upgrade" not in request.headers.get("Connection", "").lower():
             return _static_response(request.path.split("?", 1)[0])
-        origin = request.headers.get("Origin")
-        if origin is not None and urlsplit(origin).netloc != request.headers.get("Host"):
-            # another site's page in the user's browser may not drive the robot
-            log.warning("refused a WebSocket from origin %s", origin)
-            return connection.respond(HTTPStatus.FORBIDDEN, "cross-origin WebSocket refused\n")
         return None
 
     def _apply(self, out: Command | Estop | None) -> None:
@@ -159,7 +169,8 @@ class Viewer:
             await ws.send(json.dumps(hello))  # before any frame: the page resets on hello
             sender = asyncio.create_task(self._send_frames(ws))
             async for text in ws:
-                self._apply(self.teleop.handle(page, text, time.monotonic()))
+                with self.faults.guard(f"a message of page {page}"):
+                    self._apply(self.teleop.handle(page, text, time.monotonic()))
         except ConnectionClosed:
             pass
         finally:
@@ -169,7 +180,7 @@ class Viewer:
             self.pages -= 1
 
     def _build_frame(self) -> None:
-        self.queue.drain_into(self.feed)
+        self.queue.drain_into(self.feed, self.faults)
         now = time.monotonic()
         self._apply(self.teleop.tick(now))
         frame = self.feed.frame(now)
@@ -190,7 +201,7 @@ class Viewer:
             t=self.feed.sim_t, service="viewer", uptime_s=now - self.start_s, busy_pct=0.0,
             received=sum(s.count for s in stats), published=self.bus.published,
             malformed=sum(s.malformed for s in stats), dropped=self.queue.dropped,
-            oversized=self.queue.oversized, restarts=0,
+            oversized=self.queue.oversized, restarts=0, errors=self.faults.errors,
             inputs=json.dumps({"/".join(k.split("/")[2:]): st.count
                                for k, st in self.feed.stats.items()})))
 
