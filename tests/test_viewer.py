@@ -158,8 +158,8 @@ def test_ten_pages_and_a_page_that_never_reads_all_keep_the_feed(viewer) -> None
     _, url = viewer
     stuck = socket.create_connection(("127.0.0.1", int(url.split(":")[2].split("/")[0])))
     stuck.sendall(b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nUpgrade: websocket\r\n"
-                  b"Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13"
-                  b"\r\n\r\n")  # and never reads a byte
+                  b"Connection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                  b"Sec-WebSocket-Version: 13\r\n\r\n")  # and never reads a byte
     with contextlib.ExitStack() as stack:
         stack.callback(stuck.close)
         pages = [stack.enter_context(connect(url, max_size=2**22)) for _ in range(10)]
