@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from shared import keys
 from shared import messages as m
 from shared.bus import Bus, open_session, options_from_args
+from shared.faults import Faults
 from shared.robot import TELEOP_FAST, TELEOP_SLOW, Twist
 
 HOLD_S = 0.6        # longer than a terminal's first auto-repeat delay
@@ -68,7 +69,7 @@ class KeyTeleop:
 def run(args: argparse.Namespace, stop: threading.Event) -> int:
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd) if os.isatty(fd) else None
-    teleop = KeyTeleop()
+    teleop, faults = KeyTeleop(), Faults("teleop")
     try:
         if saved is not None:
             tty.setraw(fd)  # keys arrive one by one; Ctrl-C arrives as a key
@@ -83,9 +84,11 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
                 for ch in (os.read(fd, 32).decode(errors="ignore") if ready else ""):
                     if ch in ("\x03", "\x04"):
                         stop.set()
-                    latched = teleop.key(ch, now)
-                    if latched is not None:
-                        bus.publish(keys.CMD_ESTOP, m.EmergencyStop(t=0.0, engaged=int(latched)))
+                    with faults.guard(f"key {ch!r}"):
+                        latched = teleop.key(ch, now)
+                        if latched is not None:
+                            bus.publish(keys.CMD_ESTOP, m.EmergencyStop(t=0.0,
+                                                                        engaged=int(latched)))
                 cmd = teleop.tick(now)
                 if cmd is not None:
                     bus.publish(keys.CMD_TELEOP, m.VelocityCommand(t=0.0, vx=cmd.vx, vy=cmd.vy,

@@ -122,6 +122,26 @@ class Health:
             errors=self.faults.errors, foreign=int(getattr(self.node, "foreign", 0))))
 
 
+class StatusBeat:
+    """``<service>/status`` once a second for the loops that are not served nodes
+    (the Foxglove bridge, the recorder): the same message, from their own counters."""
+
+    def __init__(self, service: str) -> None:
+        self.service = service
+        self.start_s = self.last_s = time.monotonic()
+
+    def maybe_publish(self, bus: Bus, *, received: int, malformed: int, errors: int,
+                      oversized: int = 0, dropped: int = 0, sim_t: float = 0.0) -> None:
+        now = time.monotonic()
+        if now - self.last_s < STATUS_PERIOD_S:
+            return
+        self.last_s = now
+        bus.publish(status_topic(self.service), m.ServiceStatus(
+            t=sim_t, service=self.service, uptime_s=now - self.start_s, busy_pct=0.0,
+            received=received, published=bus.published, malformed=malformed, dropped=dropped,
+            oversized=oversized, restarts=0, inputs="{}", errors=errors))
+
+
 @dataclass(frozen=True)
 class ServeReport:
     """What a served node saw: messages in, dropped, malformed, failed, and messages out."""

@@ -19,6 +19,7 @@ import pytest
 from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parent.parent
+FAULT_MARK = "handling one message failed"  # what shared.faults logs for each such error
 settings.register_profile("zencomp", derandomize=True, deadline=None, max_examples=60)
 settings.load_profile("zencomp")
 
@@ -63,8 +64,26 @@ class Service:
         return self.log_path.read_text()
 
 
+def check_no_errors(request: pytest.FixtureRequest, outputs: dict[str, str]) -> None:
+    """Fail the test if a live service counted an error it did not expect.
+
+    An exception while handling one message is dropped and counted by the service (it
+    goes on), but it is still a bug; tests that provoke one on purpose say so with
+    ``@pytest.mark.expect_errors``.
+    """
+    if request.node.get_closest_marker("expect_errors") is not None:
+        return
+    failed = {name: [line for line in text.splitlines() if FAULT_MARK in line]
+              for name, text in outputs.items()}
+    failed = {name: lines for name, lines in failed.items() if lines}
+    if failed:
+        pytest.fail("a service counted an unexpected error while handling a message:\n"
+                    + "\n".join(f"{name}: {lines[0]}" for name, lines in failed.items())
+                    + "\n" + "\n".join(outputs[name][-3000:] for name in failed))
+
+
 @pytest.fixture
-def services(tmp_path: Path) -> Iterator:
+def services(tmp_path: Path, request: pytest.FixtureRequest) -> Iterator:
     """Factory for service processes; all are terminated at the end of the test."""
     started: list[Service] = []
 
@@ -76,6 +95,8 @@ def services(tmp_path: Path) -> Iterator:
     yield start
     for svc in reversed(started):
         svc.terminate()
+    check_no_errors(request, {f"{svc.name} ({svc.log_path.name})": svc.output()
+                              for svc in started})
 
 
 @pytest.fixture
@@ -157,7 +178,7 @@ class Up:
 
 
 @pytest.fixture
-def zencomp_up() -> Iterator:
+def zencomp_up(request: pytest.FixtureRequest) -> Iterator:
     """Factory for ``zencomp up`` processes; each one's whole group is gone after the test."""
     started: list[Up] = []
 
@@ -169,3 +190,4 @@ def zencomp_up() -> Iterator:
     yield start
     for up in reversed(started):
         up.close()
+    check_no_errors(request, {f"zencomp up {i}": up.output() for i, up in enumerate(started)})

@@ -239,3 +239,22 @@ def test_the_layout_names_only_topics_the_view_makes() -> None:
         made |= {t for t, _ in view.convert(key, msg)}
     assert named <= made, sorted(named - made)
     assert panels["Teleop!zencomp"]["topic"].endswith("cmd_vel")
+
+
+@pytest.mark.parametrize("data", [
+    b"{not json", b"[]", b'{"linear": [], "angular": {}}', b'{"linear": {"x": 1}}',
+    b'{"linear": {"x": ' + b"9" * 400 + b', "y": 0}, "angular": {"z": 0}}',
+    b'{"linear": {"x": 1e308, "y": 0}, "angular": {"z": 0}}',
+    b'{"linear": {"x": NaN, "y": 0}, "angular": {"z": 0}}',
+    b'{"linear": {"x": true, "y": 0}, "angular": {"z": 0}}',
+    b"[" * 3000, b"\xff\xfe", b'{"linear": {"x": 0, "y": 0}, "angular": {"z": 0}, "p": "'
+    + b"x" * 5000 + b'"}'])
+def test_a_bad_twist_from_a_foxglove_client_is_malformed_never_an_exception(data) -> None:
+    from services.foxglove.bridge import parse_twist
+    assert parse_twist(data) is None
+
+
+def test_a_twist_within_the_bus_ranges_is_taken() -> None:
+    from services.foxglove.bridge import parse_twist
+    assert parse_twist(b'{"linear": {"x": 1, "y": -0.5, "z": 0}, "angular": {"z": 2}}') == \
+        (1.0, -0.5, 2.0)

@@ -25,11 +25,29 @@ from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, S
 from services.foxglove.convert import FoxgloveView
 from shared import keys
 from shared.bus import MAX_PAYLOAD_BYTES, Bus
+from shared.faults import Faults
 from shared.messages import MessageError, VelocityCommand
+from shared.service import StatusBeat
 
 log = logging.getLogger(__name__)
+SAMPLES_MAX = 10_000  # samples waiting for the loop; beyond it the oldest are dropped
 STATIC_PERIOD_S = 2.0  # the world and the static transform, again for late subscribers
 TELEOP_TOPICS = ("cmd_vel", "cmd/teleop")
+TWIST_MAX_BYTES = 4096  # a Twist is about 100 bytes of JSON
+
+
+def parse_twist(data: bytes) -> tuple[float, float, float] | None:
+    """A ``geometry_msgs/Twist`` JSON message, by the bus's range rules, or None."""
+    if len(data) > TWIST_MAX_BYTES:
+        return None
+    try:
+        twist = json.loads(data)
+        linear, angular = twist["linear"], twist["angular"]
+        return (VelocityCommand.check_field("vx", linear["x"]),
+                VelocityCommand.check_field("vy", linear["y"]),
+                VelocityCommand.check_field("wz", angular["z"]))
+    except (ValueError, TypeError, KeyError, RecursionError):  # MessageError is a ValueError
+        return None
 
 
 class TeleopListener(ServerListener):
@@ -40,6 +58,7 @@ class TeleopListener(ServerListener):
         self.commands: queue.SimpleQueue[tuple[float, float, float]] = queue.SimpleQueue()
         self.malformed = 0
         self.subscribed: set[str] = set()
+        self.faults = Faults("foxglove client messages")
 
     def on_client_advertise(self, client: Client, channel: ClientChannel) -> None:
         if channel.topic.rstrip("/").endswith(TELEOP_TOPICS) and channel.encoding == "json":
@@ -50,19 +69,14 @@ class TeleopListener(ServerListener):
         self.commands.put((0.0, 0.0, 0.0))  # the panel went away: stop now
 
     def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
-        if (client.id, client_channel_id) not in self.channels:
-            return
-        try:
-            twist = json.loads(data)
-            vx, vy = float(twist["linear"]["x"]), float(twist["linear"]["y"])
-            wz = float(twist["angular"]["z"])
-        except (ValueError, TypeError, KeyError):
-            self.malformed += 1
-            return
-        if all(math.isfinite(v) for v in (vx, vy, wz)):
-            self.commands.put((vx, vy, wz))
-        else:
-            self.malformed += 1
+        with self.faults.guard(f"a message of client {client.id}"):
+            if (client.id, client_channel_id) not in self.channels:
+                return
+            twist = parse_twist(data)
+            if twist is None:
+                self.malformed += 1
+            else:
+                self.commands.put(twist)
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.subscribed.add(channel.topic)
@@ -74,6 +88,7 @@ class Bridge:
     def __init__(self, view: FoxgloveView, context: foxglove.Context) -> None:
         self.view, self.context = view, context
         self.channels: dict[str, Any] = {}
+        self.received = 0
         self.malformed = 0
 
     def log_all(self, outputs: list[tuple[str, Any]], log_time_ns: int) -> None:
@@ -86,6 +101,7 @@ class Bridge:
             channel.log(out, log_time=log_time_ns)
 
     def take(self, key: str, payload: bytes, log_time_ns: int) -> None:
+        self.received += 1
         topic = keys.topic_for_key(key)
         if topic is None:
             return
@@ -108,13 +124,19 @@ def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int,
     log.info("Foxglove bridge on ws://%s:%d (open it in Foxglove or Lichtblick)", host,
              server.port)
     bridge = Bridge(view, context)
-    samples: deque[tuple[str, bytes, int]] = deque(maxlen=10_000)
+    samples: deque[tuple[str, bytes, int]] = deque(maxlen=SAMPLES_MAX)
     ready = threading.Event()
+    counts = {"oversized": 0, "dropped": 0}
+    faults, beat = Faults("foxglove"), StatusBeat("foxglove")
 
     def on_sample(sample: zenoh.Sample) -> None:
-        if len(sample.payload) <= MAX_PAYLOAD_BYTES:
-            samples.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
-            ready.set()
+        if len(sample.payload) > MAX_PAYLOAD_BYTES:
+            counts["oversized"] += 1
+            return
+        if len(samples) == SAMPLES_MAX:
+            counts["dropped"] += 1
+        samples.append((str(sample.key_expr), sample.payload.to_bytes(), time.time_ns()))
+        ready.set()
 
     sub = bus.session.declare_subscriber(keys.robot_key(bus.robot_id, "**"), on_sample)
     last_static = -math.inf
@@ -126,10 +148,15 @@ def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int,
                 bridge.log_all(view.static(), time.time_ns())
                 last_static = time.monotonic()
             while samples:
-                bridge.take(*samples.popleft())
+                key, payload, log_time_ns = samples.popleft()
+                with faults.guard(f"a sample on {key}"):
+                    bridge.take(key, payload, log_time_ns)
             while not listener.commands.empty():
                 vx, vy, wz = listener.commands.get()
                 bus.publish(keys.CMD_TELEOP, VelocityCommand(t=0.0, vx=vx, vy=vy, wz=wz))
+            beat.maybe_publish(bus, received=bridge.received,
+                               malformed=bridge.malformed + listener.malformed,
+                               errors=faults.errors + listener.faults.errors, **counts)
     finally:
         sub.undeclare()
         server.stop()

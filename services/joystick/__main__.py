@@ -16,6 +16,7 @@ from services.joystick.mapping import EVENT, JoystickConfig, JoystickState
 from shared import keys
 from shared import messages as m
 from shared.bus import StopFlag
+from shared.faults import Faults
 from shared.service import on_bus, run_service, service_parser
 
 log = logging.getLogger("zencomp.joystick")
@@ -29,6 +30,7 @@ class DeviceReader:
         self.path, self.state, self.stop = path, state, stop
         self.lock = threading.Lock()
         self.connected = False
+        self.faults = Faults("joystick")
         self.thread = threading.Thread(target=self._run, daemon=True)
         self.thread.start()
 
@@ -42,7 +44,7 @@ class DeviceReader:
                         record = dev.read(EVENT.size)
                         if len(record) < EVENT.size:
                             break  # the device went away (or the FIFO's writer closed)
-                        with self.lock:
+                        with self.lock, self.faults.guard("an event record"):
                             self.state.apply(record)
             except OSError as exc:
                 if self.connected:

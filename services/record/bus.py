@@ -13,8 +13,11 @@ from pathlib import Path
 import zenoh
 
 from services.record.mcapfile import NS_PER_S, Recorder, read_records
-from shared.bus import MAX_PAYLOAD_BYTES, ZenohOptions, open_session
+from shared.bus import MAX_PAYLOAD_BYTES, Bus, ZenohOptions, open_session
 from shared.config import ConfigError
+from shared.faults import Faults
+from shared.keys import DEFAULT_ROBOT_ID, status_topic
+from shared.service import StatusBeat
 
 DRAIN_S = 0.5  # time given to queued messages before the replay's session closes
 log = logging.getLogger(__name__)
@@ -24,14 +27,19 @@ BACKLOG_MAX = 200_000  # samples waiting for the writer before the oldest are dr
 class _Samples:
     """Receives samples on Zenoh's threads; the recording loop takes them in order."""
 
-    def __init__(self) -> None:
+    def __init__(self, skip_key: str = "") -> None:
         self.queue: deque[tuple[str, bytes, int]] = deque(maxlen=BACKLOG_MAX)
         self.ready = threading.Event()
         self.oversized = 0
         self.overflowed = 0
+        self.received = 0
+        self.skip_key = skip_key  # the recorder's own status: not part of what it records
+        self.faults = Faults("record")
 
     def on_sample(self, sample: zenoh.Sample) -> None:
         now_ns = time.time_ns()
+        if self.skip_key and str(sample.key_expr) == self.skip_key:
+            return
         if len(sample.payload) > MAX_PAYLOAD_BYTES:
             self.oversized += 1
             return
@@ -43,14 +51,23 @@ class _Samples:
     def drain(self, recorder: Recorder) -> None:
         while self.queue:
             key, payload, log_ns = self.queue.popleft()
-            recorder.add(key, payload, log_ns)
+            self.received += 1
+            with self.faults.guard(f"a sample on {key}"):
+                recorder.add(key, payload, log_ns)
 
 
 def record_bus(options: ZenohOptions, key_exprs: Sequence[str], recorder: Recorder,
-               stop: threading.Event, duration_s: float = 0.0) -> _Samples:
-    """Write what arrives on ``key_exprs`` until ``stop`` (or ``duration_s`` of wall time)."""
-    samples = _Samples()
+               stop: threading.Event, duration_s: float = 0.0,
+               robot: str = DEFAULT_ROBOT_ID) -> _Samples:
+    """Write what arrives on ``key_exprs`` until ``stop`` (or ``duration_s`` of wall time).
+
+    The recorder reports ``robot/<robot>/record/status`` like every service (and does
+    not record it).
+    """
+    status = status_topic("record")
+    samples = _Samples(skip_key=status.key(robot))
     with open_session(options, stop) as session:
+        bus, beat = Bus(session, robot), StatusBeat("record")
         subs = [session.declare_subscriber(k, samples.on_sample) for k in key_exprs]
         log.info("recording %s to %s", ", ".join(key_exprs), recorder.path)
         end = time.monotonic() + duration_s if duration_s > 0 else float("inf")
@@ -58,6 +75,10 @@ def record_bus(options: ZenohOptions, key_exprs: Sequence[str], recorder: Record
             samples.ready.wait(min(0.2, max(0.0, end - time.monotonic())))
             samples.ready.clear()
             samples.drain(recorder)
+            beat.maybe_publish(bus, received=samples.received,
+                               malformed=sum(recorder.malformed.values()),
+                               errors=samples.faults.errors, oversized=samples.oversized,
+                               dropped=samples.overflowed)
         for sub in subs:
             sub.undeclare()
     samples.drain(recorder)

@@ -79,7 +79,7 @@ def run_record(args: argparse.Namespace, argv: list[str] | None = None) -> int:
                         if args.foxglove else None)
     try:
         samples = record_bus(options_from_args(args), key_exprs, recorder, stop,
-                             args.duration)
+                             args.duration, robot=args.robot)
     except SessionAbortedError:
         samples = None
     finally:
