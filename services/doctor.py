@@ -66,10 +66,15 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
         alive = sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in
                        session.liveliness().get(keys.alive_key(robot, "*"), timeout=2.0)
                        if r.ok is not None)
+        given_up = sorted(str(r.ok.key_expr).rsplit("/", 1)[-1] for r in
+                          session.liveliness().get(keys.given_up_key(robot, "*"), timeout=2.0)
+                          if r.ok is not None)
         sub.undeclare()
         span, now = time.monotonic() - t0, time.monotonic()
     problems = [f"required service {s!r} is not on the bus" for s in args.require if
                 s not in alive]
+    problems += [f"zencomp up gave up on {s!r} after too many crashes (the rest runs on)"
+                 for s in given_up]
     with listen.lock:
         counts, last = dict(listen.count), dict(listen.last)
     clock = _decode(keys.CLOCK, last.get(keys.CLOCK.key(robot), (0, b""))[1])

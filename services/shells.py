@@ -181,6 +181,7 @@ def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int
         save(args, {"world": args.world, "robot": args.robot, "complete": evaluator.done,
                     "start": [p.x, p.y, p.yaw], **evaluator.result(),
                     "inputs_dropped": report.dropped, "invalid_before": len(closed),
+                    "foreign_poses": node.foreign, "run_clashes": node.watch.clashes,
                     "wall_s": round(time.monotonic() - wall0, 3)},
              evaluator.artefacts(args.world))
 

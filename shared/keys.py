@@ -114,6 +114,14 @@ def alive_key(robot_id: str, service: str) -> str:
     return f"{ALIVE_ROOT}/{robot_id}/{service}"
 
 
+GIVEN_UP_ROOT = "zencomp/given-up"
+
+
+def given_up_key(robot_id: str, service: str) -> str:
+    """Liveliness token ``zencomp up`` holds for a service it stopped restarting."""
+    return f"{GIVEN_UP_ROOT}/{robot_id}/{service}"
+
+
 def runner_alive_key(runner_id: str) -> str:
     """Liveliness token a campaign runner holds for health checks (``*`` patterns allowed)."""
     return f"{ALIVE_ROOT}/runners/{runner_id}"
@@ -166,6 +174,8 @@ def key_table_markdown() -> str:
               "| key | kind | meaning |", "|---|---|---|",
               f"| `{alive_key('<id>', '<service>')}` | liveliness token | held by each running "
               "service (sim, lidar, controller, coverage, ...) |",
+              f"| `{given_up_key('<id>', '<service>')}` | liveliness token | held by `zencomp "
+              "up` for a service past its restart limit that it gave up on (the rest runs on) |",
               f"| `{runner_alive_key('<runner>')}` | liveliness token | held by each campaign "
               "runner (health checks) |"]
     lines += [f"| `{campaign_key('<name>', leaf)}` | {what.split(':')[0]} | "

@@ -226,5 +226,6 @@ class ServiceStatus(Message):
                              max_len=65536)
     errors: int = wire_field("", "messages whose handling raised (a bug): dropped, logged", 0,
                              lo=0, hi=COUNT_MAX)
-    foreign: int = wire_field("", "messages of another simulator run than the one "
-                              "followed, set aside", 0, lo=0, hi=COUNT_MAX)
+    foreign: int = wire_field("", "messages set aside as another simulator run's, out of "
+                              "order, or a stray leap in time (see the README)", 0, lo=0,
+                              hi=COUNT_MAX)

@@ -8,6 +8,8 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
 from services.coverage.task import CoverageTrial
@@ -50,14 +52,78 @@ def test_a_teleport_is_neither_swept_nor_distance_and_invalidates_the_trial() ->
     assert "valid" not in normal.result()  # a fast but possible motion is fine
 
 
-def test_the_run_watch_sees_a_new_run_and_time_going_back() -> None:
+def admitted_ts(watch: RunWatch, msgs) -> list[float]:
+    """The times of what the watch hands on, for these messages in turn."""
+    return [m2.t for msg in msgs for _, m2 in watch.check(keys.POSE, msg)]
+
+
+def test_the_run_watch_takes_a_new_run_only_once_it_alone_spoke_for_a_second() -> None:
     watch = RunWatch()
-    assert watch.check(pose(1.0, 0, run="a")) is None
-    assert watch.check(pose(1.1, 0, run="a")) is None
-    assert "restarted (run a -> b) after t=1.10 s" in watch.check(pose(0.0, 0, run="b"))
-    assert watch.check(pose(0.1, 0, run="b")) is None
-    scan = m.LidarScan(t=0.05, n=0, points=np.zeros((0, 3)), layers=1, range_max=1.0)
-    assert "went back from 0.10 s to 0.05 s" in watch.check(scan)
+    old = [pose(0.1 * k, 0, run="a") for k in range(20)]
+    assert admitted_ts(watch, old) == [msg.t for msg in old]
+    new = [pose(0.01 * k, 0, run="b") for k in range(101)]  # t = 0 .. 1.00 s
+    assert admitted_ts(watch, new[:100]) == [] and not watch.restarted
+    assert [msg.t for _, msg in watch.check(keys.POSE, new[100])] == [msg.t for msg in new]
+    assert watch.restarted and "restarted (run a -> b) after t=1.90 s" in watch.reason
+    assert admitted_ts(watch, [pose(1.01, 0, run="b")]) == [1.01]
+    assert watch.foreign == 0 and watch.clashes == 0
+
+
+def test_two_runs_at_once_are_a_clash_and_the_first_stays_followed() -> None:
+    watch = RunWatch()
+    got = []
+    for k in range(300):  # a second simulator (or a replay) at the same rate, 3 s long
+        got += admitted_ts(watch, [pose(30 + 0.01 * k, 0, run="live"),
+                                   pose(0.01 * k, 5, run="replay")])
+    assert got == [30 + 0.01 * k for k in range(300)] and not watch.restarted
+    assert watch.clashes == 299 and watch.foreign == 299 and watch.run == "live"
+
+
+def test_stale_and_stray_messages_of_the_followed_run_are_dropped() -> None:
+    watch = RunWatch()
+    assert admitted_ts(watch, [pose(1.0, 0), pose(1.1, 0), pose(0.5, 0)]) == [1.0, 1.1]
+    assert watch.stale == 1
+    assert admitted_ts(watch, [pose(9e8, 0), pose(1.2, 0)]) == [1.2]  # a leap, then not
+    assert watch.foreign == 1
+    assert admitted_ts(watch, [pose(5.0, 0), pose(5.1, 0)]) == [5.0, 5.1]  # a real leap
+    assert not watch.restarted
+
+
+def test_scans_without_a_run_are_judged_by_time() -> None:
+    watch = RunWatch()
+    scan = lambda t: m.LidarScan(t=t, n=0, points=np.zeros((0, 3)), layers=1,  # noqa: E731
+                                 range_max=1.0)
+    live = [watch.check(keys.SCAN, scan(20 + 0.1 * k)) for k in range(5)]
+    assert all(len(a) == 1 for a in live)
+    assert watch.check(keys.SCAN, scan(3.0)) == []  # one old scan: set aside
+    assert len(watch.check(keys.SCAN, scan(20.5))) == 1 and watch.foreign == 1
+    for k in range(10):
+        assert watch.check(keys.SCAN, scan(0.1 * k)) == []
+    assert len(watch.check(keys.SCAN, scan(1.0))) == 11 and watch.restarted
+    assert "sim time went back from 20.50 s to 0.00 s" in watch.reason
+
+
+STREAM = [pose(0.008 * k, 0.01 * k, run="live") for k in range(400)]
+
+
+@given(at=st.integers(1, len(STREAM)), t=st.floats(0.0, 1e9),
+       run=st.sampled_from(["live", "other", ""]))
+def test_no_single_message_anywhere_changes_what_the_node_is_handed(at, t, run) -> None:
+    """Once the watch follows a run (its first message), one stray message of any run, at
+    any time, costs nothing: the live run's messages all go on, once and in order."""
+    watch = RunWatch()
+    stray = pose(t, -7.0, run=run)
+    got = []
+    for k, msg in enumerate(STREAM):
+        if k == at:
+            got += [m2 for _, m2 in watch.check(keys.POSE, stray)]
+        got += [m2 for _, m2 in watch.check(keys.POSE, msg)]
+    assert not watch.restarted
+    real = [msg for msg in got if msg.x != -7.0]
+    assert real == STREAM  # every message of the live run, once, in order
+    assert len(got) - len(real) <= 1  # the stray one at most, only if it fits the stream
+    if len(got) > len(real):
+        assert run == "live" and STREAM[at - 1].t <= t <= STREAM[min(at, 399)].t + 1.0
 
 
 def test_the_live_evaluator_closes_a_cut_trial_as_invalid_and_starts_again() -> None:
@@ -70,6 +136,7 @@ def test_the_live_evaluator_closes_a_cut_trial_as_invalid_and_starts_again() -> 
     for k in range(30):  # the sim restarted: back at the start, at t = 0
         node.receive(keys.POSE, pose(0.1 * k, -4.0 + 0.04 * k, run="second"))
     assert len(closed) == 1 and "restarted (run first -> second)" in closed[0][1]
+    assert node.foreign == 0
     assert closed[0][0]["distance_m"] == pytest.approx(1.16, abs=1e-6)
     result = node.evaluator.result()
     assert result["distance_m"] == pytest.approx(1.16, abs=1e-6) and "valid" not in result

@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import re
 import signal
+import subprocess
+import sys
 import time
 
 import pytest
@@ -12,7 +14,7 @@ import zenoh
 
 from services.supervisor import RestartPolicy, Restarts
 from shared.config import ConfigError
-from tests.conftest import client_config
+from tests.conftest import ROOT, client_config
 
 
 def test_backoff_doubles_to_its_cap_and_the_limit_holds_per_minute() -> None:
@@ -55,19 +57,55 @@ def test_a_killed_service_is_restarted_and_its_data_resumes_within_3_s(zencomp_u
     assert up.proc.poll() is None  # the rest kept running
 
 
-@pytest.mark.integration
-def test_past_the_restart_limit_up_gives_up_naming_the_service(zencomp_up) -> None:
-    up = zencomp_up(*BARE, "--restart-limit", "1")
-    first = up.pid("lidar")
+def kill_twice(up, name: str) -> None:
+    """Kill ``name``, then its restart: past a restart limit of 1."""
+    first = up.pid(name)
     time.sleep(2.0)
     os.kill(first, signal.SIGKILL)
-    mark = len(up.lines)
-    second = up.pid("lidar", after=mark)
+    second = up.pid(name, after=len(up.lines))
     assert second != first
     time.sleep(1.0)
     os.kill(second, signal.SIGKILL)
+
+
+@pytest.mark.integration
+def test_past_its_restart_limit_a_watching_service_is_given_up_alone(zencomp_up) -> None:
+    up = zencomp_up(*BARE, "--restart-limit", "1")
+    kill_twice(up, "lidar")
+    deadline = time.monotonic() + 30
+    while "giving up on lidar" not in up.output():
+        assert time.monotonic() < deadline and up.proc.poll() is None, up.output()
+        time.sleep(0.1)
+    assert "giving up on lidar alone (1 restarts in the last minute); everything else keeps " \
+        "running" in up.output()
+    poses: list[float] = []
+    with zenoh.open(client_config(up.endpoint)) as session:
+        sub = session.declare_subscriber("robot/r0/sim/pose", lambda s: poses.append(1.0))
+        time.sleep(1.0)
+        sub.undeclare()
+    assert len(poses) > 50, "the sim stopped with the lidar"  # 120 Hz nominal
+    doctor = subprocess.run([sys.executable, "-m", "services", "doctor", "--connect",
+                             up.endpoint, "--listen-s", "1.5"], cwd=ROOT, capture_output=True,
+                            text=True, timeout=60)
+    assert doctor.returncode == 1
+    assert "zencomp up gave up on 'lidar' after too many crashes" in doctor.stdout
+    assert up.proc.poll() is None
+
+
+@pytest.mark.integration
+def test_past_its_restart_limit_the_simulator_stops_the_run(zencomp_up) -> None:
+    up = zencomp_up(*BARE, "--restart-limit", "1")
+    kill_twice(up, "sim")
     code = up.wait(30)
     out = up.output()
     assert code != 0
-    assert "giving up on lidar (1 restarts in the last minute)" in out
+    assert "giving up on sim (1 restarts in the last minute); the robot needs it, so the run " \
+        "stops" in out
     assert "all services stopped" in out
+
+
+def test_the_supervision_table_is_the_code() -> None:
+    from services.launcher import CRITICAL
+    assert CRITICAL == ("router", "sim")
+    readme = (ROOT / "README.md").read_text()
+    assert "| router, sim | the run stops" in readme

@@ -64,10 +64,19 @@ class LocaliserNode:
         self.localiser, self.restart = localiser, restart
         self.watch, self.restarts = RunWatch(), 0
 
+    @property
+    def foreign(self) -> int:
+        """Odometry set aside: another run's, out of order, or a stray leap in time."""
+        return self.watch.foreign + self.watch.stale
+
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
-        if isinstance(msg, m.Odometry) and self.watch.check(msg) is not None \
-                and self.restart is not None:  # odometry and the robot are back at the start
-            self.localiser, self.restarts = self.restart(), self.restarts + 1
+        if isinstance(msg, m.Odometry) and self.restart is not None:  # live
+            admitted = self.watch.check(topic, msg)
+            if self.watch.restarted:  # odometry and the robot are back at the start
+                self.localiser, self.restarts = self.restart(), self.restarts + 1
+            if not admitted:
+                return []
+            msg = admitted[-1][1]  # odometry is a pose: the newest is what counts
         if isinstance(msg, m.Odometry):
             self.localiser.predict(Pose2D(msg.x, msg.y, msg.yaw))
             return []

@@ -83,13 +83,22 @@ class ControllerNode:
         pacing, *others = controller.inputs
         self.inputs = (*others, pacing)  # at equal times the other inputs arrive first
 
+    @property
+    def foreign(self) -> int:
+        """Pacing messages set aside: another run's, out of order, or a stray leap."""
+        return self.watch.foreign + self.watch.stale
+
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
-        if topic == self.controller.inputs[0] and self.watch.check(msg) is not None \
-                and self.restart is not None:  # a new sim run: start from scratch
-            self.close()
-            self.controller, self.latest = self.restart(), {}
-            self.schedule, self.restarts = PeriodSchedule(self.controller.period_s), \
-                self.restarts + 1
+        if topic == self.controller.inputs[0] and self.restart is not None:  # live
+            admitted = self.watch.check(topic, msg)
+            if self.watch.restarted:  # a new sim run: start from scratch
+                self.close()
+                self.controller, self.latest = self.restart(), {}
+                self.schedule, self.restarts = PeriodSchedule(self.controller.period_s), \
+                    self.restarts + 1
+            if not admitted:
+                return []
+            topic, msg = admitted[-1]  # the newest is what counts
         self.latest[topic] = msg
         if topic != self.controller.inputs[0] or not self.schedule.due(msg.t):
             return []

@@ -45,9 +45,10 @@ ClosedTrial = Callable[[Evaluator, "m.Pose | None", str], None]
 class EvaluatorNode:
     """Drives an :class:`Evaluator`: every message, in order, until it is done.
 
-    Live, give it ``restart`` (a new evaluator) and ``on_closed``: when the simulator
-    restarts mid-trial, the trial so far is handed to ``on_closed`` with the reason
-    (to be written as invalid) and a new trial begins with the new run.
+    Live, give it ``restart`` (a new evaluator) and ``on_closed``: poses are then sorted by
+    simulator run (:class:`~shared.roles.node.RunWatch`); when the simulator restarts
+    mid-trial, the trial so far is handed to ``on_closed`` with the reason (to be
+    written as invalid) and a new trial begins with the new run.
     """
 
     latest_only = False
@@ -72,16 +73,25 @@ class EvaluatorNode:
         wants = getattr(self.evaluator, "wants_at", None)
         return True if wants is None else wants(topic, t)
 
+    @property
+    def foreign(self) -> int:
+        """Poses set aside: another run's, out of order, or a stray leap in time."""
+        return self.watch.foreign + self.watch.stale
+
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
-        if isinstance(msg, m.Pose):
-            reason = self.watch.check(msg)
-            if reason is not None and self.restart is not None:
-                if self.on_closed is not None:
-                    self.on_closed(self.evaluator, self.first_pose, reason)
-                self.evaluator, self.first_pose = self.restart(), None
-                self.restarts += 1
-            if self.first_pose is None:
-                self.first_pose = msg
+        if self.restart is None or not isinstance(msg, m.Pose):  # lock-step: one run only
+            return self._feed(topic, msg)
+        admitted = self.watch.check(topic, msg)
+        if self.watch.restarted:
+            if self.on_closed is not None:
+                self.on_closed(self.evaluator, self.first_pose, self.watch.reason)
+            self.evaluator, self.first_pose = self.restart(), None
+            self.restarts += 1
+        return [out for topic, msg in admitted for out in self._feed(topic, msg)]
+
+    def _feed(self, topic: Topic, msg: m.Message) -> list[Output]:
+        if self.first_pose is None and isinstance(msg, m.Pose):
+            self.first_pose = msg
         return self.evaluator.feed(topic, msg)
 
     def close(self) -> None:

@@ -7,12 +7,16 @@ in-process (messages routed by the harness) or behind the bus (``serve``).
 
 from __future__ import annotations
 
+import logging
+import time
 from typing import Protocol
 
 from shared.keys import Topic
 from shared.messages import Message
 
 Output = tuple[Topic, Message]
+log = logging.getLogger(__name__)
+WARN_INTERVAL_S = 5.0
 
 
 class Node(Protocol):
@@ -36,25 +40,110 @@ class Node(Protocol):
         ...
 
 
-class RunWatch:
-    """Notices a new simulator run: a new ``run`` identity, or sim time going backwards."""
+TIME_SLACK_S = 1e-9
+TAKEOVER_S = 1.0     # sim seconds a new run must be heard alone before it counts as a restart
+PENDING_MAX = 4096   # messages of a would-be new run held meanwhile; older ones are dropped
+Admitted = list[tuple[Topic, Message]]
 
-    def __init__(self) -> None:
+
+class RunWatch:
+    """Which simulator run a node follows, judged from the simulator's own evidence.
+
+    The first run heard is followed. A message of another run (a different ``run``
+    identity, or, for messages without one such as scans, a sim time earlier than
+    the followed run's) is set aside, never handed to the node. That other run takes
+    over only once it alone has been heard for ``takeover_s`` of its own sim time,
+    with no message of the followed run in between: a restarted simulator. If the
+    followed run speaks meanwhile, two runs publish at once (a second simulator, a
+    recording replayed onto the live keys): the other run's messages are dropped and
+    counted as ``foreign``, the clash is counted and warned about, and the followed
+    run stays. A message of the followed run older than its newest is out of order
+    (``stale``, dropped); one that leaps more than ``takeover_s`` ahead is held until
+    the next message shows whether time really went on from there. So no single
+    foreign, malformed or mistimed message can end or cut a trial.
+    """
+
+    def __init__(self, takeover_s: float = TAKEOVER_S, pending_max: int = PENDING_MAX) -> None:
+        self.takeover_s, self.pending_max = takeover_s, pending_max
         self.run: str | None = None
         self.last_t: float | None = None
+        self.foreign = 0     # messages of another run or a stray leap, dropped
+        self.stale = 0       # out-of-order messages of the followed run, dropped
+        self.clashes = 0     # times another run was heard while the followed one spoke
+        self.restarted = False  # whether the latest check recognised a restart
+        self.reason: str | None = None  # why the latest restart was recognised
+        self._pending: Admitted = []
+        self._pending_run: str | None = None
+        self._leap: tuple[Topic, Message] | None = None
+        self._last_warn_s = -float("inf")
 
-    def check(self, msg: Message) -> str | None:
-        """Why ``msg`` belongs to another run than the messages before it, or None.
+    def check(self, topic: Topic, msg: Message) -> Admitted:
+        """The messages to hand to the node now, oldest first (often just ``msg``, or none).
 
-        Messages without a ``run`` field (scans, images) are judged by time alone.
+        After a recognised restart :attr:`restarted` is True and the list holds the new
+        run's messages so far: the node resets first, then takes them.
         """
+        self.restarted = False
         run = getattr(msg, "run", None)
-        reason = None
-        if run is not None and self.run is not None and run != self.run:
-            reason = (f"the simulator restarted (run {self.run or '-'} -> {run or '-'}) "
-                      f"after t={self.last_t:.2f} s")
-        elif self.last_t is not None and msg.t < self.last_t - 1e-9:
-            reason = f"sim time went back from {self.last_t:.2f} s to {msg.t:.2f} s"
-        self.run = run if run is not None else self.run
+        if self.last_t is None:
+            self.run, self.last_t = run, msg.t
+            return [(topic, msg)]
+        if not self._ours(run, msg.t):
+            return self._other(topic, msg, run)
+        if msg.t < self.last_t - TIME_SLACK_S:
+            self.stale += 1
+            return []
+        if self._pending:
+            self._clash()
+        leap = self._leap
+        if leap is not None:  # the message after a leap decides whether it was real
+            self._leap = None
+            if msg.t >= leap[1].t - TIME_SLACK_S:
+                self.last_t = msg.t
+                return [leap, (topic, msg)]
+            self.foreign += 1
+        elif msg.t > self.last_t + self.takeover_s:
+            self._leap = (topic, msg)
+            return []
         self.last_t = msg.t
-        return reason
+        return [(topic, msg)]
+
+    def _other(self, topic: Topic, msg: Message, run: str | None) -> Admitted:
+        """A message of another run: held as a would-be restart, or dropped."""
+        if self._pending and run is not None and run != self._pending_run:
+            self._clash()  # a third voice: the earlier one never took over
+        if self._pending and msg.t < self._pending[-1][1].t - TIME_SLACK_S:
+            self.foreign += 1  # a restarted simulator's time goes forward
+            return []
+        if not self._pending:
+            self._pending_run = run
+        self._pending.append((topic, msg))
+        if len(self._pending) > self.pending_max:
+            del self._pending[0]
+            self.foreign += 1
+        if msg.t - self._pending[0][1].t < self.takeover_s:
+            return []
+        self.reason = (f"the simulator restarted (run {self.run or '-'} -> {run or '-'}) after "
+                       f"t={self.last_t:.2f} s" if run is not None else
+                       f"sim time went back from {self.last_t:.2f} s to "
+                       f"{self._pending[0][1].t:.2f} s and went on from there")
+        self.run, self.last_t, self._leap = self._pending_run, msg.t, None
+        self.restarted = True
+        pending, self._pending = self._pending, []
+        return pending
+
+    def _ours(self, run: str | None, t: float) -> bool:
+        if run is not None and self.run is not None:
+            return run == self.run
+        return t >= self.last_t - TIME_SLACK_S  # no identity: judged by time alone
+
+    def _clash(self) -> None:
+        self.clashes += 1
+        self.foreign += len(self._pending)
+        self._pending = []
+        now = time.monotonic()
+        if now - self._last_warn_s >= WARN_INTERVAL_S:
+            self._last_warn_s = now
+            log.warning("two simulator runs publish at once: following run %s and setting the "
+                        "other aside (%d foreign messages, %d clashes so far)",
+                        self.run or "-", self.foreign, self.clashes)
