@@ -213,8 +213,8 @@ class Launcher:
                 if code == 0:
                     self.status(f"{name} exited with code 0")
                     if name == evaluator and self.config.stays_up:
-                        self.status(f"trial finished, results in {self.config.results}; the "
-                                    "robot stays up for the viewer, Ctrl-C to stop")
+                        self.status(f"trial finished, results in {self.config.results}/latest;"
+                                    " the robot stays up for the viewer, Ctrl-C to stop")
                         continue
                     return 0
                 time.sleep(0.05)  # let its pump take the last lines

@@ -16,7 +16,7 @@ from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from shared.bus import StopFlag
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
-from shared.results import write_bytes_atomic, write_json_atomic
+from shared.results import point_latest, run_folder, write_bytes_atomic, write_json_atomic
 from shared.roles.controller import ControllerNode
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.plugin import ControllerError
@@ -150,7 +150,9 @@ def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int
                         help="trial length in sim seconds (env ZENCOMP_DURATION; default "
                              "%(default)s)")
     parser.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/live"),
-                        help="folder for the result files (env ZENCOMP_RESULTS)")
+                        help="folder under which each trial gets a folder of its own, "
+                             "<UTC time>-<sim run>, and latest names the newest "
+                             "(env ZENCOMP_RESULTS)")
     parser.add_argument("--name", default=service, help="file name of the result")
     args = parser.parse_args(argv)
 
@@ -163,11 +165,11 @@ def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int
             closed.append(reason)
             log.warning("trial %d is invalid: %s; a new trial begins", len(closed), reason)
             if first_pose is not None:
-                name = f"{args.name}-invalid-{len(closed)}"
-                save(args, {"world": args.world, "robot": args.robot, "complete": False,
-                            "start": [first_pose.x, first_pose.y, first_pose.yaw],
-                            **evaluator.result(), "valid": False, "invalid_reason": reason},
-                     evaluator.artefacts(name), name)
+                save(args, first_pose.run, {
+                    "world": args.world, "robot": args.robot, "complete": False,
+                    "start": [first_pose.x, first_pose.y, first_pose.yaw],
+                    **evaluator.result(), "valid": False, "invalid_reason": reason},
+                    evaluator.artefacts(f"{args.world} (invalid)"))
 
         node = EvaluatorNode(task.evaluator(world, args.duration), service,
                              restart=lambda: task.evaluator(world, args.duration),
@@ -178,23 +180,25 @@ def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int
             log.info("no trial ran: no pose arrived")
             return
         p, evaluator = node.first_pose, node.evaluator
-        save(args, {"world": args.world, "robot": args.robot, "complete": evaluator.done,
-                    "start": [p.x, p.y, p.yaw], **evaluator.result(),
-                    "inputs_dropped": report.dropped, "invalid_before": len(closed),
-                    "foreign_poses": node.foreign, "run_clashes": node.watch.clashes,
-                    "wall_s": round(time.monotonic() - wall0, 3)},
+        save(args, p.run, {"world": args.world, "robot": args.robot, "complete": evaluator.done,
+                           "start": [p.x, p.y, p.yaw], **evaluator.result(),
+                           "inputs_dropped": report.dropped, "invalid_before": len(closed),
+                           "foreign_poses": node.foreign, "run_clashes": node.watch.clashes,
+                           "wall_s": round(time.monotonic() - wall0, 3)},
              evaluator.artefacts(args.world))
 
     return run_service(args.log_level, body)
 
 
-def save(args: argparse.Namespace, result: dict, artefacts: dict[str, bytes],
-         name: str | None = None) -> None:
-    """The JSON result and the artefacts beside it, each written atomically."""
-    out, name = Path(args.out), name or args.name
+def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, bytes]) -> None:
+    """One trial's JSON result and artefacts in a folder of its own (each file written
+    atomically), then ``latest`` pointed at it: no earlier result is ever replaced."""
+    parent = Path(args.out)
+    folder = run_folder(parent, run, time.time())
     for suffix, data in artefacts.items():
-        write_bytes_atomic(out / f"{name}{suffix}", data)
-    write_json_atomic(out / f"{name}.json", result)
+        write_bytes_atomic(folder / f"{args.name}{suffix}", data)
+    write_json_atomic(folder / f"{args.name}.json", result)
+    point_latest(parent, folder)
     scalars = [f"{k} {v}" for k, v in result.items()
                if isinstance(v, bool | float) and k not in ("wall_s", "complete")]
-    log.info("result -> %s: %s", out / f"{name}.json", ", ".join(scalars[:6]))
+    log.info("result -> %s: %s", folder / f"{args.name}.json", ", ".join(scalars[:6]))

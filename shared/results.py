@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import os
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,26 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+def run_folder(parent: Path, run: str, now_s: float) -> Path:
+    """A new folder for one live trial: ``<UTC time>-<run>``, never an existing one."""
+    stamp = time.strftime("%Y%m%dT%H%M%SZ", time.gmtime(now_s))
+    name = f"{stamp}-{run or 'norun'}"
+    folder, k = parent / name, 1
+    while folder.exists():
+        k += 1
+        folder = parent / f"{name}-{k}"
+    folder.mkdir(parents=True)
+    return folder
+
+
+def point_latest(parent: Path, folder: Path) -> None:
+    """Make ``parent/latest`` name ``folder`` (a relative symlink, swapped atomically)."""
+    tmp = parent / f".latest.tmp{os.getpid()}"
+    tmp.unlink(missing_ok=True)
+    tmp.symlink_to(folder.name)
+    os.replace(tmp, parent / "latest")
 
 
 def write_csv_atomic(path: Path, rows: list[dict]) -> None:

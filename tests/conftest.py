@@ -24,6 +24,13 @@ settings.register_profile("zencomp", derandomize=True, deadline=None, max_exampl
 settings.load_profile("zencomp")
 
 
+def live_results(parent: Path, name: str = "coverage") -> list[tuple[Path, dict]]:
+    """Each live trial's folder and result under ``parent``, oldest first (never ``latest``)."""
+    return [(f, json.loads((f / f"{name}.json").read_text()))
+            for f in sorted(parent.iterdir()) if f.is_dir() and not f.is_symlink()
+            and (f / f"{name}.json").exists()]
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -170,5 +170,5 @@ def test_a_live_trial_stopped_by_ctrl_c_is_written_as_incomplete(services, route
     time.sleep(5.0)
     coverage.proc.send_signal(signal.SIGINT)
     coverage.proc.wait(timeout=10)
-    result = json.loads((tmp_path / "coverage.json").read_text())
+    result = json.loads((tmp_path / "latest" / "coverage.json").read_text())
     assert result["complete"] is False and 0 < result["sim_duration_s"] < 600

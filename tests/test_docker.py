@@ -13,6 +13,7 @@ import subprocess
 import threading
 import time
 import urllib.request
+from pathlib import Path
 
 import msgpack
 import pytest
@@ -72,6 +73,13 @@ def wait_moving(listen: Listener, timeout_s: float) -> None:
     while not moving(listen.of("sim/pose")[-1][1]) and time.monotonic() < deadline:
         time.sleep(0.02)
     assert moving(listen.of("sim/pose")[-1][1]), "the robot never moved"
+
+
+def cut_trials(results: Path) -> list[dict]:
+    """The live trials under ``results`` written as invalid (each in a folder of its own)."""
+    found = [json.loads(p.read_text()) for p in results.rglob("coverage.json")
+             if "latest" not in p.parts]
+    return [r for r in found if r.get("valid") is False]
 
 
 def health_status(stack: Stack, service: str) -> str:
@@ -157,11 +165,11 @@ def kill_the_sim_inside_its_container(stack: Stack, port: int, results) -> None:
         assert killer.returncode in (0, 137), killer.stderr
         t_kill = time.monotonic()
         deadline = t_kill + 60
-        while time.monotonic() < deadline and not list(results.rglob("coverage-invalid-*.json")):
+        while time.monotonic() < deadline and not cut_trials(results):
             time.sleep(0.2)
-        invalid = list(results.rglob("coverage-invalid-*.json"))
+        invalid = cut_trials(results)
         assert len(invalid) == 1, "no invalid trial written after the sim restarted"
-        cut = json.loads(invalid[0].read_text())
+        cut = invalid[0]
         assert cut["valid"] is False and "the simulator restarted" in cut["invalid_reason"]
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and not listen.of("coverage/stats", since=t_kill + 1.0):

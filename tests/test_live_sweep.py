@@ -13,7 +13,7 @@ import msgpack
 import pytest
 import zenoh
 
-from tests.conftest import ROOT, client_config
+from tests.conftest import ROOT, client_config, live_results
 
 pytestmark = pytest.mark.integration
 
@@ -50,10 +50,11 @@ def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path,
     assert len(stats) >= 8
     assert all(b["tiles_pct"] >= a["tiles_pct"] for a, b in zip(stats, stats[1:], strict=False))
     assert stats[-1]["tiles_pct"] > 2.0 and stats[-1]["remaining"] == pytest.approx(0.0)
-    result = json.loads((tmp_path / "coverage.json").read_text())
+    assert len(live_results(tmp_path)) == 1  # one trial, in a folder of its own
+    result = json.loads((tmp_path / "latest" / "coverage.json").read_text())
     assert result["complete"] is True
     assert result["tiles_pct"] == pytest.approx(stats[-1]["tiles_pct"])
-    assert (tmp_path / "coverage.png").stat().st_size > 1000
+    assert (tmp_path / "latest" / "coverage.png").stat().st_size > 1000
 
 
 def test_trial_publish_mirrors_a_fast_trial_onto_zenoh(router: str) -> None:

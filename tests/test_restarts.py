@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 import time
 
@@ -19,6 +18,7 @@ from shared.geometry import Pose2D
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.node import RunWatch
 from shared.world_loader import load_world
+from tests.conftest import live_results
 
 BOX1 = load_world("box1")
 
@@ -156,16 +156,16 @@ def test_killing_the_live_sim_gives_an_invalid_trial_and_a_clean_new_one(service
     sim.proc.wait()
     services("sim", *common)  # as compose's restart policy would
     deadline = time.monotonic() + 30
-    while not (tmp_path / "coverage-invalid-1.json").exists() and time.monotonic() < deadline:
+    while not live_results(tmp_path) and time.monotonic() < deadline:
         time.sleep(0.2)
     time.sleep(3.0)  # the new trial runs
     coverage.terminate()
-    invalid = json.loads((tmp_path / "coverage-invalid-1.json").read_text())
+    (cut_folder, invalid), (fresh_folder, fresh) = live_results(tmp_path)  # two, in order
     assert invalid["valid"] is False and "the simulator restarted" in invalid["invalid_reason"]
     assert invalid["distance_m"] > 0.5
-    fresh = json.loads((tmp_path / "coverage.json").read_text())
     assert fresh["invalid_before"] == 1 and "valid" not in fresh
     start = BOX1.start.pose
     assert math.dist(fresh["start"][:2], (start.x, start.y)) < 0.05  # back at the start
     assert fresh["distance_m"] < invalid["distance_m"] + 5.0  # no jump counted
-    assert (tmp_path / "coverage-invalid-1.png").exists()
+    assert (cut_folder / "coverage.png").exists() and (fresh_folder / "coverage.png").exists()
+    assert (tmp_path / "latest").resolve() == fresh_folder.resolve()
