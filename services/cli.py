@@ -183,6 +183,7 @@ def main(argv: list[str] | None = None) -> int:
         except ConfigError as exc:
             print(f"zencomp {args.command}: {exc}", file=sys.stderr)
             return 2
+    from services import preflight
     from services.launcher import UpConfig, run_up
     from services.supervisor import RestartPolicy
     try:
@@ -200,8 +201,12 @@ def main(argv: list[str] | None = None) -> int:
                           controller_config=str(Path(args.controller_config).resolve())
                           if args.controller_config else "",
                           viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)
+        found = preflight.problems(config)
     except ConfigError as exc:
-        print(f"zencomp up: {exc}", file=sys.stderr)
+        found = [str(exc)]
+    for problem in found:
+        print(f"zencomp up: {problem}", file=sys.stderr)
+    if found:
         return 2
     return run_up(config)
 

@@ -1,0 +1,68 @@
+"""``zencomp up`` checks everything it can before it starts anything."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+
+from services.preflight import tcp_address
+from shared.config import ConfigError
+from tests.conftest import ROOT, free_port, live_results
+
+
+def up(*args: str, timeout_s: float = 60) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "services", "up", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout_s)
+
+
+def test_endpoints_parse_or_say_how_to_write_them() -> None:
+    assert tcp_address("tcp/127.0.0.1:7447") == ("127.0.0.1", 7447)
+    assert tcp_address("tcp/[::1]:7447") == ("::1", 7447)
+    assert tcp_address("unixsock-stream//tmp/z.sock") is None
+    with pytest.raises(ConfigError, match="tcp/HOST:PORT"):
+        tcp_address("tcp/localhost")
+
+
+def test_a_broken_world_file_is_said_once_and_nothing_starts(tmp_path) -> None:
+    world = tmp_path / "broken.toml"
+    world.write_text("[room\nsize_m = [4, 4]\n")
+    done = up("--world", str(world), "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}")
+    assert done.returncode == 2
+    assert done.stderr.count("not valid TOML") == 1 and str(world) in done.stderr
+    assert "started" not in done.stdout and "viewer: open" not in done.stdout
+
+
+def test_a_taken_viewer_port_and_a_missing_router_are_refused_before_starting() -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        done = up("--viewer-port", str(port), "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}")
+    assert done.returncode == 2 and f"the viewer port 127.0.0.1:{port} is taken" in done.stderr
+    assert "started" not in done.stdout
+    done = up("--no-router", "--no-viewer", "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}")
+    assert done.returncode == 2 and "no router answers" in done.stderr
+
+
+@pytest.mark.integration
+def test_a_second_up_beside_a_running_one_starts_nothing(zencomp_up, tmp_path) -> None:
+    first = zencomp_up("--world", "simple", "--no-viewer", "--duration", "30", "--results",
+                       str(tmp_path / "first"))
+    deadline = time.monotonic() + 30
+    while "started sim" not in first.output():
+        assert time.monotonic() < deadline, first.output()
+        time.sleep(0.1)
+    time.sleep(3.0)
+    port = first.endpoint.rsplit(":", 1)[1]
+    second = up("--world", "simple", "--no-viewer", "--zenoh-listen",
+                f"tcp/127.0.0.1:{port}", "--results", str(tmp_path / "first"))
+    assert second.returncode == 2
+    assert f"the router endpoint tcp/127.0.0.1:{port} is taken" in second.stderr
+    assert "started" not in second.stdout
+    assert first.wait(90) == 0
+    assert len(live_results(tmp_path / "first")) == 1  # the first stack's one trial, whole
+    assert "valid" not in live_results(tmp_path / "first")[0][1]
