@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -120,3 +121,30 @@ def test_activity1_trials_match_the_stored_results_bit_for_bit(line: str) -> Non
     assert fresh.pop("engine") == "reference"
     assert fresh.pop("trial_id") == stored.pop("trial_id") + "-reference"
     assert json.dumps(fresh, sort_keys=True) == json.dumps(stored, sort_keys=True)
+
+
+@pytest.mark.integration
+def test_ctrl_c_during_a_campaign_says_what_was_kept_and_the_rerun_finishes(tmp_path) -> None:
+    out = tmp_path / "c"
+    cmd = [sys.executable, "-m", "services", "campaign", "--task", "coverage", "--worlds",
+           "simple", "--presets", "final", "--trials", "16", "--duration", "30", "--seed", "3",
+           "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    journal = out / "trials.jsonl"
+    deadline = time.monotonic() + 120
+    while not (journal.exists() and journal.read_text().count("\n") >= 2):
+        assert time.monotonic() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    kept = journal.read_text().count("\n")
+    assert 2 <= kept < 16
+    assert "Traceback" not in stdout + stderr
+    assert f"interrupted: {kept} of 16 trials are kept in {journal}; run the same command " \
+        "again to resume" in stderr
+    rerun = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0 and f"16 trials, {kept} already done" in rerun.stderr
+    ids = [json.loads(line)["trial_id"] for line in journal.read_text().splitlines()]
+    assert len(ids) == len(set(ids)) == 16

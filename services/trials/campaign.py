@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
+import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -30,14 +31,28 @@ def _run_one(job: tuple[TrialSpec, str]) -> dict:
     return run_trial(spec, Path(out))
 
 
+def _leave_ctrl_c_to_the_coordinator() -> None:
+    """Workers ignore SIGINT: Ctrl-C reaches the whole process group, and the coordinator
+    alone decides (it stops the pool and says what was kept)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_jobs(jobs: list[tuple[TrialSpec, str]], workers: int) -> Iterator[dict]:
     """Results as trials finish; several workers run in ``spawn``-started processes."""
     if workers <= 1:
         yield from map(_run_one, jobs)
         return
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(processes=workers, maxtasksperchild=20) as pool:
+    with ctx.Pool(processes=workers, maxtasksperchild=20,
+                  initializer=_leave_ctrl_c_to_the_coordinator) as pool:
         yield from pool.imap_unordered(_run_one, jobs)
+
+
+def kept_trials(spec: CampaignSpec, out: Path) -> int:
+    """How many of the campaign's trials ``out/trials.jsonl`` holds (what a rerun skips)."""
+    wanted = {s.trial_id for s in spec.trial_specs()}
+    with JsonLines(out / "trials.jsonl") as journal:
+        return len({r["trial_id"] for r in journal.records()} & wanted)
 
 
 def record_results(journal: JsonLines, results: Iterable[dict], seen: set[str],

@@ -190,7 +190,7 @@ def _run_with_sinks(args: argparse.Namespace, spec, out: Path | None) -> dict:
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
-    from services.trials.campaign import run_campaign
+    from services.trials.campaign import kept_trials, run_campaign
     from services.trials.lockstep import trial_parts
     from services.trials.spec import CampaignSpec
     from shared.world_loader import load_world
@@ -208,14 +208,20 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     for trial in spec.trial_specs()[:: spec.trials]:  # one per world and preset
         trial_parts(trial)
     out = Path(args.out)
-    if args.sync:
-        return _run_sync_campaign(args, spec, out)
-    if args.distributed:
-        results = _run_distributed(args, spec, out)
-        if results is None:
-            return 1
-    else:
-        results = run_campaign(spec, out, workers=args.workers)
+    try:
+        if args.sync:
+            return _run_sync_campaign(args, spec, out)
+        if args.distributed:
+            results = _run_distributed(args, spec, out)
+            if results is None:
+                return 1
+        else:
+            results = run_campaign(spec, out, workers=args.workers)
+    except KeyboardInterrupt:
+        kept = kept_trials(spec, out) if (out / "trials.jsonl").exists() else 0
+        print(f"\ninterrupted: {kept} of {len(spec.trial_specs())} trials are kept in "
+              f"{out / 'trials.jsonl'}; run the same command again to resume", file=sys.stderr)
+        return 130
     if (out / "summary.md").exists():
         print((out / "summary.md").read_text())
     print(f"{len(results)} trials in {out / 'trials.jsonl'}")
