@@ -3,9 +3,13 @@
 Listens for ``--listen-s`` seconds, then prints the services holding liveliness
 tokens, each key's rate and the age of its last message, the services' status
 counters (malformed, dropped, oversized, restarts) and the sim's speed and run.
-Exits 1 when a required service is missing or a key flows at under half its
-nominal rate (the sim's state at its tick rate, scans at the LiDAR's), so it can
-gate scripts and health checks.
+Exits 1 when a required service is missing, a service was given up, or a key
+flows at under half its nominal rate (every key with one: the sim's state at its
+tick rate, scans, commands, controller states and localiser output at the
+control rate, images at the camera's, coverage stats once a sim second, every
+status once a wall second; a live service's keys count as expected even when
+none arrived), so it can gate scripts and health checks. Event keys (contacts,
+teleop, emergency stops, markers, sync trials) are listed as not rate-checked.
 """
 
 from __future__ import annotations
@@ -22,15 +26,40 @@ from shared import keys
 from shared import messages as m
 from shared.bus import open_session, options_from_args
 from shared.schedule import CONTROL_PERIOD_S, TICK_HZ
+from shared.service import STATUS_PERIOD_S
 
 SLOW_FRACTION = 0.5  # a key below half its nominal rate is reported as slow
+CAMERA_HZ = 5.0      # the camera's default images per sim second
+STATS_HZ = 1.0       # coverage/stats per sim second
+# keys that are sent on events, not at a rate: never rate-checked, and why
+EVENT_KEYS = {keys.CONTACT.leaf: "sent when a contact begins",
+              keys.CMD_TELEOP.leaf: "sent while someone drives",
+              keys.CMD_ESTOP.leaf: "sent on a latch or a release",
+              keys.CONTROLLER_MARKERS.leaf: "sent when the controller has something to show",
+              keys.SYNC_TRIAL.leaf: "sent when a synchronous trial begins"}
+# what each live service must keep publishing (besides its status)
+PUBLISHES = {"sim": (keys.CLOCK, keys.POSE, keys.ODOM), "lidar": (keys.SCAN,),
+             "controller": (keys.CMD_AUTO, keys.CONTROLLER_STATE),
+             "coverage": (keys.COVERAGE_STATS,), "camera": (keys.CAMERA_IMAGE,),
+             "localiser": (keys.LOCALISER_POSE, keys.LOCALISER_FEATURES)}
+NO_STATUS = ("teleop", "joystick")  # hold a token but read no bus input, so report none
 
 
 def nominal_hz(speed: float) -> dict[str, float]:
-    """The rates the default services publish at, at this sim speed."""
-    sim, lidar = TICK_HZ * speed, speed / CONTROL_PERIOD_S
-    return {keys.POSE.leaf: sim, keys.CLOCK.leaf: sim, keys.ODOM.leaf: sim,
-            keys.SCAN.leaf: lidar}
+    """The rates the default services publish at, at this sim speed (0: as fast as
+    possible, so only the wall-clock status keys have one)."""
+    per_tick, per_period = TICK_HZ * speed, speed / CONTROL_PERIOD_S
+    rates = {keys.POSE.leaf: per_tick, keys.CLOCK.leaf: per_tick, keys.ODOM.leaf: per_tick,
+             keys.SCAN.leaf: per_period, keys.CMD_AUTO.leaf: per_period,
+             keys.CONTROLLER_STATE.leaf: per_period, keys.LOCALISER_POSE.leaf: per_period,
+             keys.LOCALISER_FEATURES.leaf: per_period, keys.CAMERA_IMAGE.leaf: CAMERA_HZ * speed,
+             keys.COVERAGE_STATS.leaf: STATS_HZ * speed}
+    return {leaf: hz for leaf, hz in rates.items() if hz > 0}
+
+
+def status_hz(leaf: str) -> float | None:
+    """Every ``<service>/status`` comes once a wall second, whatever the sim's speed."""
+    return 1.0 / STATUS_PERIOD_S if leaf.endswith(f"/{keys.STATUS_LEAF}") else None
 
 
 class Listener:
@@ -83,15 +112,25 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
     if clock is not None:
         out.write(f"sim: t={clock.t:.1f} s, speed {clock.speed:g}, run {clock.run or '-'}\n")
     out.write(f"{'key':<34} {'Hz':>8} {'nominal':>8} {'last (s ago)':>12}\n")
-    nominal = nominal_hz(speed) if speed > 0 else {}
-    for key in sorted(counts):
+    nominal = nominal_hz(speed)
+    expected = {keys.robot_key(robot, t.leaf) for s in alive for t in PUBLISHES.get(s, ())}
+    expected |= {keys.status_topic(s).key(robot) for s in alive if s not in NO_STATUS}
+    unchecked: dict[str, str] = {}
+    for key in sorted(set(counts) | expected):
         leaf = "/".join(key.split("/")[2:])
-        rate, want = counts[key] / span, nominal.get(leaf)
+        rate, want = counts.get(key, 0) / span, nominal.get(leaf) or status_hz(leaf)
         flag = ""
         if want and rate < SLOW_FRACTION * want:
-            flag = "  SLOW"
+            flag = "  SLOW" if key in counts else "  MISSING"
             problems.append(f"{leaf} flows at {rate:.1f} Hz, nominal {want:g} Hz")
-        out.write(f"{leaf:<34} {rate:8.1f} {want or 0:8.1f} {now - last[key][0]:12.2f}{flag}\n")
+        elif not want:
+            unchecked[leaf] = EVENT_KEYS.get(leaf, "no nominal rate at this speed"
+                                             if speed == 0 else "not a key of the table")
+        age = f"{now - last[key][0]:12.2f}" if key in last else f"{'never':>12}"
+        out.write(f"{leaf:<34} {rate:8.1f} {want or 0:8.1f} {age}{flag}\n")
+    if unchecked:
+        out.write("not rate-checked: " + "; ".join(f"{leaf} ({why})"
+                                                   for leaf, why in unchecked.items()) + "\n")
     statuses = [s for key, (_, p) in sorted(last.items()) if key.endswith("/status")
                 if (s := _decode(keys.topic_for_key(key), p)) is not None]
     if statuses:

@@ -6,6 +6,7 @@ import json
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import msgpack
@@ -51,9 +52,42 @@ def test_services_report_status_and_doctor_finds_what_is_missing(services, route
     ok = doctor(router, "--require", "sim,lidar")
     assert ok.returncode == 0, ok.stdout + ok.stderr
     assert "services alive: lidar, sim" in ok.stdout and "run " in ok.stdout
+    rows = {line.split()[0]: line.split()[1:] for line in ok.stdout.splitlines()
+            if line.startswith(("sim/", "lidar/"))}
+    assert rows["sim/pose"][1] == "60.0" and rows["lidar/scan"][1] == "10.0"
+    assert rows["sim/status"][1] == rows["lidar/status"][1] == "1.0"  # status is rate-checked
     missing = doctor(router, "--require", "sim,lidar,controller")
     assert missing.returncode == 1
     assert "required service 'controller' is not on the bus" in missing.stdout
+
+
+@pytest.mark.integration
+def test_doctor_catches_a_live_service_whose_keys_stop_and_names_event_keys(services,
+                                                                         router) -> None:
+    common = ("--connect", router, "--world", "box1")
+    services("sim", *common)
+    lidar = services("lidar", *common)
+    time.sleep(4.0)
+    with zenoh.open(client_config(router)) as session:
+        stop = threading.Event()
+
+        def drive() -> None:  # someone driving by hand meanwhile: an event key
+            while not stop.wait(0.1):
+                session.put(keys.CMD_TELEOP.key("r0"), m.VelocityCommand(
+                    t=0.0, vx=0.0, vy=0.0, wz=0.0).to_bytes())
+
+        driver = threading.Thread(target=drive)
+        driver.start()
+        lidar.proc.send_signal(signal.SIGSTOP)  # frozen: its token lives a while, its scans stop
+        try:
+            frozen = doctor(router, "--require", "sim,lidar")
+        finally:
+            lidar.proc.send_signal(signal.SIGCONT)
+            stop.set()
+            driver.join()
+    assert frozen.returncode == 1, frozen.stdout
+    assert "PROBLEM: lidar/scan flows at 0.0 Hz, nominal 10 Hz" in frozen.stdout
+    assert "not rate-checked: cmd/teleop (sent while someone drives)" in frozen.stdout
 
 
 def test_echo_says_it_is_waiting_for_the_router() -> None:
