@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -18,7 +20,7 @@ from shared.geometry import Pose2D
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.node import RunWatch
 from shared.world_loader import load_world
-from tests.conftest import live_results
+from tests.conftest import ROOT, live_results
 
 BOX1 = load_world("box1")
 
@@ -169,3 +171,31 @@ def test_killing_the_live_sim_gives_an_invalid_trial_and_a_clean_new_one(service
     assert fresh["distance_m"] < invalid["distance_m"] + 5.0  # no jump counted
     assert (cut_folder / "coverage.png").exists() and (fresh_folder / "coverage.png").exists()
     assert (tmp_path / "latest").resolve() == fresh_folder.resolve()
+
+
+@pytest.mark.integration
+def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_up,
+                                                                       tmp_path) -> None:
+    recording = tmp_path / "other.mcap"
+    subprocess.run([sys.executable, "-m", "services", "trial", "--task", "coverage", "--world",
+                    "simple", "--seed", "5", "--duration", "20", "--record", str(recording),
+                    "--out", str(tmp_path / "trial")], cwd=ROOT, check=True, capture_output=True,
+                   timeout=120)
+    results = tmp_path / "live"
+    up = zencomp_up("--world", "simple", "--no-viewer", "--duration", "25", "--results",
+                    str(results))
+    deadline = time.monotonic() + 30
+    while "started coverage" not in up.output():
+        assert time.monotonic() < deadline, up.output()
+        time.sleep(0.1)
+    time.sleep(3.0)
+    replay = subprocess.run([sys.executable, "-m", "services", "replay", str(recording),
+                             "--connect", up.endpoint], cwd=ROOT, capture_output=True,
+                            text=True, timeout=120)  # every key, at the recorded pace
+    assert replay.returncode == 0, replay.stderr
+    assert up.wait(60) == 0, up.output()
+    (folder, result), = live_results(results)  # one trial, not cut
+    assert result["complete"] is True and "valid" not in result, result
+    assert result["invalid_before"] == 0
+    assert result["foreign_poses"] >= 1000 and result["run_clashes"] >= 100, result
+    assert "two simulator runs publish at once" in up.output()
