@@ -20,8 +20,8 @@ def print_keys(markdown: bool, out: TextIO = sys.stdout) -> None:
     for topic in keys.TOPICS:
         out.write(f"{topic.key('<id>'):<22} {topic.message.__name__:<16} "
                   f"from {topic.publisher}: {topic.summary}\n")
-        for name, unit, rng, doc in topic.message.describe():
-            out.write(f"    {name:<10} {unit or '-':<6} {rng:<22} {doc}\n")
+        for name, kind, unit, rng, doc in topic.message.describe():
+            out.write(f"    {name:<10} {kind:<8} {unit or '-':<6} {rng:<22} {doc}\n")
 
 
 def summarize(msg: Message) -> dict[str, Any]:

@@ -157,19 +157,23 @@ def key_table_markdown() -> str:
         "A value outside its field's range makes the whole message malformed: the receiving",
         "service drops it and counts it, exactly as it does a wrong type or a NaN.",
         "",
-        "| key | message | publisher | field | unit | range | meaning |",
-        "|---|---|---|---|---|---|---|",
-        "| (every key) | (every message) | | "
-        + " / ".join(f"`{name}` {rng}" for name, _, rng, _ in m.Message.describe(header=True))
-        + " | | | the common header |",
+        "Every field is required unless its type says optional.",
+        "",
+        "| key | message | publisher | field | type | unit | range | meaning |",
+        "|---|---|---|---|---|---|---|---|",
     ]
+    header = [(f"`{name}`", kind, unit, rng, doc)
+              for name, kind, unit, rng, doc in m.Message.describe(header=True)]
+    for i, row in enumerate(header):
+        lines.append(("| (every key) | (every message) | | " if i == 0 else "| | | | ")
+                     + " | ".join(row) + " |")
     for topic in (*TOPICS, status_topic("<service>")):
         head = f"`robot/<id>/{topic.leaf}`"
-        fields = topic.message.describe() or [("", "", "", "")]
-        for i, (name, unit, rng, doc) in enumerate(fields):
+        fields = topic.message.describe() or [("", "", "", "", "")]
+        for i, (name, kind, unit, rng, doc) in enumerate(fields):
             left = (f"| {head} | {topic.message.__name__} | {topic.publisher} " if i == 0
                     else "| | | ")
-            lines.append(f"{left}| `{name}` | {unit} | {rng} | {doc} |")
+            lines.append(f"{left}| `{name}` | {kind} | {unit} | {rng} | {doc} |")
     lines += ["", "## Presence, campaigns and mirrored trials", "",
               "| key | kind | meaning |", "|---|---|---|",
               f"| `{alive_key('<id>', '<service>')}` | liveliness token | held by each running "

@@ -160,6 +160,11 @@ def _make_check(spec: FieldSpec) -> Any:
     return _points_check(spec.max_len, spec.hi)
 
 
+# how each kind travels, as other languages see it (the key table's type column)
+WIRE_TYPES = {"float": "float64", "int": "int64", "str": "str", "bytes": "bin",
+              "np.ndarray": "bin: n*3 float32 LE"}
+
+
 def _show(value: float) -> str:
     return ("2^63-1" if value == INT64_MAX else "-2^63" if value == -INT64_MAX - 1
             else f"{value:g}")
@@ -268,12 +273,15 @@ class Message:
             raise MessageError(f"{cls.__name__}: {exc}") from exc
 
     @classmethod
-    def describe(cls, header: bool = False) -> list[tuple[str, str, str, str]]:
-        """(name, unit, valid range, description) of each field (beyond the header unless
-        ``header``)."""
+    def describe(cls, header: bool = False) -> list[tuple[str, str, str, str, str]]:
+        """(name, wire type, unit, valid range, description) of each field (beyond the
+        header unless ``header``); the type says ``optional`` where a field may be left out."""
         common = () if header else {f.name for f in dataclasses.fields(Message)}
         specs = cls.field_specs()
-        return [(f.name, f.metadata.get("unit", ""), field_range(specs[f.name]),
+        optional = ", optional"
+        return [(f.name, WIRE_TYPES[specs[f.name].kind]
+                 + (optional if f.default is not dataclasses.MISSING else ""),
+                 f.metadata.get("unit", ""), field_range(specs[f.name]),
                  f.metadata.get("doc", ""))
                 for f in dataclasses.fields(cls) if f.name not in common]
 

@@ -132,7 +132,7 @@ def test_every_topic_has_a_distinct_leaf_and_documented_fields() -> None:
     leaves = [t.leaf for t in keys.TOPICS]
     assert len(leaves) == len(set(leaves))
     for topic in keys.TOPICS:
-        for name, _unit, _range, doc in topic.message.describe():
+        for name, _kind, _unit, _range, doc in topic.message.describe():
             assert doc, f"{topic.message.__name__}.{name} has no description"
 
 

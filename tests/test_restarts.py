@@ -88,6 +88,7 @@ def test_stale_and_stray_messages_of_the_followed_run_are_dropped() -> None:
     assert admitted_ts(watch, [pose(9e8, 0), pose(1.2, 0)]) == [1.2]  # a leap, then not
     assert watch.foreign == 1
     assert admitted_ts(watch, [pose(5.0, 0), pose(5.1, 0)]) == [5.0, 5.1]  # a real leap
+    assert admitted_ts(watch, [pose(7e8, 0), pose(8e8, 0), pose(5.2, 0)]) == [5.2]  # two lies
     assert not watch.restarted
 
 

@@ -59,8 +59,9 @@ class RunWatch:
     counted as ``foreign``, the clash is counted and warned about, and the followed
     run stays. A message of the followed run older than its newest is out of order
     (``stale``, dropped); one that leaps more than ``takeover_s`` ahead is held until
-    the next message shows whether time really went on from there. So no single
-    foreign, malformed or mistimed message can end or cut a trial.
+    the next message shows whether time really went on from there (within
+    ``takeover_s`` of the leap). So no single foreign, malformed or mistimed message
+    can end or cut a trial.
     """
 
     def __init__(self, takeover_s: float = TAKEOVER_S, pending_max: int = PENDING_MAX) -> None:
@@ -98,8 +99,8 @@ class RunWatch:
         leap = self._leap
         if leap is not None:  # the message after a leap decides whether it was real
             self._leap = None
-            if msg.t >= leap[1].t - TIME_SLACK_S:
-                self.last_t = msg.t
+            if leap[1].t - TIME_SLACK_S <= msg.t <= leap[1].t + self.takeover_s:
+                self.last_t = msg.t  # time went on from the leap: it was real
                 return [leap, (topic, msg)]
             self.foreign += 1
         elif msg.t > self.last_t + self.takeover_s:
