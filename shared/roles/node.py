@@ -102,8 +102,8 @@ class RunWatch:
             if leap[1].t - TIME_SLACK_S <= msg.t <= leap[1].t + self.takeover_s:
                 self.last_t = msg.t  # time went on from the leap: it was real
                 return [leap, (topic, msg)]
-            self.foreign += 1
-        elif msg.t > self.last_t + self.takeover_s:
+            self.foreign += 1  # the leap was a stray message; this one is judged afresh
+        if msg.t > self.last_t + self.takeover_s:
             self._leap = (topic, msg)
             return []
         self.last_t = msg.t
