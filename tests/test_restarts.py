@@ -200,3 +200,24 @@ def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_u
     assert result["invalid_before"] == 0
     assert result["foreign_poses"] >= 1000 and result["run_clashes"] >= 100, result
     assert "two simulator runs publish at once" in up.output()
+
+
+def test_a_would_be_restart_must_look_like_a_simulator_starting_again() -> None:
+    watch = RunWatch()
+    assert admitted_ts(watch, [pose(10 + 0.01 * k, 0, run="live") for k in range(50)])
+    # two messages a second apart, a future run, a chain with holes: none takes over
+    assert admitted_ts(watch, [pose(0.0, 0, run="x"), pose(5.0, 0, run="x")]) == []
+    assert admitted_ts(watch, [pose(11.0 + 0.1 * k, 0, run="y") for k in range(30)]) == []
+    assert admitted_ts(watch, [pose(0.6 * k, 0, run="z") for k in range(10)]) == []
+    assert not watch.restarted and watch.run == "live"
+    assert admitted_ts(watch, [pose(10.5, 0, run="live")]) == [10.5]
+
+
+def test_a_first_pose_no_robot_can_be_at_does_not_start_the_trial() -> None:
+    trial = CoverageTrial(BOX1, CoverageConfig(duration_s=30))
+    node = EvaluatorNode(trial, "coverage")
+    for x in (-400.0, 9.0):  # off the floor; beyond the room's walls
+        assert node.receive(keys.POSE, pose(1.0, x)) == [] and node.first_pose is None
+    assert trial.refused_starts == 2 and not trial.started
+    node.receive(keys.POSE, pose(1.1, -4.0, -1.5))
+    assert trial.started and node.first_pose.t == 1.1

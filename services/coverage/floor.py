@@ -114,7 +114,8 @@ def reachability(world: World, robot: RobotConfig, grid: FloorGrid, start: Pose2
     union = np.bitwise_or.reduce(free)
     _, labels = cv2.connectedComponents(union, connectivity=4)
     row, col = grid.cell_of(start.x, start.y)
-    label = labels[row, col]
+    inside = 0 <= row < grid.rows and 0 <= col < grid.cols
+    label = labels[row, col] if inside else 0
     if label == 0:
         raise ConfigError(f"start ({start.x:.2f}, {start.y:.2f}) is not a free robot pose")
     component = (labels == label).astype(np.uint8)

@@ -12,6 +12,7 @@ from services.coverage.render import encode_png, render_map
 from services.trials.summary import write_summary
 from shared import keys
 from shared import messages as m
+from shared.config import ConfigError
 from shared.geometry import Pose2D
 from shared.roles.node import Output
 from shared.roles.task import Task
@@ -29,12 +30,18 @@ class CoverageTrial:
     def __init__(self, world: World, config: CoverageConfig) -> None:
         self.world, self.config = world, config
         self.ev: CoverageEvaluator | None = None
+        self.refused_starts = 0  # first poses no robot can be at (off the floor, in a box)
         self._next_stats_t = 0.0
         self._final_sent = False
 
     @property
     def done(self) -> bool:
         return self.ev is not None and self.ev.done
+
+    @property
+    def started(self) -> bool:
+        """Whether a pose has started the trial (the node takes its start from it)."""
+        return self.ev is not None
 
     def wants_at(self, topic: keys.Topic, t: float) -> bool:
         """False for a pose between two samples and two stats (5 poses in 6): ignored."""
@@ -52,8 +59,12 @@ class CoverageTrial:
         if not isinstance(msg, m.Pose) or not self.wants_at(topic, msg.t):
             return []
         pose = Pose2D(msg.x, msg.y, msg.yaw)
-        if self.ev is None:  # the trial starts at the first pose
-            self.ev = CoverageEvaluator(self.world, pose, self.config)
+        if self.ev is None:  # the trial starts at the first pose the robot can be at
+            try:
+                self.ev = CoverageEvaluator(self.world, pose, self.config)
+            except ConfigError:
+                self.refused_starts += 1
+                return []
             self._next_stats_t = msg.t
         self.ev.update(msg.t, pose)
         if msg.t < self._next_stats_t - TOLERANCE_S and not self.ev.done:

@@ -90,9 +90,11 @@ class EvaluatorNode:
         return [out for topic, msg in admitted for out in self._feed(topic, msg)]
 
     def _feed(self, topic: Topic, msg: m.Message) -> list[Output]:
-        if self.first_pose is None and isinstance(msg, m.Pose):
+        out = self.evaluator.feed(topic, msg)
+        if self.first_pose is None and isinstance(msg, m.Pose) and \
+                getattr(self.evaluator, "started", True):  # the pose that began the trial
             self.first_pose = msg
-        return self.evaluator.feed(topic, msg)
+        return out
 
     def close(self) -> None:
         """Nothing to release: results are written by whoever runs the evaluator."""

@@ -42,6 +42,7 @@ class Node(Protocol):
 
 TIME_SLACK_S = 1e-9
 TAKEOVER_S = 1.0     # sim seconds a new run must be heard alone before it counts as a restart
+TAKEOVER_MIN = 5     # and with at least this many messages, none more than half that apart
 PENDING_MAX = 4096   # messages of a would-be new run held meanwhile; older ones are dropped
 Admitted = list[tuple[Topic, Message]]
 
@@ -52,8 +53,10 @@ class RunWatch:
     The first run heard is followed. A message of another run (a different ``run``
     identity, or, for messages without one such as scans, a sim time earlier than
     the followed run's) is set aside, never handed to the node. That other run takes
-    over only once it alone has been heard for ``takeover_s`` of its own sim time,
-    with no message of the followed run in between: a restarted simulator. If the
+    over only as a restarted simulator would: its time starting again below the
+    followed run's, then going on steadily (no gap over half of ``takeover_s``) for
+    ``takeover_s`` of its own sim time and at least ``TAKEOVER_MIN`` messages, with no
+    message of the followed run in between. If the
     followed run speaks meanwhile, two runs publish at once (a second simulator, a
     recording replayed onto the live keys): the other run's messages are dropped and
     counted as ``foreign``, the clash is counted and warned about, and the followed
@@ -113,16 +116,25 @@ class RunWatch:
         """A message of another run: held as a would-be restart, or dropped."""
         if self._pending and run is not None and run != self._pending_run:
             self._clash()  # a third voice: the earlier one never took over
-        if self._pending and msg.t < self._pending[-1][1].t - TIME_SLACK_S:
-            self.foreign += 1  # a restarted simulator's time goes forward
-            return []
+        if self._pending:
+            gap = msg.t - self._pending[-1][1].t
+            if gap < -TIME_SLACK_S:
+                self.foreign += 1  # a simulator's time goes forward
+                return []
+            if gap > self.takeover_s / 2:  # no simulator is that quiet: start the chain again
+                self.foreign += len(self._pending)
+                self._pending = []
         if not self._pending:
+            if msg.t >= self.last_t - TIME_SLACK_S:
+                self.foreign += 1  # a restarted simulator's time starts again, below ours
+                return []
             self._pending_run = run
         self._pending.append((topic, msg))
         if len(self._pending) > self.pending_max:
             del self._pending[0]
             self.foreign += 1
-        if msg.t - self._pending[0][1].t < self.takeover_s:
+        if len(self._pending) < TAKEOVER_MIN or \
+                msg.t - self._pending[0][1].t < self.takeover_s:
             return []
         self.reason = (f"the simulator restarted (run {self.run or '-'} -> {run or '-'}) after "
                        f"t={self.last_t:.2f} s" if run is not None else
