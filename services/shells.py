@@ -39,7 +39,7 @@ def sensor_main(name: str, doc: str, argv: list[str] | None = None) -> int:
 
     def body(stop: StopFlag) -> None:
         node = SensorNode(kind.make(load_world(args.world), args.seed,
-                                    config_from_flags(args, kind.config)))
+                                    config_from_flags(args, kind.config)), live=True)
         try:
             serve(node, args, stop)
         finally:

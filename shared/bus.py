@@ -2,9 +2,9 @@
 
 Services call :func:`add_zenoh_args` and :func:`open_session`, then use
 :class:`Bus` to publish dataclass messages and :class:`Inbox` to receive them.
-Samples are handed from Zenoh's threads to the service loop through a bounded
-queue; nothing but that hand-off runs inside a subscriber callback, and
-malformed samples are counted and dropped, never raised into the loop.
+Samples are decoded on Zenoh's callback thread and only valid messages are handed
+to the service loop through a bounded queue (no Zenoh calls and no blocking in a
+callback); malformed samples are counted and dropped, never raised into the loop.
 """
 
 from __future__ import annotations
@@ -163,14 +163,15 @@ class StopFlag:
 
 
 class Inbox(Generic[M]):
-    """Received samples of one message type, decoded in the caller's loop.
+    """Received messages of one type, decoded as they arrive, taken in the caller's loop.
 
-    The subscriber callback only stores the raw payload and wakes the loop (no
-    Zenoh calls, no blocking). ``latest=True`` keeps just the newest payload (a
-    ring of one), right for state topics; otherwise up to ``capacity`` queue up
-    and the oldest are dropped when the loop falls behind. Drops and malformed
-    samples are counted and reported in the loop with a rate-limited warning.
-    Several inboxes may share one ``wake`` event so a loop can wait on all of them.
+    The subscriber callback decodes each payload (no Zenoh calls, no blocking) and
+    keeps only valid messages, so a flood of garbage never displaces a real value:
+    ``latest=True`` keeps just the newest valid message (right for state topics),
+    otherwise up to ``capacity`` queue up and the oldest are dropped when the loop
+    falls behind. Drops, malformed and oversized samples are counted; the loop warns
+    about them at a limited rate. Several inboxes may share one ``wake`` event so a
+    loop can wait on all of them.
     """
 
     def __init__(self, session: zenoh.Session, key: str, message: type[M],
@@ -182,54 +183,61 @@ class Inbox(Generic[M]):
         self.malformed = 0
         self.overflowed = 0
         self.oversized = 0  # payloads above MAX_PAYLOAD_BYTES
-        self._reported_overflow = 0
-        self._queue: deque[tuple[str, bytes]] = deque(maxlen=1 if latest else capacity)
+        self.errors = 0     # payloads whose decoding raised something else (a bug)
+        self._reported = {"malformed": 0, "overflow": 0, "errors": 0}
+        self._last_problem: dict[str, str] = {}
+        self._queue: deque[M] = deque(maxlen=1 if latest else capacity)
         self._latest = latest
         self._ready = wake or threading.Event()
-        self._last_warn_s = {"malformed": -1e9, "overflow": -1e9}
+        self._last_warn_s = dict.fromkeys(self._reported, -1e9)
         self._sub = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         if len(sample.payload) > MAX_PAYLOAD_BYTES:  # dropped unread, never decoded
             self.oversized += 1
             return
-        if len(self._queue) == self._queue.maxlen and not self._latest:
-            self.overflowed += 1
-        self._queue.append((str(sample.key_expr), sample.payload.to_bytes()))
-        self._ready.set()
-
-    def _warn(self, kind: str, text: str, *args: object) -> None:
-        now = time.monotonic()
-        if now - self._last_warn_s[kind] > WARN_INTERVAL_S:
-            self._last_warn_s[kind] = now
-            log.warning(text, *args)
-
-    def _decode(self, key: str, payload: bytes) -> M | None:
         self.received += 1
         try:
-            return self.message.from_bytes(payload)
+            msg = self.message.from_bytes(sample.payload.to_bytes())
         except MessageError as exc:
             self.malformed += 1
-            self._warn("malformed", "dropped malformed sample on %s (%d so far): %s",
-                       key, self.malformed, exc)
-            return None
+            self._last_problem["malformed"] = f"{sample.key_expr}: {exc}"
+            return
+        except Exception as exc:  # noqa: BLE001 - a decoder bug must not stop the subscriber
+            self.errors += 1
+            self._last_problem["errors"] = f"{sample.key_expr}: {type(exc).__name__}: {exc}"
+            return
+        if len(self._queue) == self._queue.maxlen and not self._latest:
+            self.overflowed += 1
+        self._queue.append(msg)
+        self._ready.set()
+
+    def _report(self) -> None:
+        """Warn (at a limited rate) about what the callback counted since the last warning."""
+        now = time.monotonic()
+        counts = {"malformed": self.malformed, "overflow": self.overflowed,
+                  "errors": self.errors}
+        for kind, count in counts.items():
+            if count == self._reported[kind] or now - self._last_warn_s[kind] < WARN_INTERVAL_S:
+                continue
+            self._reported[kind], self._last_warn_s[kind] = count, now
+            if kind == "overflow":
+                log.warning("%s: this loop falls behind; %d samples dropped so far "
+                            "(queue of %d)", self.key, count, self._queue.maxlen)
+            elif kind == "malformed":
+                log.warning("dropped malformed samples on %s (%d so far), the latest: %s",
+                            self.key, count, self._last_problem.get(kind, "?"))
+            else:
+                log.error("decoding a sample on %s failed unexpectedly (%d so far): %s",
+                          self.key, count, self._last_problem.get(kind, "?"))
 
     def poll(self) -> M | None:
-        """The next valid message, or None when nothing valid is waiting."""
-        if self.overflowed != self._reported_overflow:
-            self._warn("overflow", "%s: this loop falls behind; %d samples dropped so far "
-                       "(queue of %d)", self.key, self.overflowed, self._queue.maxlen)
-            self._reported_overflow = self.overflowed
-        while True:
-            try:
-                key, payload = self._queue.popleft()
-            except IndexError:
-                if self._queue:  # a sample raced in after the failed pop
-                    continue
-                return None
-            msg = self._decode(key, payload)
-            if msg is not None:
-                return msg
+        """The next valid message, or None when nothing is waiting."""
+        self._report()
+        try:
+            return self._queue.popleft()
+        except IndexError:
+            return None
 
     def drain(self) -> Iterator[M]:
         """Every valid message waiting now, oldest first."""

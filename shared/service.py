@@ -119,7 +119,8 @@ class Health:
             dropped=sum(i.overflowed for _, i in ins), oversized=sum(i.oversized for _, i in ins),
             restarts=int(getattr(self.node, "restarts", 0)),
             inputs=json.dumps({topic.leaf: i.received for topic, i in ins}),
-            errors=self.faults.errors, foreign=int(getattr(self.node, "foreign", 0))))
+            errors=self.faults.errors + sum(i.errors for _, i in ins),
+            foreign=int(getattr(self.node, "foreign", 0))))
 
 
 class StatusBeat:
@@ -191,7 +192,7 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag,
                              dropped=sum(i.overflowed for _, i in inboxes),
                              published=bus.published,
                              oversized=sum(i.oversized for _, i in inboxes),
-                             errors=faults.errors)
+                             errors=faults.errors + sum(i.errors for _, i in inboxes))
     log.info("%s stopping: %d messages in (%d malformed, %d dropped, %d oversized, %d failed),"
              " %d out", node.name, report.received, report.malformed, report.dropped,
              report.oversized, report.errors, report.published)

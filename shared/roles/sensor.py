@@ -14,7 +14,7 @@ from typing import Any, Protocol
 from shared import keys
 from shared import messages as m
 from shared.keys import Topic
-from shared.roles.node import Output
+from shared.roles.node import Output, RunWatch
 from shared.schedule import PeriodSchedule
 from shared.world import World
 
@@ -53,17 +53,35 @@ class SensorNode:
     latest_only = True
     done = False
 
-    def __init__(self, sensor: Sensor, wanted: Callable[[], bool] | None = None) -> None:
+    def __init__(self, sensor: Sensor, wanted: Callable[[], bool] | None = None,
+                 live: bool = False) -> None:
+        """``live``: poses come from a bus, so they are sorted by simulator run (a
+        foreign pose is never sensed from) and a new run starts the schedule afresh."""
         self.sensor = sensor
         self.name = sensor.name
         self.schedule = PeriodSchedule(sensor.period_s)
         self.wanted = wanted  # in one process: skip the work when no one would look
+        self.watch = RunWatch() if live else None
+        self.restarts = 0
+
+    @property
+    def foreign(self) -> int:
+        """Poses set aside: another run's, out of order, or a stray leap in time."""
+        return 0 if self.watch is None else self.watch.foreign + self.watch.stale
 
     def wants_at(self, topic: Topic, t: float) -> bool:
         """Whether a pose at sim time ``t`` would be sensed from (its period's first)."""
         return self.schedule.would_be_due(t)
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
+        if self.watch is not None and isinstance(msg, m.Pose):
+            admitted = self.watch.check(topic, msg)
+            if self.watch.restarted:
+                self.schedule, self.restarts = PeriodSchedule(self.sensor.period_s), \
+                    self.restarts + 1
+            if not admitted:
+                return []
+            msg = admitted[-1][1]  # the newest pose is the one to sense from
         if not isinstance(msg, m.Pose) or not self.schedule.due(msg.t):
             return []
         if self.wanted is not None and not self.wanted():
