@@ -9,6 +9,7 @@ order, publishes what it returns, and reports its counters when it stops.
 from __future__ import annotations
 
 import argparse
+import heapq
 import json
 import logging
 import os
@@ -159,7 +160,8 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag,
           passes: tuple[type[BaseException], ...] = ()) -> ServeReport:
     """Run ``node`` on the bus until ``stop`` is set or the node is done.
 
-    Messages waiting at once are fed in time order (ties in the node's input order).
+    Messages waiting at once are fed in time order across keys (ties in the node's input
+    order), each key's in the order they arrived.
     An exception while the node handles one message costs that message only (see
     :mod:`shared.faults`), except the types in ``passes``, which end the service.
     """
@@ -176,9 +178,10 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag,
             wake.wait(IDLE_WAIT_S)
             wake.clear()
             t0 = time.monotonic()
-            batch = [(topic, msg) for topic, inbox in inboxes for msg in inbox.drain()]
-            batch.sort(key=lambda tm: (tm[1].t, rank[tm[0]]))
-            for topic, msg in batch:
+            # merged by time, each key in its order of arrival (so a burst of stray times
+            # is never sorted into a steady stream)
+            streams = [[(topic, msg) for msg in inbox.drain()] for topic, inbox in inboxes]
+            for topic, msg in heapq.merge(*streams, key=lambda tm: (tm[1].t, rank[tm[0]])):
                 health.sim_t = max(health.sim_t, msg.t)
                 with faults.guard(f"{topic.leaf} at t={msg.t:.3f}"):
                     for out_topic, out_msg in node.receive(topic, msg):
