@@ -19,10 +19,11 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import TextIO
 
+from services.given_up import GivenUp
 from services.registry import CONTROLLERS, TASKS
 from services.supervisor import USAGE_ERROR, RestartPolicy, Restarts
 from shared.config import ConfigError
-from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT, given_up_key
+from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 
 log = logging.getLogger("zencomp.up")
 TAIL_LINES = 15  # a crashed service's last lines, shown with the crash
@@ -159,9 +160,7 @@ class Launcher:
         self.restarts = {name: Restarts(config.restart) for name in self.specs}
         self._lock = threading.Lock()
         self._pumps: list[threading.Thread] = []
-        self.given_up: dict[str, str] = {}  # service -> why
-        self._session = None  # opened to announce a service given up
-        self._tokens: list = []
+        self.given_up = GivenUp(config.listen, config.robot)
 
     def _spawn(self, spec: ServiceSpec) -> subprocess.Popen:
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
@@ -232,37 +231,16 @@ class Launcher:
                         return code if code > 0 else 1
                     self.status(f"giving up on {name} alone ({why}); everything else keeps "
                                 "running (see zencomp doctor)")
-                    self._announce_given_up(name, why)
+                    if (trouble := self.given_up.announce(name, why)) is not None:
+                        self.status(f"could not announce {name} as given up: {trouble}")
                     continue
                 self.status(f"restarting {name} in {delay:g} s")
                 due[name] = now + delay
         return 0
 
-    def _announce_given_up(self, name: str, why: str) -> None:
-        """Hold ``zencomp/given-up/<robot>/<name>`` so ``zencomp doctor`` names the service."""
-        import zenoh
-
-        from shared.bus import ZenohOptions
-        self.given_up[name] = why
-        try:
-            if self._session is None:
-                options = ZenohOptions(mode="client", connect=(self.config.listen,))
-                self._session = zenoh.open(options.to_config())
-            self._tokens.append(self._session.liveliness().declare_token(
-                given_up_key(self.config.robot, name)))
-        except zenoh.ZError as exc:  # no router to tell: the log line above still says it
-            self.status(f"could not announce {name} as given up on the bus: {exc}")
-
-    def _close_session(self) -> None:
-        for token in self._tokens:
-            token.undeclare()
-        if self._session is not None:
-            self._session.close()
-        self._tokens, self._session = [], None
-
     def stop(self) -> None:
         """SIGTERM every service, then the router; SIGKILL what outlives the grace period."""
-        self._close_session()
+        self.given_up.close()
         router = self.children.get("router")
         others = [(n, p) for n, p in self.children.items()
                   if p is not router and p.poll() is None]

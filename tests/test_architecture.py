@@ -13,12 +13,13 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("shared", "services")
 
 # Modules that talk to the bus (open sessions, publish, subscribe).
-SHELLS = {"shared.bus", "shared.service", "services.__main__", "services.cli",
+SHELLS = {"shared.bus", "shared.inbox", "shared.service", "services.__main__", "services.cli",
           "services.tools", "services.launcher", "services.trials.mirror",
           "services.trials.commands", "services.trials.coordinator", "services.trials.runner",
           "services.health", "services.shells", "services.teleop", "services.viewer.server",
           "services.trials.sync", "services.doctor", "services.record.bus",
-          "services.record.commands", "services.foxglove.bridge"}
+          "services.record.commands", "services.foxglove.bridge", "services.preflight",
+          "services.given_up"}
 # Modules that are the simulator, the scene builder or a sensor model and may drive PyBullet.
 PHYSICS = {"services.scene", "services.sim.simulator", "services.lidar.model",
            "services.camera.model"}

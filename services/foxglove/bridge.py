@@ -24,10 +24,11 @@ from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, S
 
 from services.foxglove.convert import FoxgloveView
 from shared import keys
-from shared.bus import MAX_PAYLOAD_BYTES, Bus
+from shared.bus import Bus
 from shared.faults import Faults
 from shared.messages import MessageError, VelocityCommand
 from shared.service import StatusBeat
+from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger(__name__)
 SAMPLES_MAX = 10_000  # samples waiting for the loop; beyond it the oldest are dropped

@@ -18,8 +18,9 @@ import zenoh
 
 from shared import keys
 from shared import messages as m
-from shared.bus import Bus, Inbox
+from shared.bus import Bus
 from shared.config import ConfigError
+from shared.inbox import Inbox
 from shared.keys import Topic
 from shared.robot import Twist
 from shared.roles.controller import Decision

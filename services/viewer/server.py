@@ -30,8 +30,9 @@ from services.viewer.hosts import HostGate
 from services.viewer.page_teleop import Command, Estop, PageTeleop
 from shared import keys
 from shared import messages as m
-from shared.bus import MAX_PAYLOAD_BYTES, Bus, StopFlag
+from shared.bus import Bus, StopFlag
 from shared.faults import Faults
+from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger("zencomp.viewer")
 STATIC = Path(__file__).with_name("static")
