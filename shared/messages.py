@@ -66,6 +66,8 @@ class Contact(Message):
     x: float = wire_field("m", "contact point x, world frame", lo=-P, hi=P)
     y: float = wire_field("m", "contact point y, world frame", lo=-P, hi=P)
     count: int = wire_field("", "contacts begun since the start", lo=0, hi=COUNT_MAX)
+    run: str = wire_field("", "the simulator run's identity, as on sim/pose", "",
+                          max_len=64)
 
 
 @dataclass(frozen=True, kw_only=True)

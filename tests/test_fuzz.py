@@ -1,39 +1,89 @@
-"""Malformed payloads at volume, from a separate zenoh + msgpack process: nothing falls over."""
+"""Hostile input on every listening surface at once, from outside clients: nothing falls over.
+
+A short run of ``bench/fuzz_bus.py`` (only zenoh and msgpack) and ``bench/fuzz_web.py``
+against one live stack holding every service that listens: the router, sim, LiDAR,
+camera, localiser, door controller and crossing evaluator (the doors task), the
+coverage and accuracy evaluators, the viewer, the Foxglove bridge, the recorder, and
+the joystick bridge on a FIFO fed random event records.
+"""
 
 from __future__ import annotations
 
 import json
+import os
+import random
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
-from tests.conftest import ROOT, free_port
+from tests.conftest import ROOT, free_port, live_results
 
 pytestmark = pytest.mark.integration
+LISTENERS = {"sim", "lidar", "camera", "localiser", "controller", "crossing", "viewer",
+             "coverage", "accuracy", "foxglove", "record", "joystick"}
 
 
-def test_every_service_survives_a_flood_of_malformed_payloads(tmp_path, zencomp_up) -> None:
-    up = zencomp_up("--world", "box1", "--localiser", "--viewer-port", str(free_port()),
-                    "--results", str(tmp_path))
-    endpoint = up.endpoint
+def feed_fifo(path, stop: threading.Event) -> int:
+    """Random 8-byte event records into the joystick's FIFO until ``stop``; how many."""
+    rng, sent = random.Random(7), 0
+    with open(path, "wb", buffering=0) as fifo:
+        while not stop.wait(0.001):
+            fifo.write(bytes(rng.getrandbits(8) for _ in range(8 * 16)))
+            sent += 16
+    return sent
+
+
+def bench(script: str, *args: str) -> dict:
+    run = subprocess.run([sys.executable, "-I", str(ROOT / "bench" / script), *args],
+                         cwd="/", capture_output=True, text=True, timeout=300)
+    report = json.loads(run.stdout)
+    assert run.returncode == 0 and report["survived"], run.stdout[-4000:] + run.stderr[-2000:]
+    return report
+
+
+def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_valid(
+        tmp_path, zencomp_up, services) -> None:
+    viewer_port, fox_port = free_port(), free_port()
+    up = zencomp_up("--world", "two_rooms", "--behaviour", "doors", "--localiser",
+                    "--viewer-port", str(viewer_port), "--results", str(tmp_path / "doors"),
+                    "--record", str(tmp_path / "fuzzed.mcap"))
+    common = ("--connect", up.endpoint, "--world", "two_rooms")
+    services("coverage", *common, "--out", str(tmp_path / "coverage"), "--duration", "600")
+    services("accuracy", *common, "--out", str(tmp_path / "accuracy"), "--duration", "600")
+    services("foxglove", *common, "--port", str(fox_port))
+    fifo = tmp_path / "js0"
+    os.mkfifo(fifo)
+    services("joystick", "--connect", up.endpoint, "--device", str(fifo))
+    stop = threading.Event()
+    feeder = threading.Thread(target=feed_fifo, args=(fifo, stop), daemon=True)
+    feeder.start()
     try:
-        time.sleep(8.0)  # everything up and sweeping
-        fuzz = subprocess.run([sys.executable, "-I", str(ROOT / "bench" / "fuzz_bus.py"),
-                               "--connect", endpoint, "--per-key", "600",
-                               "--oversized-every", "300"], cwd="/", capture_output=True,
-                              text=True, timeout=180)
-        report = json.loads(fuzz.stdout)
-        assert fuzz.returncode == 0 and report["survived"], fuzz.stdout + fuzz.stderr
-        assert set(report["alive_before"]) >= {"sim", "lidar", "controller", "coverage",
-                                               "localiser", "viewer"}
-        assert report["alive_after"] == report["alive_before"]
-        assert report["sent"] == 15 * 600
-        for service in ("sim", "lidar", "controller", "coverage", "localiser"):
-            counts = report["service_counts"][service]
-            assert counts["malformed"] > 0 and counts["oversized"] > 0, (service, counts)
-        assert up.proc.poll() is None, "zencomp up stopped"
+        time.sleep(12.0)  # everything up; the door trial running
+        web = threading.Thread(target=lambda: results.append(bench(
+            "fuzz_web.py", "--viewer", f"127.0.0.1:{viewer_port}", "--foxglove",
+            f"127.0.0.1:{fox_port}", "--messages", "1500", "--churn", "100", "--http", "60")))
+        results: list[dict] = []
+        web.start()
+        bus = bench("fuzz_bus.py", "--connect", up.endpoint, "--per-key", "400",
+                    "--size-every", "200", "--rate", "8000", "--after-s", "4")
+        web.join(timeout=300)
     finally:
-        up.close()
-    assert "Traceback" not in up.output() and "crashed" not in up.output()
+        stop.set()
+    assert results and results[0]["viewer"]["answers_after"] == 200
+    assert set(bus["alive_before"]) >= LISTENERS, bus["alive_before"]
+    assert bus["alive_after"] == bus["alive_before"] and not bus["tokens_lost_during"]
+    assert bus["errors"] == 0
+    assert min(bus["rate_after"].values()) >= 0.8, bus["rate_after"]
+    counts = bus["service_counts"]
+    for service in ("sim", "lidar", "camera", "localiser", "controller", "crossing",
+                    "coverage", "accuracy", "foxglove", "record"):
+        assert counts[service]["malformed"] > 0, (service, counts[service])
+        assert counts[service]["restarts"] == 0, (service, counts[service])
+    assert counts["viewer"]["received"] > 0 and up.proc.poll() is None
+    up.close()  # the door trial ends here: written, and not cut by anything it was sent
+    (_, doors), = live_results(tmp_path / "doors", "crossing")
+    assert doors.get("valid") is not False and doors["invalid_before"] == 0, doors
+    assert doors["foreign_poses"] > 0

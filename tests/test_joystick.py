@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import threading
 import time
@@ -9,6 +10,8 @@ import time
 import msgpack
 import pytest
 import zenoh
+from hypothesis import given
+from hypothesis import strategies as st
 
 from services.joystick.mapping import AXIS, BUTTON, EVENT, INITIAL, JoystickConfig, JoystickState
 from tests.conftest import client_config, free_port
@@ -94,3 +97,13 @@ def test_the_service_on_a_fifo_publishes_while_deflected_and_survives_a_vanished
             time.sleep(1.0)  # the writer closed: the device is gone
             assert count() == before
         sub.undeclare()
+
+
+@given(st.lists(st.binary(min_size=8, max_size=8), max_size=60))
+def test_any_event_records_give_a_command_within_the_originals_maxima(records) -> None:
+    state = JoystickState(JoystickConfig(deadman_button=-1))
+    for r in records:  # whatever a device (or a FIFO's writer) sends
+        state.apply(r)
+    cmd = state.command()
+    assert abs(cmd.vx) <= 0.8 and abs(cmd.vy) <= 0.8 and abs(cmd.wz) <= 2.0
+    assert all(math.isfinite(v) for v in (cmd.vx, cmd.vy, cmd.wz))

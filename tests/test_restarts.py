@@ -221,3 +221,14 @@ def test_a_first_pose_no_robot_can_be_at_does_not_start_the_trial() -> None:
     assert trial.refused_starts == 2 and not trial.started
     node.receive(keys.POSE, pose(1.1, -4.0, -1.5))
     assert trial.started and node.first_pose.t == 1.1
+
+
+def test_a_contact_of_another_run_is_not_the_trials() -> None:
+    trial = CoverageTrial(BOX1, CoverageConfig(duration_s=30))
+    node = EvaluatorNode(trial, "coverage", restart=lambda: trial)
+    node.receive(keys.POSE, pose(1.0, -4.0, -1.5, run="live"))
+    for run in ("", "other"):  # a forged or replayed contact
+        node.receive(keys.CONTACT, m.Contact(t=1.05, x=0.0, y=0.0, count=1, run=run))
+    assert trial.ev.contacts == 0 and node.foreign == 2
+    node.receive(keys.CONTACT, m.Contact(t=1.06, x=-4.2, y=-1.5, count=1, run="live"))
+    assert trial.ev.contacts == 1

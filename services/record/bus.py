@@ -62,13 +62,14 @@ def record_bus(options: ZenohOptions, key_exprs: Sequence[str], recorder: Record
                robot: str = DEFAULT_ROBOT_ID) -> _Samples:
     """Write what arrives on ``key_exprs`` until ``stop`` (or ``duration_s`` of wall time).
 
-    The recorder reports ``robot/<robot>/record/status`` like every service (and does
-    not record it).
+    The recorder holds the liveliness token ``zencomp/alive/<robot>/record`` and reports
+    ``robot/<robot>/record/status`` like every service (and does not record it).
     """
     status = status_topic("record")
     samples = _Samples(skip_key=status.key(robot))
     with open_session(options, stop) as session:
         bus, beat = Bus(session, robot), StatusBeat("record")
+        token = bus.declare_alive("record")
         subs = [session.declare_subscriber(k, samples.on_sample) for k in key_exprs]
         log.info("recording %s to %s", ", ".join(key_exprs), recorder.path)
         end = time.monotonic() + duration_s if duration_s > 0 else float("inf")
@@ -82,6 +83,7 @@ def record_bus(options: ZenohOptions, key_exprs: Sequence[str], recorder: Record
                                dropped=samples.overflowed)
         for sub in subs:
             sub.undeclare()
+        token.undeclare()
     samples.drain(recorder)
     return samples
 

@@ -40,7 +40,7 @@ def state_messages(state: RobotState, speed: float,
                                       wz=v.wz, run=run)))
     if state.contact_xy is not None and wanted(keys.CONTACT):
         out.append((keys.CONTACT, m.Contact(t=t, x=state.contact_xy[0], y=state.contact_xy[1],
-                                            count=state.contacts)))
+                                            count=state.contacts, run=run)))
     return out
 
 

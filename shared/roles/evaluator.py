@@ -79,7 +79,14 @@ class EvaluatorNode:
         return self.watch.foreign + self.watch.stale
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
-        if self.restart is None or not isinstance(msg, m.Pose):  # lock-step: one run only
+        if self.restart is None:  # lock-step: one run only
+            return self._feed(topic, msg)
+        if isinstance(msg, m.Contact):  # an event of the followed run only
+            if self.watch.run is not None and msg.run != self.watch.run:
+                self.watch.foreign += 1
+                return []
+            return self._feed(topic, msg)
+        if not isinstance(msg, m.Pose):
             return self._feed(topic, msg)
         admitted = self.watch.check(topic, msg)
         if self.watch.restarted:
