@@ -59,7 +59,7 @@ def page_message(rng):
                        "pad": "p" * rng.choice([400, 5000])})  # over the page's size limit
 
 
-def raw_http(addr, data, timeout_s=0.5):
+def raw_http(addr, data, timeout_s=0.25):
     """Send ``data`` on a fresh connection; the first status code answered, or None."""
     with socket.create_connection(addr, timeout=timeout_s) as sock:
         with contextlib.suppress(OSError):

@@ -16,12 +16,27 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import core as hypothesis_core
 from hypothesis import settings
 
 ROOT = Path(__file__).resolve().parent.parent
 FAULT_MARK = "handling one message failed"  # what shared.faults logs for each such error
-settings.register_profile("zencomp", derandomize=True, deadline=None, max_examples=60)
+# Property tests run on fixed examples (derandomized) unless ZENCOMP_HYPOTHESIS_SEED is set:
+# then on that seed's draws, printed in the header so a failure can be replayed. CI runs
+# them once more with a fresh seed (see .ci/run).
+HYPOTHESIS_SEED = os.environ.get("ZENCOMP_HYPOTHESIS_SEED", "")
+settings.register_profile("zencomp", derandomize=not HYPOTHESIS_SEED, deadline=None,
+                          max_examples=60, database=None)
 settings.load_profile("zencomp")
+if HYPOTHESIS_SEED:
+    hypothesis_core.global_force_seed = int(HYPOTHESIS_SEED)
+
+
+def pytest_report_header(config) -> str:
+    if HYPOTHESIS_SEED:
+        return (f"hypothesis: seed {HYPOTHESIS_SEED} (replay a failure with "
+                f"ZENCOMP_HYPOTHESIS_SEED={HYPOTHESIS_SEED})")
+    return "hypothesis: fixed examples (derandomized)"
 
 
 def live_results(parent: Path, name: str = "coverage") -> list[tuple[Path, dict]]:

@@ -92,7 +92,7 @@ def test_a_ray_from_inside_a_box_hits_the_face_it_leaves_by() -> None:
     assert dist == pytest.approx([half, half, 0.3], abs=1e-12)
 
 
-@settings(max_examples=200, derandomize=True, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(x=st.floats(-4.8, 4.8), y=st.floats(-2.3, 2.3), z=st.floats(0.05, 0.95),
        az=st.floats(-math.pi, math.pi), el=st.floats(-1.5, 1.5))
 def test_an_unobstructed_ray_inside_the_simple_room_meets_its_walls(x, y, z, az, el) -> None:

@@ -83,7 +83,7 @@ def test_each_engine_is_deterministic_and_they_differ_only_in_their_numbers() ->
     assert set(ref) == set(fast[0])
 
 
-@settings(max_examples=300, derandomize=True, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(arrays(np.float32, st.tuples(st.integers(0, 60), st.just(3)),
               elements=st.floats(-3, 3, width=32)),
        st.sampled_from([0.05, 0.2, 0.5]))
@@ -104,7 +104,7 @@ def test_the_isolation_filter_agrees_on_real_sorted_scans() -> None:
             assert np.array_equal(isolation_filter(binned), isolation_filter_kdtree(binned))
 
 
-@settings(max_examples=300, derandomize=True, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(st.floats(-4, 4), st.floats(-2, 2), st.floats(-math.pi, math.pi),
        st.floats(0.05, 0.8), st.floats(0.05, 0.8), st.booleans())
 def test_the_floor_fill_marks_exactly_the_cells_whose_centres_are_inside(

@@ -56,7 +56,9 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
     services("foxglove", *common, "--port", str(fox_port))
     fifo = tmp_path / "js0"
     os.mkfifo(fifo)
-    services("joystick", "--connect", up.endpoint, "--device", str(fifo))
+    # on a robot of its own: random records are real stick motions, and must not drive r0
+    joystick = services("joystick", "--connect", up.endpoint, "--device", str(fifo),
+                        "--robot", "js")
     stop = threading.Event()
     feeder = threading.Thread(target=feed_fifo, args=(fifo, stop), daemon=True)
     feeder.start()
@@ -83,6 +85,7 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
         assert counts[service]["malformed"] > 0, (service, counts[service])
         assert counts[service]["restarts"] == 0, (service, counts[service])
     assert counts["viewer"]["received"] > 0 and up.proc.poll() is None
+    assert joystick.alive()
     up.close()  # the door trial ends here: written, and not cut by anything it was sent
     (_, doors), = live_results(tmp_path / "doors", "crossing")
     assert doors.get("valid") is not False and doors["invalid_before"] == 0, doors
