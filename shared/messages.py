@@ -120,6 +120,8 @@ class LidarScan(ArrayMessage):
     points: np.ndarray = wire_field("m", "n*3 little-endian float32, x y z per point, robot frame")
     layers: int = wire_field("", "number of vertical layers of the sensor", lo=1, hi=4096)
     range_max: float = wire_field("m", "maximum range of the sensor", lo=0.0, hi=P)
+    run: str = wire_field("", "the simulator run of the pose it was sensed from", "",
+                          max_len=64)
 
     def _validate(self) -> None:
         if self.n != len(self.points):
@@ -187,6 +189,8 @@ class CameraImage(Message):
     height: int = wire_field("px", "image height", lo=1, hi=16384)
     encoding: str = wire_field("", "jpeg, or bgr8 (height*width*3 bytes, row major)", max_len=8)
     data: bytes = wire_field("", "the encoded image")
+    run: str = wire_field("", "the simulator run of the pose it was rendered from", "",
+                          max_len=64)
 
     def _validate(self) -> None:
         if self.width <= 0 or self.height <= 0 or self.encoding not in ("jpeg", "bgr8"):

@@ -30,9 +30,9 @@ def test_acceleration_is_limited_and_speed_reaches_target() -> None:
     vx = [0.0] + [s.vx for _, s in trace]
     wz = [0.0] + [s.wz for _, s in trace]
     assert max(abs(b - a) for a, b in zip(vx, vx[1:], strict=False)) \
-        <= base.limits.accel_linear_mps2 * DT + 1e-12
+        <= 2.0 * DT + 1e-12  # the documented 2 m/s²
     assert max(abs(b - a) for a, b in zip(wz, wz[1:], strict=False)) \
-        <= base.limits.accel_angular_radps2 * DT + 1e-12
+        <= 8.0 * DT + 1e-12  # and 8 rad/s²
     assert trace[round(0.5 / DT) - 1][1].vx == pytest.approx(1.0)  # 2 m/s^2 for 0.5 s
     assert trace[-1][1] == Twist(1.5, 0.0, 3.0)
 
@@ -58,15 +58,15 @@ def test_teleop_overrides_auto_while_fresh_then_auto_resumes() -> None:
 
 def test_watchdog_brakes_to_zero_within_stop_time() -> None:
     limits = BaseLimits()
-    assert limits.stop_time_s <= 0.2
+    assert limits.stop_time_s == pytest.approx(0.1875)  # 1.5 m/s at 8 m/s², 4 rad/s at 24
     base = OmniBase(limits)
     run(base, 0.0, 2.0, cmd=Twist(1.5, 0.0, 4.0))
     base.command("auto", Twist(1.5, 0.0, 4.0), 2.0)  # the last command
     trace = run(base, 2.0, 1.0)
-    stale_at = 2.0 + limits.auto_timeout_s
+    stale_at = 2.0 + 0.25  # the documented autonomous timeout
     moving = [s for t, s in trace if t < stale_at - 1e-9]
     assert all(s.vx == pytest.approx(1.5) for s in moving)
-    stopped = [s for t, s in trace if t >= stale_at + limits.stop_time_s + 1e-9]
+    stopped = [s for t, s in trace if t >= stale_at + 0.1875 + 1e-9]
     assert stopped and all(s.is_zero() for s in stopped)
 
 
@@ -99,7 +99,7 @@ def test_emergency_stop_latches_until_released_and_then_waits_for_a_command() ->
     trace = run(base, 1.0, 0.5, cmd=Twist(1.0, 0.0, 1.0))  # commands keep coming
     assert trace[-1][1] == Twist(0.0, 0.0, 0.0)
     stopped_at = next(t for t, sp in trace if sp.is_zero())
-    assert stopped_at - 1.0 <= base.limits.stop_time_s + 1e-9
+    assert stopped_at - 1.0 <= 0.1875 + 1e-9
     base.emergency_stop(False)
     assert base.target(1.6) == Twist()  # released, but nothing fresh yet
     trace = run(base, 1.6, 1.0, cmd=Twist(0.5, 0.0, 0.0))

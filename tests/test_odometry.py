@@ -28,11 +28,10 @@ def test_the_random_walk_grows_with_the_square_root_of_the_distance() -> None:
             pose = odom.update(step_m, 0.0, 0.0, 0.02)
         ends.append((pose.x - length_m, pose.yaw))
     along, heading = np.array(ends).T
-    # along the path the error is the linear walk alone; the heading is the angular walk
-    assert along.std() == pytest.approx(noise.linear_noise_m_per_sqrt_m * math.sqrt(length_m),
-                                        rel=0.15)
-    assert heading.std() == pytest.approx(
-        noise.angular_noise_rad_per_sqrt_m * math.sqrt(length_m), rel=0.15)
+    # along the path the error is the linear walk alone (documented: 5 mm per sqrt(m));
+    # the heading is the angular walk (5 mrad per sqrt(m))
+    assert along.std() == pytest.approx(0.005 * math.sqrt(length_m), rel=0.15)
+    assert heading.std() == pytest.approx(0.005 * math.sqrt(length_m), rel=0.15)
     assert abs(along.mean()) < 0.002
 
 
@@ -46,5 +45,4 @@ def test_turning_on_the_spot_drifts_in_heading_only() -> None:
         ends.append((pose.x, pose.y, pose.yaw))
     x, y, yaw = np.array(ends).T
     assert np.abs(x).max() == 0.0 and np.abs(y).max() == 0.0
-    assert yaw.std() == pytest.approx(
-        noise.angular_noise_rad_per_sqrt_rad * math.sqrt(4 * math.pi), rel=0.15)
+    assert yaw.std() == pytest.approx(0.005 * math.sqrt(4 * math.pi), rel=0.15)  # 5 mrad/sqrt(rad)

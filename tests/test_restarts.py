@@ -7,7 +7,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -92,18 +91,31 @@ def test_stale_and_stray_messages_of_the_followed_run_are_dropped() -> None:
     assert not watch.restarted
 
 
-def test_scans_without_a_run_are_judged_by_time() -> None:
+def test_messages_without_a_run_are_judged_by_time() -> None:
     watch = RunWatch()
-    scan = lambda t: m.LidarScan(t=t, n=0, points=np.zeros((0, 3)), layers=1,  # noqa: E731
-                                 range_max=1.0)
-    live = [watch.check(keys.SCAN, scan(20 + 0.1 * k)) for k in range(5)]
+    cmd = lambda t: m.VelocityCommand(t=t, vx=0.0, vy=0.0, wz=0.0)  # noqa: E731
+    live = [watch.check(keys.CMD_AUTO, cmd(20 + 0.1 * k)) for k in range(5)]
     assert all(len(a) == 1 for a in live)
-    assert watch.check(keys.SCAN, scan(3.0)) == []  # one old scan: set aside
-    assert len(watch.check(keys.SCAN, scan(20.5))) == 1 and watch.foreign == 1
+    assert watch.check(keys.CMD_AUTO, cmd(3.0)) == []  # one old message: set aside
+    assert len(watch.check(keys.CMD_AUTO, cmd(20.5))) == 1 and watch.foreign == 1
     for k in range(10):
-        assert watch.check(keys.SCAN, scan(0.1 * k)) == []
-    assert len(watch.check(keys.SCAN, scan(1.0))) == 11 and watch.restarted
+        assert watch.check(keys.CMD_AUTO, cmd(0.1 * k)) == []
+    assert len(watch.check(keys.CMD_AUTO, cmd(1.0))) == 11 and watch.restarted
     assert "sim time went back from 20.50 s to 0.00 s" in watch.reason
+
+
+def test_scans_carry_the_run_of_the_pose_they_were_sensed_from() -> None:
+    from services.registry import SENSORS
+    from shared.roles.sensor import SensorNode
+    node = SensorNode(SENSORS.get("lidar").make(BOX1, 0), live=True)
+    try:
+        scans = [out for k in range(3) for _, out in node.receive(
+            keys.POSE, pose(0.1 * k, -4.0, -1.5, run="live"))]
+        assert [s.run for s in scans] == ["live"] * 3
+        assert node.receive(keys.POSE, pose(0.35, 2.0, 1.0, run="forged")) == []  # foreign
+        assert node.foreign == 1
+    finally:
+        node.close()
 
 
 STREAM = [pose(0.008 * k, 0.01 * k, run="live") for k in range(400)]

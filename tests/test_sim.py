@@ -70,11 +70,10 @@ def test_robot_stops_at_a_box_and_reports_the_contact_once() -> None:
 def test_real_motion_respects_acceleration_and_speed_limits() -> None:
     with Simulator(load_world("simple"), start=Pose2D(-4.0, 0.0, 0.0)) as sim:
         states = drive(sim, Twist(3.0, 0.0, 0.0), 2.0)
-    limits = sim.config.limits
     vx = np.array([0.0] + [s.velocity.vx for s in states])
-    assert np.max(np.diff(vx)) <= limits.accel_linear_mps2 * TICK_S * 1.02
-    assert vx.max() <= limits.max_linear_mps * 1.001
-    assert vx[-1] == pytest.approx(limits.max_linear_mps, rel=1e-3)
+    assert np.max(np.diff(vx)) <= 2.0 * TICK_S * 1.02  # the base's documented 2 m/s²
+    assert vx.max() <= 1.5 * 1.001                   # and 1.5 m/s
+    assert vx[-1] == pytest.approx(1.5, rel=1e-3)
     # speed rises gradually: after 0.25 s it is about 0.5 m/s, not 1.5
     assert vx[15] == pytest.approx(0.5, abs=0.05)
 
@@ -87,10 +86,9 @@ def test_watchdog_stops_the_robot_after_commands_go_quiet(source: str,
         drive(sim, Twist(1.5, 0.0, 4.0), 1.5, source=source)
         last_cmd_t = sim.t - TICK_S * 5  # the last command of drive()
         states = idle(sim, 1.5)
-    limits = sim.config.limits
-    timeout_s = limits.auto_timeout_s if source == "auto" else limits.teleop_timeout_s
+    timeout_s = 0.25 if source == "auto" else 0.5  # the documented timeouts
     # measured: standing 0.45 s (auto) and 0.70 s (teleop) after the last command
-    stop_by = last_cmd_t + timeout_s + limits.stop_time_s + TICK_S
+    stop_by = last_cmd_t + timeout_s + 0.1875 + TICK_S  # and the 0.19 s to brake
     standing = next(s.t for s in states
                     if abs(s.velocity.vx) < 1e-3 and abs(s.velocity.wz) < 1e-3) - last_cmd_t
     assert timeout_s < standing <= standing_by_s + TICK_S
@@ -102,20 +100,19 @@ def test_watchdog_stops_the_robot_after_commands_go_quiet(source: str,
     vx = np.array([s.velocity.vx for s in states])
     wz = np.array([s.velocity.wz for s in states])
     # braking at the brake limits, not faster (the physics follows the base exactly)
-    assert np.diff(vx).min() / TICK_S >= -limits.brake_linear_mps2 * 1.01
-    assert np.diff(wz).min() / TICK_S >= -limits.brake_angular_radps2 * 1.01
-    assert np.diff(vx).min() / TICK_S <= -limits.brake_linear_mps2 * 0.99
+    assert np.diff(vx).min() / TICK_S >= -8.0 * 1.01   # 8 m/s²
+    assert np.diff(wz).min() / TICK_S >= -24.0 * 1.01  # 24 rad/s²
+    assert np.diff(vx).min() / TICK_S <= -8.0 * 0.99
 
 
 def test_turning_respects_the_angular_speed_and_acceleration_limits() -> None:
     with Simulator(load_world("simple")) as sim:
         states = drive(sim, Twist(0.0, 0.0, 9.0), 1.5)  # asks for more than the limit
-    limits = sim.config.limits
     wz = np.array([0.0] + [s.velocity.wz for s in states])
     # measured: 4.00005 rad/s at most, rising at 8.0 rad/s^2
-    assert wz.max() == pytest.approx(limits.max_angular_radps, abs=1e-3)
-    assert np.diff(wz).max() / TICK_S == pytest.approx(limits.accel_angular_radps2, rel=0.01)
-    assert wz[30] == pytest.approx(limits.accel_angular_radps2 * 0.5, abs=0.15)
+    assert wz.max() == pytest.approx(4.0, abs=1e-3)
+    assert np.diff(wz).max() / TICK_S == pytest.approx(8.0, rel=0.01)
+    assert wz[30] == pytest.approx(8.0 * 0.5, abs=0.15)
     assert math.hypot(states[-1].pose.x, states[-1].pose.y) < 1e-3  # turning on the spot
 
 

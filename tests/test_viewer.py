@@ -38,8 +38,7 @@ def test_page_commands_are_clamped_to_the_teleop_limits() -> None:
     gate = PageTeleop()
     out = gate.handle(1, json.dumps({"op": "cmd", "vx": 9.0, "vy": -9.0, "wz": 19}), 0.0)
     assert isinstance(out, Command)
-    lin, ang = gate.config.max_linear_mps, gate.config.max_angular_radps
-    assert (out.twist.vx, out.twist.vy, out.twist.wz) == (lin, -lin, ang)
+    assert (out.twist.vx, out.twist.vy, out.twist.wz) == (0.8, -0.8, 2.0)  # the fast limits
     assert gate.handle(1, '{"op": "estop", "engaged": true}', 0.0) == Estop(True)
 
 
@@ -61,8 +60,8 @@ def test_a_page_that_goes_quiet_or_away_while_driving_is_stopped() -> None:
     gate = PageTeleop()
     drive = '{"op": "cmd", "vx": 0.3, "vy": 0, "wz": 0}'
     gate.handle(1, drive, 0.0)
-    assert gate.tick(0.2) is None  # still within hold_s
-    stop = gate.tick(0.01 + gate.config.hold_s)
+    assert gate.tick(0.29) is None  # still within the documented 0.3 s
+    stop = gate.tick(0.31)
     assert isinstance(stop, Command) and stop.twist.is_zero()
     assert gate.tick(5.0) is None  # the stop is sent once
     gate.handle(2, drive, 1.0)

@@ -13,14 +13,16 @@ from shared.roles.sensor import SensorKind
 from shared.world import World
 
 
-def encode_image(img: np.ndarray, config: CameraConfig, t: float) -> m.CameraImage:
+def encode_image(img: np.ndarray, config: CameraConfig, t: float,
+                 run: str = "") -> m.CameraImage:
     h, w = img.shape[:2]
     if config.encoding == "bgr8":
-        return m.CameraImage(t=t, width=w, height=h, encoding="bgr8", data=img.tobytes())
+        return m.CameraImage(t=t, width=w, height=h, encoding="bgr8", data=img.tobytes(),
+                             run=run)
     ok, data = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality])
     if not ok:
         raise OSError("could not encode a JPEG image")
-    return m.CameraImage(t=t, width=w, height=h, encoding="jpeg", data=data.tobytes())
+    return m.CameraImage(t=t, width=w, height=h, encoding="jpeg", data=data.tobytes(), run=run)
 
 
 class CameraSensor:
@@ -34,7 +36,7 @@ class CameraSensor:
 
     def sense(self, pose: m.Pose) -> m.CameraImage:
         img = self.model.render(Pose2D(pose.x, pose.y, pose.yaw))
-        return encode_image(img, self.config, pose.t)
+        return encode_image(img, self.config, pose.t, pose.run)
 
     def close(self) -> None:
         self.model.close()

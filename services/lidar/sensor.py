@@ -24,7 +24,7 @@ class LidarSensor:
     def sense(self, pose: m.Pose) -> m.LidarScan:
         points = self.model.scan(Pose2D(pose.x, pose.y, pose.yaw))
         return m.LidarScan(t=pose.t, n=len(points), points=points, layers=self.config.layers,
-                           range_max=self.config.range_max_m)
+                           range_max=self.config.range_max_m, run=pose.run)
 
     def close(self) -> None:
         self.model.close()
