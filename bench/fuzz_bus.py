@@ -213,11 +213,14 @@ class Watch:
         except (ValueError, KeyError, TypeError, msgpack.UnpackException):
             pass
 
-    def min_fraction(self, leaf, start, end):
-        """The lowest rate over the whole seconds in [start, end), as a share of nominal."""
+    def min_fraction(self, leaf, start, end, mean=False):
+        """The lowest (or mean) rate over the whole seconds in [start, end), as a share of
+        nominal."""
         with self.lock:
             rates = [self.counts[leaf].get(s, 0) for s in range(int(start) + 1, int(end))]
-        return round(min(rates) / NOMINAL_HZ[leaf], 3) if rates else None
+        if not rates:
+            return None
+        return round((sum(rates) / len(rates) if mean else min(rates)) / NOMINAL_HZ[leaf], 3)
 
     def close(self):
         for sub in self.subs:
@@ -290,6 +293,8 @@ def main():
               "alive_before": before, "alive_after": after, "tokens_lost_during": sorted(
                   set(gaps)),
               "rate_during": {leaf: watch.min_fraction(leaf, t0, t1) for leaf in NOMINAL_HZ},
+              "mean_rate_during": {leaf: watch.min_fraction(leaf, t0, t1, mean=True)
+                                   for leaf in NOMINAL_HZ},
               "rate_after": {leaf: watch.min_fraction(leaf, t1, t2) for leaf in NOMINAL_HZ},
               "service_counts": watch.status}
     errors = sum(c["errors"] for c in watch.status.values())

@@ -2,8 +2,9 @@
 
 Starts ``zencomp up`` (the doors task in ``two_rooms`` with the localiser, the viewer
 and the recorder), the coverage and accuracy evaluators, the Foxglove bridge and the
-joystick bridge on a FIFO fed random event records; then runs ``fuzz_bus.py`` and
-``fuzz_web.py`` side by side, stops the stack and reads the door trial's result.
+joystick bridge on a FIFO fed random event records (on a robot id of its own, so its
+random stick motions drive nothing of the stack's); then runs ``fuzz_web.py`` and
+``fuzz_bus.py`` in turn, stops the stack and reads the door trials' results.
 Prints one JSON report (``--out`` also writes it).
 
     python bench/fuzz_stack.py --per-key 100000 --web-messages 100000 --out docs/bench/fuzz.json
@@ -55,7 +56,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--per-key", type=int, default=100000)
-    parser.add_argument("--rate", type=float, default=20000.0)
+    parser.add_argument("--rate", type=float, default=4000.0,
+                        help="bus payloads per second (2 cores: above about 5000 the stack's "
+                             "own rates fall while the flood lasts)")
     parser.add_argument("--web-messages", type=int, default=100000)
     parser.add_argument("--out", type=Path)
     args = parser.parse_args()
@@ -83,14 +86,12 @@ def main():
     threading.Thread(target=feed_fifo, args=(fifo, stop), daemon=True).start()
     time.sleep(12.0)
     reports: dict = {}
-    web = threading.Thread(target=run_bench, args=("fuzz_web.py", [
-        "--viewer", f"127.0.0.1:{viewer}", "--foxglove", f"127.0.0.1:{fox}", "--messages",
-        str(args.web_messages), "--churn", "1000", "--http", "1000"], reports))
-    web.start()
-    t0 = time.monotonic()
+    t0 = time.monotonic()  # the web first, then the bus (whose rates are measured meanwhile)
+    run_bench("fuzz_web.py", ["--viewer", f"127.0.0.1:{viewer}", "--foxglove",
+                              f"127.0.0.1:{fox}", "--messages", str(args.web_messages),
+                              "--churn", "1000", "--http", "300"], reports)
     run_bench("fuzz_bus.py", ["--connect", endpoint, "--per-key", str(args.per_key),
                               "--rate", str(args.rate), "--after-s", "10"], reports)
-    web.join()
     wall_s = time.monotonic() - t0
     stop.set()
     alive = {name: p.poll() is None for name, p in procs.items()}

@@ -28,10 +28,24 @@ def engine_available() -> bool:
 
 
 def build_image() -> str:
-    """Build zencomp:latest on a locally made Debian base (no registry needed)."""
+    """zencomp:latest on a locally made Debian base (no registry needed).
+
+    CI builds it once before the tests, with a time budget of its own, and names it in
+    ``ZENCOMP_IMAGE``; otherwise the first Docker test builds it here.
+    """
+    built = os.environ.get("ZENCOMP_IMAGE")
+    if built and subprocess.run(["docker", "image", "inspect", built],
+                                capture_output=True).returncode == 0:
+        return built
     out = subprocess.run(["bash", str(ROOT / ".ci" / "base-image.sh")], cwd=ROOT, check=True,
                          capture_output=True, text=True, timeout=1800)
     return out.stdout.strip().splitlines()[-1]
+
+
+def image_size_mb(image: str) -> float:
+    size = subprocess.run(["docker", "image", "inspect", image, "--format", "{{.Size}}"],
+                          capture_output=True, text=True, check=True).stdout
+    return int(size) / 1e6
 
 
 class Stack:

@@ -23,7 +23,7 @@ from websockets.sync.client import connect
 from services.trials.campaign import CampaignSpec, run_campaign
 from services.trials.lockstep import deterministic_part
 from tests.conftest import client_config, free_port
-from tests.dockerstack import Stack, build_image, engine_available
+from tests.dockerstack import Stack, build_image, engine_available, image_size_mb
 
 pytestmark = pytest.mark.docker
 
@@ -37,6 +37,12 @@ if not engine_available():
 @pytest.fixture(scope="module")
 def image() -> str:
     return build_image()
+
+
+def test_the_image_is_no_larger_than_the_readme_says(image) -> None:
+    size = image_size_mb(image)
+    assert size <= 500.0, f"the image is {size:.0f} MB; the README says 496 MB (target 500)"
+    assert size >= 400.0, f"the image is {size:.0f} MB: update the README's figure"
 
 
 class Listener:

@@ -117,7 +117,8 @@ def test_the_router_restarted_by_up_brings_traffic_back_and_the_robot_stopped(
             time.sleep(0.05)
         back = stack.since(killed + 0.5)
         assert back, "no pose after the router's restart"
-        assert back[0][0] - killed < 5.0, f"traffic back after {back[0][0] - killed:.1f} s"
+        # measured with bench/recovery.py: median 0.97 s, at most 1.71 s
+        assert back[0][0] - killed < 3.0, f"traffic back after {back[0][0] - killed:.1f} s"
         first = back[0][1]
         moved = math.dist((before["x"], before["y"]), (first["x"], first["y"]))
         assert moved < 0.35, f"the robot went on {moved:.2f} m without commands"
@@ -125,4 +126,73 @@ def test_the_router_restarted_by_up_brings_traffic_back_and_the_robot_stopped(
         assert any("restarted router" in line for line in stack.lines)
     finally:
         drive.kill()
+        stack.close()
+
+
+def moving(pose: dict) -> bool:
+    return math.hypot(pose["vx"], pose["vy"]) > 0.1 or abs(pose["wz"]) > 0.3
+
+
+def standing(pose: dict) -> bool:
+    return math.hypot(pose["vx"], pose["vy"]) < 0.02 and abs(pose["wz"]) < 0.05
+
+
+SWEEP = ("--world", "simple", "--no-viewer", "--preset", "final")
+
+
+def wait_moving_fast(stack: Stack, timeout_s: float = 40) -> None:
+    """Until the sweep drives at 0.3 m/s or more (so there is something to brake)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with stack.lock:
+            if stack.poses and math.hypot(stack.poses[-1][1]["vx"],
+                                          stack.poses[-1][1]["vy"]) > 0.3:
+                return
+        time.sleep(0.01)
+    raise TimeoutError("the sweep never drove")
+
+
+def test_a_killed_controller_brakes_the_robot_from_its_token_within_0_35_s(zencomp_up) -> None:
+    """Its liveliness token vanishes with it: braking from top speed takes 0.19 s, so the
+    robot stands well before the 0.25 s timeout plus that brake (0.44 s) would have it."""
+    stack = Stack(zencomp_up(*SWEEP))
+    try:
+        wait_moving_fast(stack)
+        os.kill(stack.up.pid("controller"), signal.SIGKILL)
+        killed = time.monotonic()
+        time.sleep(1.0)
+        after = stack.since(killed)
+        assert after and moving(after[0][1]), "the robot was not moving at the kill"
+        stood = next(t for t, p in after if standing(p)) - killed
+        assert stood < 0.35, f"standing {stood:.3f} s after the kill"
+    finally:
+        stack.close()
+
+
+def test_a_frozen_controller_stops_the_robot_at_the_auto_timeout_plus_the_brake(
+        zencomp_up) -> None:
+    """SIGSTOP keeps its token alive, so only the 0.25 s timeout can stop the base: standing
+    within 0.25 s + 0.19 s (braking from top speed) + 0.1 s (the bus and a tick) of the last
+    command, and not before the timeout."""
+    stack = Stack(zencomp_up(*SWEEP))
+    commands: list[float] = []
+    sub = stack.session.declare_subscriber("robot/r0/cmd/auto",
+                                           lambda s: commands.append(time.monotonic()))
+    pid = None
+    try:
+        wait_moving_fast(stack)
+        pid = stack.up.pid("controller")
+        os.kill(pid, signal.SIGSTOP)
+        frozen = time.monotonic()
+        time.sleep(1.5)
+        last = max(t for t in commands if t <= frozen + 0.05)
+        after = stack.since(last)
+        stood = next(t for t, p in after if standing(p)) - last
+        still_moving = [t - last for t, p in after if moving(p)]
+        assert stood <= 0.25 + 0.19 + 0.1, f"standing {stood:.3f} s after the last command"
+        assert still_moving and max(still_moving) >= 0.2, "it stopped before the timeout"
+    finally:
+        sub.undeclare()
+        if pid is not None:
+            os.kill(pid, signal.SIGCONT)
         stack.close()

@@ -63,7 +63,38 @@ def test_the_router_refuses_clients_without_the_right_password(acl_router, tmp_p
         zenoh.open(client_config(acl_router, timeout_ms=5000)).close()
 
 
-def test_access_control_lets_each_user_publish_only_its_own_keys(acl_router) -> None:
+OWN = {  # what each user may put, as the profile documents it
+    "sim": ["robot/*/sim/**", "robot/*/odom"],
+    "sensor": ["robot/*/lidar/**", "robot/*/camera/**"],
+    "controller": ["robot/*/cmd/auto", "robot/*/controller/**"],
+    "localiser": ["robot/*/localiser/**"],
+    "evaluator": ["robot/*/coverage/**", "robot/*/accuracy/**", "robot/*/crossing/**"],
+    "operator": ["robot/*/cmd/teleop", "robot/*/cmd/estop"],
+    "trials": ["zencomp/campaign/**", "trials/**", "robot/*/sync/**"],
+    "viewer": [],
+}
+KEYS = ["robot/r0/sim/pose", "robot/r0/sim/clock", "robot/r0/sim/contact", "robot/r0/sim/status",
+        "robot/r0/odom", "robot/r0/lidar/scan", "robot/r0/lidar/status", "robot/r0/camera/image",
+        "robot/r0/camera/status", "robot/r0/cmd/auto", "robot/r0/controller/state",
+        "robot/r0/controller/markers", "robot/r0/controller/status", "robot/r0/localiser/pose",
+        "robot/r0/localiser/features", "robot/r0/coverage/stats", "robot/r0/coverage/status",
+        "robot/r0/accuracy/status", "robot/r0/crossing/status", "robot/r0/cmd/teleop",
+        "robot/r0/cmd/estop", "robot/r0/sync/trial", "robot/r1/odom", "robot/r0/viewer/status",
+        "robot/r0/record/status", "robot/r0/foxglove/status", "robot/r0/anything/else",
+        "zencomp/campaign/c/result", "trials/c/t/robot/r0/sim/pose", "somewhere/else"]
+
+
+def allowed(user: str, key: str) -> bool:
+    return any(zenoh.KeyExpr(own).includes(zenoh.KeyExpr(key)) for own in OWN[user])
+
+
+def test_the_ownership_table_gives_each_key_family_one_owner() -> None:
+    for key in KEYS[:22]:  # every key of the robot's table has exactly one owner
+        assert sum(allowed(user, key) for user in OWN) == 1, key
+    assert not any(allowed(user, key) for user in OWN for key in KEYS[23:27] + KEYS[29:])
+
+
+def test_access_control_lets_each_user_put_exactly_its_own_keys(acl_router) -> None:
     got: list[tuple[str, bytes]] = []
     lock = threading.Lock()
 
@@ -71,26 +102,20 @@ def test_access_control_lets_each_user_publish_only_its_own_keys(acl_router) -> 
         with lock:
             got.append((str(sample.key_expr), sample.payload.to_bytes()))
 
-    attempts = [("sim", "robot/r0/sim/pose", True), ("controller", "robot/r0/sim/pose", False),
-                ("controller", "robot/r0/cmd/auto", True),
-                ("viewer", "robot/r0/cmd/teleop", False),
-                ("viewer", "robot/r0/viewer/anything", False),
-                ("operator", "robot/r0/cmd/teleop", True), ("operator", "robot/r0/cmd/estop", True),
-                ("sensor", "robot/r0/lidar/scan", True), ("sensor", "robot/r0/cmd/auto", False),
-                ("trials", "robot/r0/odom", False),
-                ("trials", "zencomp/campaign/c/result", True)]
     with zenoh.open(client_config(acl_router, "viewer")) as watcher:
-        subs = [watcher.declare_subscriber(k, keep) for k in ("robot/r0/**", "zencomp/**")]
+        sub = watcher.declare_subscriber("**", keep)
         time.sleep(0.5)
-        for user, key, _ in attempts:
+        for user in OWN:
             with zenoh.open(client_config(acl_router, user)) as session:
                 time.sleep(0.3)
-                session.put(key, f"{user}".encode())
+                for key in KEYS:
+                    session.put(key, user.encode())
                 time.sleep(0.3)
         time.sleep(0.5)
-        for sub in subs:
-            sub.undeclare()
+        sub.undeclare()
     with lock:
         delivered = {(payload.decode(), key) for key, payload in got}
-    for user, key, allowed in attempts:
-        assert ((user, key) in delivered) == allowed, (user, key, allowed)
+    wrong = [(user, key, allowed(user, key)) for user in OWN for key in KEYS
+             if ((user, key) in delivered) != allowed(user, key)]
+    assert not wrong, wrong
+    assert len(delivered) == sum(allowed(u, k) for u in OWN for k in KEYS)
