@@ -36,8 +36,8 @@ def localise(mode: str, maps: dict[str, str]) -> tuple:
 CAMPAIGNS = [
     ("activity1", [*COVERAGE, "--engine", "reference"],
      {**COVERAGE_FILES, "coverage_over_time.png": "coverage_over_time.png",
-      "maps/coverage-box1-final-000.png": "coverage-box1-final-000.png",
-      "maps/coverage-box2-paper-000.png": "coverage-box2-paper-000.png"}),
+      "maps/coverage-box1-final-000-reference.png": "coverage-box1-final-000.png",
+      "maps/coverage-box2-paper-000-reference.png": "coverage-box2-paper-000.png"}),
     ("activity1/fast", COVERAGE, COVERAGE_FILES),
     localise("static", {}),
     localise("moving", {

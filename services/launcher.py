@@ -22,6 +22,7 @@ from typing import TextIO
 from services.given_up import GivenUp
 from services.registry import CONTROLLERS, TASKS
 from services.supervisor import USAGE_ERROR, RestartPolicy, Restarts
+from shared.bus import PARENT_ENV
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 
@@ -163,7 +164,7 @@ class Launcher:
         self.given_up = GivenUp(config.listen, config.robot)
 
     def _spawn(self, spec: ServiceSpec) -> subprocess.Popen:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        env = {**os.environ, "PYTHONUNBUFFERED": "1", PARENT_ENV: str(os.getpid())}
         proc = subprocess.Popen(spec.command(), stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True, env=env,
                                 start_new_session=True)

@@ -29,6 +29,8 @@ from shared.messages import Message
 
 log = logging.getLogger(__name__)
 MODES = ("client", "peer", "router")
+PARENT_ENV = "ZENCOMP_PARENT_PID"  # set by zencomp up for its children
+PARENT_POLL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -140,10 +142,21 @@ class StopFlag:
         self._event = threading.Event()
 
     def install(self) -> StopFlag:
-        """Route SIGINT and SIGTERM to this flag (main thread only)."""
+        """Route SIGINT and SIGTERM to this flag (main thread only); under ``zencomp up``,
+        also set it when the launcher is gone, so no service outlives a killed launcher."""
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: self._event.set())
+        parent = os.environ.get(PARENT_ENV, "")
+        if parent.isdigit():
+            threading.Thread(target=self._watch_parent, args=(int(parent),),
+                             daemon=True).start()
         return self
+
+    def _watch_parent(self, parent: int) -> None:
+        while not self._event.wait(PARENT_POLL_S):
+            if os.getppid() != parent:
+                log.warning("the launcher (pid %d) is gone; stopping", parent)
+                self._event.set()
 
     def set(self) -> None:
         self._event.set()

@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import zenoh
@@ -109,3 +110,24 @@ def test_the_supervision_table_is_the_code() -> None:
     assert CRITICAL == ("router", "sim")
     readme = (ROOT / "README.md").read_text()
     assert "| router, sim | the run stops" in readme
+
+
+def gone(pid: int) -> bool:
+    """No such process, or only its zombie (reaped by whoever inherited it)."""
+    try:
+        state = Path(f"/proc/{pid}/status").read_text()
+    except FileNotFoundError:
+        return True
+    return "State:\tZ" in state
+
+
+@pytest.mark.integration
+def test_no_service_outlives_a_killed_launcher(zencomp_up) -> None:
+    up = zencomp_up(*BARE)
+    pids = {name: up.pid(name) for name in ("router", "sim", "lidar")}
+    time.sleep(3.0)
+    os.kill(up.proc.pid, signal.SIGKILL)  # no chance to stop its children
+    deadline = time.monotonic() + 15
+    while not all(gone(pid) for pid in pids.values()):
+        assert time.monotonic() < deadline, {n: p for n, p in pids.items() if not gone(p)}
+        time.sleep(0.1)
