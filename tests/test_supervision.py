@@ -131,3 +131,13 @@ def test_no_service_outlives_a_killed_launcher(zencomp_up) -> None:
     while not all(gone(pid) for pid in pids.values()):
         assert time.monotonic() < deadline, {n: p for n, p in pids.items() if not gone(p)}
         time.sleep(0.1)
+
+
+def test_the_default_policy_is_the_documented_one() -> None:
+    """README: on-failure, backoff doubling from 0.5 s to 8 s, 5 restarts a minute."""
+    from services.cli import _parser
+    args = _parser().parse_args(["up"])
+    assert (args.restart, args.restart_limit) == ("on-failure", 5)
+    r = Restarts(RestartPolicy(max_per_minute=args.restart_limit))
+    assert [r.crashed(float(k), 1) for k in range(5)] == [0.5, 1.0, 2.0, 4.0, 8.0]
+    assert r.crashed(5.0, 1) is None  # the sixth crash within the minute: given up
