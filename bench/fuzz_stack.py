@@ -102,14 +102,21 @@ def main():
     for log in logs.values():
         log.close()
     text = "".join((tmp / f"{n}.log").read_text() for n in logs)
-    doors = [json.loads(p.read_text()) for p in sorted((tmp / "doors").glob("*/crossing.json"))]
+    fields = ("complete", "valid", "invalid_before", "foreign_poses", "run_clashes",
+              "sim_duration_s")
+
+    def trials(folder: str, name: str) -> list[dict]:
+        """Each live trial written under ``folder``, its validity and what it set aside."""
+        return [{k: r.get(k) for k in fields} for r in (
+            json.loads(p.read_text()) for p in sorted((tmp / folder).glob(f"*-*/{name}.json")))]
+
     report = {"machine": f"{platform.machine()}, {os.cpu_count()} cores, Python "
                          f"{platform.python_version()}", "wall_s": round(wall_s, 1),
               "processes_alive_at_the_end": alive, "tracebacks": text.count("Traceback"),
               "errors_logged": text.count("handling one message failed"),
-              "door_trials": [{k: d.get(k) for k in ("complete", "valid", "invalid_before",
-                                                     "foreign_poses", "run_clashes")}
-                              for d in doors], **reports, "logs": str(tmp)}
+              "trials": {"doors": trials("doors", "crossing"),
+                         "coverage": trials("cov", "coverage"),
+                         "accuracy": trials("acc", "accuracy")}, **reports, "logs": str(tmp)}
     out = json.dumps(report, indent=2)
     if args.out:
         args.out.write_text(out + "\n")

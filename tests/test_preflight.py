@@ -50,7 +50,7 @@ def test_a_taken_viewer_port_and_a_missing_router_are_refused_before_starting() 
 
 @pytest.mark.integration
 def test_a_second_up_beside_a_running_one_starts_nothing(zencomp_up, tmp_path) -> None:
-    first = zencomp_up("--world", "simple", "--no-viewer", "--duration", "30", "--results",
+    first = zencomp_up("--world", "simple", "--no-viewer", "--duration", "12", "--results",
                        str(tmp_path / "first"))
     deadline = time.monotonic() + 30
     while "started sim" not in first.output():

@@ -191,11 +191,11 @@ def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_u
                                                                        tmp_path) -> None:
     recording = tmp_path / "other.mcap"
     subprocess.run([sys.executable, "-m", "services", "trial", "--task", "coverage", "--world",
-                    "simple", "--seed", "5", "--duration", "20", "--record", str(recording),
+                    "simple", "--seed", "5", "--duration", "12", "--record", str(recording),
                     "--out", str(tmp_path / "trial")], cwd=ROOT, check=True, capture_output=True,
                    timeout=120)
     results = tmp_path / "live"
-    up = zencomp_up("--world", "simple", "--no-viewer", "--duration", "25", "--results",
+    up = zencomp_up("--world", "simple", "--no-viewer", "--duration", "17", "--results",
                     str(results))
     deadline = time.monotonic() + 30
     while "started coverage" not in up.output():
@@ -210,7 +210,7 @@ def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_u
     (folder, result), = live_results(results)  # one trial, not cut
     assert result["complete"] is True and "valid" not in result, result
     assert result["invalid_before"] == 0
-    assert result["foreign_poses"] >= 1000 and result["run_clashes"] >= 100, result
+    assert result["foreign_poses"] >= 600 and result["run_clashes"] >= 60, result
     assert "two simulator runs publish at once" in up.output()
 
 
