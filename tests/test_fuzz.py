@@ -23,7 +23,7 @@ from tests.conftest import ROOT, free_port, live_results
 
 pytestmark = pytest.mark.integration
 LISTENERS = {"sim", "lidar", "camera", "localiser", "controller", "crossing", "viewer",
-             "coverage", "accuracy", "foxglove", "record", "joystick"}
+             "coverage", "accuracy", "foxglove", "record"}  # the joystick is on robot js
 
 
 def feed_fifo(path, stop: threading.Event) -> int:

@@ -17,7 +17,7 @@ from shared import keys
 from shared import messages as m
 from shared.geometry import Pose2D
 from shared.roles.evaluator import EvaluatorNode
-from shared.roles.node import RunWatch
+from shared.roles.node import LEAP_S, RunWatch
 from shared.world_loader import load_world
 from tests.conftest import ROOT, live_results
 
@@ -124,8 +124,9 @@ STREAM = [pose(0.008 * k, 0.01 * k, run="live") for k in range(400)]
 @given(at=st.integers(1, len(STREAM)), t=st.floats(0.0, 1e9),
        run=st.sampled_from(["live", "other", ""]))
 def test_no_single_message_anywhere_changes_what_the_node_is_handed(at, t, run) -> None:
-    """Once the watch follows a run (its first message), one stray message of any run, at
-    any time, costs nothing: the live run's messages all go on, once and in order."""
+    """Once the watch follows a run (its first message), one stray message at any time costs
+    nothing if it is of another run, and if it is of the followed run at most the live
+    messages stamped within LEAP_S before it; the rest go on, once and in order."""
     watch = RunWatch()
     stray = pose(t, -7.0, run=run)
     got = []
@@ -135,10 +136,13 @@ def test_no_single_message_anywhere_changes_what_the_node_is_handed(at, t, run) 
         got += [m2 for _, m2 in watch.check(keys.POSE, msg)]
     assert not watch.restarted
     real = [msg for msg in got if msg.x != -7.0]
-    assert real == STREAM  # every message of the live run, once, in order
-    assert len(got) - len(real) <= 1  # the stray one at most, only if it fits the stream
-    if len(got) > len(real):
-        assert run == "live" and STREAM[at - 1].t <= t <= STREAM[min(at, 399)].t + 1.0
+    lost = [msg for msg in STREAM if msg not in real]
+    assert real == [msg for msg in STREAM if msg not in lost]  # in order, once
+    if run != "live":
+        assert not lost and len(got) == len(real)
+    else:
+        assert all(STREAM[at - 1].t < msg.t <= t for msg in lost)
+        assert t - STREAM[at - 1].t <= LEAP_S or not lost
 
 
 def test_the_live_evaluator_closes_a_cut_trial_as_invalid_and_starts_again() -> None:

@@ -43,6 +43,7 @@ class Node(Protocol):
 TIME_SLACK_S = 1e-9
 TAKEOVER_S = 1.0     # sim seconds a new run must be heard alone before it counts as a restart
 TAKEOVER_MIN = 5     # and with at least this many messages, none more than half that apart
+LEAP_S = 0.25        # a message this far past the newest waits for the next to confirm it
 PENDING_MAX = 4096   # messages of a would-be new run held meanwhile; older ones are dropped
 Admitted = list[tuple[Topic, Message]]
 
@@ -61,10 +62,11 @@ class RunWatch:
     recording replayed onto the live keys): the other run's messages are dropped and
     counted as ``foreign``, the clash is counted and warned about, and the followed
     run stays. A message of the followed run older than its newest is out of order
-    (``stale``, dropped); one that leaps more than ``takeover_s`` ahead is held until
-    the next message shows whether time really went on from there (within
-    ``takeover_s`` of the leap). So no single foreign, malformed or mistimed message
-    can end or cut a trial.
+    (``stale``, dropped); one that leaps more than ``LEAP_S`` ahead is held until the
+    next message shows whether time really went on from there (within ``takeover_s``
+    of the leap). So no single foreign, malformed or mistimed message can end or cut a
+    trial: one of another run costs nothing, and one of the followed run stamped up to
+    ``LEAP_S`` ahead costs at most the messages of those ``LEAP_S`` seconds.
     """
 
     def __init__(self, takeover_s: float = TAKEOVER_S, pending_max: int = PENDING_MAX) -> None:
@@ -106,7 +108,7 @@ class RunWatch:
                 self.last_t = msg.t  # time went on from the leap: it was real
                 return [leap, (topic, msg)]
             self.foreign += 1  # the leap was a stray message; this one is judged afresh
-        if msg.t > self.last_t + self.takeover_s:
+        if msg.t > self.last_t + LEAP_S:
             self._leap = (topic, msg)
             return []
         self.last_t = msg.t
