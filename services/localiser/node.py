@@ -66,8 +66,8 @@ class LocaliserNode:
 
     @property
     def foreign(self) -> int:
-        """Odometry set aside: another run's, out of order, or a stray leap in time."""
-        return self.watch.foreign + self.watch.stale
+        """Odometry set aside (see :class:`~shared.roles.node.RunWatch`)."""
+        return self.watch.set_aside
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if isinstance(msg, m.Odometry) and self.restart is not None:  # live

@@ -85,8 +85,8 @@ class ControllerNode:
 
     @property
     def foreign(self) -> int:
-        """Pacing messages set aside: another run's, out of order, or a stray leap."""
-        return self.watch.foreign + self.watch.stale
+        """Pacing messages set aside (see :class:`~shared.roles.node.RunWatch`)."""
+        return self.watch.set_aside
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if topic == self.controller.inputs[0] and self.restart is not None:  # live

@@ -75,8 +75,8 @@ class EvaluatorNode:
 
     @property
     def foreign(self) -> int:
-        """Poses set aside: another run's, out of order, or a stray leap in time."""
-        return self.watch.foreign + self.watch.stale
+        """Poses set aside (see :class:`~shared.roles.node.RunWatch`)."""
+        return self.watch.set_aside
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if self.restart is None:  # lock-step: one run only

@@ -52,7 +52,7 @@ class RunWatch:
     """Which simulator run a node follows, judged from the simulator's own evidence.
 
     The first run heard is followed. A message of another run (a different ``run``
-    identity, or, for messages without one such as scans, a sim time earlier than
+    identity, or, for messages without one such as commands, a sim time earlier than
     the followed run's) is set aside, never handed to the node. That other run takes
     over only as a restarted simulator would: its time starting again below the
     followed run's, then going on steadily (no gap over half of ``takeover_s``) for
@@ -82,6 +82,11 @@ class RunWatch:
         self._pending_run: str | None = None
         self._leap: tuple[Topic, Message] | None = None
         self._last_warn_s = -float("inf")
+
+    @property
+    def set_aside(self) -> int:
+        """Messages never handed on: another run's, out of order, or a stray leap."""
+        return self.foreign + self.stale
 
     def check(self, topic: Topic, msg: Message) -> Admitted:
         """The messages to hand to the node now, oldest first (often just ``msg``, or none).

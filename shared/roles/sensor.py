@@ -67,7 +67,7 @@ class SensorNode:
     @property
     def foreign(self) -> int:
         """Poses set aside: another run's, out of order, or a stray leap in time."""
-        return 0 if self.watch is None else self.watch.foreign + self.watch.stale
+        return 0 if self.watch is None else self.watch.set_aside
 
     def wants_at(self, topic: Topic, t: float) -> bool:
         """Whether a pose at sim time ``t`` would be sensed from (its period's first)."""
