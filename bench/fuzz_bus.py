@@ -239,6 +239,10 @@ def main():
     parser.add_argument("--connect", default="tcp/127.0.0.1:7447")
     parser.add_argument("--robot", default="r0")
     parser.add_argument("--per-key", type=int, default=10000)
+    parser.add_argument("--heavy", default="",
+                        help="comma-separated keys that get --per-key payloads; the others "
+                             "get --light-share of it (default: every key gets all)")
+    parser.add_argument("--light-share", type=float, default=1 / 3)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--rate", type=float, default=20000.0,
                         help="payloads per second at most, over all keys (0: no limit)")
@@ -266,8 +270,17 @@ def main():
         kinds = {leaf: [k for k in KINDS if not (leaf in COMMANDS and k == "timed")]
                  for leaf in leaves}
         gaps, t0 = [], time.monotonic()
+        heavy = set(filter(None, args.heavy.split(",")))
+        every = {leaf: 1 if not heavy or leaf in heavy else round(1 / args.light_share)
+                 for leaf in pubs}  # a light key gets one payload in this many rounds
+        counts = dict.fromkeys(pubs, 0)
+        sent_so_far = 0
         for i in range(args.per_key):
             for leaf, pub in pubs.items():
+                if i % every[leaf]:
+                    continue
+                counts[leaf] += 1
+                sent_so_far += 1
                 kind = (RARE_KINDS[(i // args.size_every) % 2]
                         if args.size_every and i % args.size_every == args.size_every - 1
                         else kinds[leaf][i % len(kinds[leaf])])
@@ -275,7 +288,7 @@ def main():
                 sent[kind] += 1
             if i % 200 == 0:
                 if args.rate:  # hold the pace
-                    due = t0 + (i + 1) * len(pubs) / args.rate
+                    due = t0 + sent_so_far / args.rate
                     time.sleep(max(0.0, due - time.monotonic()))
                 if i % 2000 == 0:
                     gaps += [s for s in before if s not in alive(session, args.robot)]
@@ -288,7 +301,8 @@ def main():
             pub.undeclare()
         watch.close()
     total = sum(sent.values())
-    report = {"keys": len(leaves), "per_key": args.per_key, "sent": total, "by_kind": sent,
+    report = {"keys": len(leaves), "per_key": args.per_key, "sent": total, "by_key": counts,
+              "by_kind": sent,
               "fuzz_s": round(t1 - t0, 2), "payloads_per_s": round(total / (t1 - t0)),
               "alive_before": before, "alive_after": after, "tokens_lost_during": sorted(
                   set(gaps)),

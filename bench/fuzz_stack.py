@@ -90,8 +90,11 @@ def main():
     run_bench("fuzz_web.py", ["--viewer", f"127.0.0.1:{viewer}", "--foxglove",
                               f"127.0.0.1:{fox}", "--messages", str(args.web_messages),
                               "--churn", "1000", "--http", "300"], reports)
+    # every listening service hears --per-key payloads at least: in full on the keys that
+    # some service listens to alone (the LiDAR and camera to poses, ...), a third on the rest
     run_bench("fuzz_bus.py", ["--connect", endpoint, "--per-key", str(args.per_key),
-                              "--rate", str(args.rate), "--after-s", "10"], reports)
+                              "--rate", str(args.rate), "--after-s", "10", "--heavy",
+                              "sim/pose,odom,lidar/scan,sim/contact"], reports)
     wall_s = time.monotonic() - t0
     stop.set()
     alive = {name: p.poll() is None for name, p in procs.items()}
