@@ -181,11 +181,17 @@ def test_a_frozen_controller_stops_the_robot_at_the_auto_timeout_plus_the_brake(
     pid = None
     try:
         wait_moving_fast(stack)
+        deadline = time.monotonic() + 10
+        while len(commands) < 3:  # the subscriber hears the controller
+            assert time.monotonic() < deadline, "no cmd/auto reached the test's subscriber"
+            time.sleep(0.01)
         pid = stack.up.pid("controller")
         os.kill(pid, signal.SIGSTOP)
         frozen = time.monotonic()
         time.sleep(1.5)
-        last = max(t for t in commands if t <= frozen + 0.05)
+        before = [t for t in commands if t <= frozen + 0.05]
+        assert before and len(before) == len(commands), "commands went on after SIGSTOP"
+        last = before[-1]
         after = stack.since(last)
         stood = next(t for t, p in after if standing(p)) - last
         still_moving = [t - last for t, p in after if moving(p)]
