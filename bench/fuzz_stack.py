@@ -7,7 +7,8 @@ random stick motions drive nothing of the stack's); then runs ``fuzz_web.py`` an
 ``fuzz_bus.py`` in turn, stops the stack and reads the door trials' results.
 Prints one JSON report (``--out`` also writes it).
 
-    python bench/fuzz_stack.py --per-key 100000 --web-messages 100000 --out docs/bench/fuzz.json
+    python bench/fuzz_stack.py --per-key 100000 --web-messages 100000 --rate 2000 \
+        --out docs/bench/fuzz.json
 """
 
 import argparse
@@ -56,7 +57,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--per-key", type=int, default=100000)
-    parser.add_argument("--rate", type=float, default=4000.0,
+    parser.add_argument("--rate", type=float, default=2000.0,
                         help="bus payloads per second (2 cores: above about 5000 the stack's "
                              "own rates fall while the flood lasts)")
     parser.add_argument("--web-messages", type=int, default=100000)
