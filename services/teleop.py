@@ -84,7 +84,7 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
                 for ch in (os.read(fd, 32).decode(errors="ignore") if ready else ""):
                     if ch in ("\x03", "\x04"):
                         stop.set()
-                    with faults.guard(f"key {ch!r}"):
+                    with faults.guard("key %r", ch):
                         latched = teleop.key(ch, now)
                         if latched is not None:
                             bus.publish(keys.CMD_ESTOP, m.EmergencyStop(t=0.0,

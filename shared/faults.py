@@ -30,8 +30,12 @@ class Faults:
         self._last_log_s = -float("inf")
 
     @contextmanager
-    def guard(self, what: str) -> Iterator[None]:
-        """Run one message's handling; an exception is counted and logged, then dropped."""
+    def guard(self, what: str, *args: object) -> Iterator[None]:
+        """Run one message's handling; an exception is counted and logged, then dropped.
+
+        ``what % args`` names the message in the log, formatted only if it is needed
+        (this runs once per message).
+        """
         try:
             yield
         except self.passes:
@@ -42,4 +46,4 @@ class Faults:
             if now - self._last_log_s >= self.interval_s:
                 self._last_log_s = now
                 log.error("%s: %s (%s; %d so far); it is dropped and the service goes on",
-                          self.where, MARK, what, self.errors, exc_info=True)
+                          self.where, MARK, what % args, self.errors, exc_info=True)

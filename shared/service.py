@@ -183,7 +183,7 @@ def serve(node: Node, args: argparse.Namespace, stop: StopFlag,
             streams = [[(topic, msg) for msg in inbox.drain()] for topic, inbox in inboxes]
             for topic, msg in heapq.merge(*streams, key=lambda tm: (tm[1].t, rank[tm[0]])):
                 health.sim_t = max(health.sim_t, msg.t)
-                with faults.guard(f"{topic.leaf} at t={msg.t:.3f}"):
+                with faults.guard("%s at t=%.3f", topic.leaf, msg.t):
                     for out_topic, out_msg in node.receive(topic, msg):
                         bus.publish(out_topic, out_msg)
                 if node.done:

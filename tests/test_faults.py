@@ -25,7 +25,7 @@ def test_a_raising_message_is_counted_logged_once_per_interval_and_dropped(caplo
     faults, handled = Faults("toy", interval_s=60.0), []
     with caplog.at_level(logging.ERROR, "zencomp.faults"):
         for value in (1, 0, 2, 0, 3):
-            with faults.guard(f"value {value}"):
+            with faults.guard("value %d", value):
                 handled.append(10 // value)
     assert handled == [10, 5, 3] and faults.errors == 2
     logged = [r for r in caplog.records if MARK in r.getMessage()]

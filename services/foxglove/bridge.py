@@ -70,7 +70,7 @@ class TeleopListener(ServerListener):
         self.commands.put((0.0, 0.0, 0.0))  # the panel went away: stop now
 
     def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
-        with self.faults.guard(f"a message of client {client.id}"):
+        with self.faults.guard("a message of client %s", client.id):
             if (client.id, client_channel_id) not in self.channels:
                 return
             twist = parse_twist(data)
@@ -150,7 +150,7 @@ def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int,
                 last_static = time.monotonic()
             while samples:
                 key, payload, log_time_ns = samples.popleft()
-                with faults.guard(f"a sample on {key}"):
+                with faults.guard("a sample on %s", key):
                     bridge.take(key, payload, log_time_ns)
             while not listener.commands.empty():
                 vx, vy, wz = listener.commands.get()

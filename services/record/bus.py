@@ -53,7 +53,7 @@ class _Samples:
         while self.queue:
             key, payload, log_ns = self.queue.popleft()
             self.received += 1
-            with self.faults.guard(f"a sample on {key}"):
+            with self.faults.guard("a sample on %s", key):
                 recorder.add(key, payload, log_ns)
 
 

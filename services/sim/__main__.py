@@ -106,7 +106,7 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
             t0 = time.monotonic()
             for topic, inbox in inboxes:
                 for msg in inbox.drain():  # in order: the newest valid one wins
-                    with faults.guard(f"{topic.leaf} at t={msg.t:.3f}"):
+                    with faults.guard("%s at t=%.3f", topic.leaf, msg.t):
                         intake.receive(topic, msg)
             state = sim.tick()
             health.busy_s += time.monotonic() - t0

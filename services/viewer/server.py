@@ -79,7 +79,7 @@ class SampleQueue:
             feed.service(*self.presence.popleft())
         while self.samples:
             key, payload, arrived_s = self.samples.popleft()
-            with faults.guard(f"a sample on {key}"):
+            with faults.guard("a sample on %s", key):
                 feed.take(key, payload, arrived_s)
 
     def close(self) -> None:
@@ -170,7 +170,7 @@ class Viewer:
             await ws.send(json.dumps(hello))  # before any frame: the page resets on hello
             sender = asyncio.create_task(self._send_frames(ws))
             async for text in ws:
-                with self.faults.guard(f"a message of page {page}"):
+                with self.faults.guard("a message of page %d", page):
                     self._apply(self.teleop.handle(page, text, time.monotonic()))
         except ConnectionClosed:
             pass
