@@ -260,6 +260,15 @@ def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_esti
         sub.undeclare()
     common = sorted(set(estimates) & set(replayed))
     assert len(common) >= 0.95 * len(estimates), (len(common), len(estimates))
+    # where the replayed estimate went the other way from the live one, say which was right
+    truth = {}
+    for rec in read_records(live):
+        if rec.key == "robot/r0/sim/pose":
+            p = m.Pose.from_bytes(rec.payload)
+            truth[round(p.t, 6)] = (p.x, p.y, p.yaw)
+    far = [(t, estimates[t], replayed[t], truth.get(round(t, 6))) for t in common
+           if max(abs(a - b) for a, b in zip(estimates[t], replayed[t], strict=True)) >= 2e-3]
+    assert not far, f"{len(far)} estimates differ; first (t, live, replayed, truth): {far[0]}"
     worst = max(max(abs(a - b) for a, b in zip(estimates[t], replayed[t], strict=True))
                 for t in common)
     # the node pairs each scan with the newest odometry it holds, and which sample is the
