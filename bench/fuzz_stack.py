@@ -73,9 +73,11 @@ def main():
                           endpoint, "--results", str(tmp / "doors"), "--record",
                           str(tmp / "fuzzed.mcap")], logs["up"])}
     time.sleep(4.0)
-    procs["coverage"] = start(["services.coverage", *common, "--out", str(tmp / "cov"),
+    procs["coverage"] = start(["services.evaluator", "--task", "coverage", *common,
+                               "--out", str(tmp / "cov"),
                                "--duration", "3600"], logs["coverage"])
-    procs["accuracy"] = start(["services.accuracy", *common, "--out", str(tmp / "acc"),
+    procs["accuracy"] = start(["services.evaluator", "--task", "localise-static", *common,
+                               "--out", str(tmp / "acc"),
                                "--duration", "3600"], logs["accuracy"])
     procs["foxglove"] = start(["services.foxglove", *common, "--port", str(fox)],
                               logs["foxglove"])

@@ -16,7 +16,7 @@ from shared.bus import SessionAbortedError, add_zenoh_args
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 from shared.schedule import TRIAL_DURATION_S
-from shared.world_loader import available_worlds, resolve_world
+from shared.world_loader import DEFAULT_WORLD, available_worlds, resolve_world
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -27,7 +27,7 @@ def _parser() -> argparse.ArgumentParser:
 
     up = sub.add_parser("up", help="run the router and all services as local processes",
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    up.add_argument("--world", default=env.get("ZENCOMP_WORLD", "box1"),
+    up.add_argument("--world", default=env.get("ZENCOMP_WORLD", DEFAULT_WORLD),
                     help=f"world name or .toml path ({', '.join(available_worlds())})")
     up.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")))
     up.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),

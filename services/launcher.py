@@ -21,10 +21,12 @@ from typing import TextIO
 
 from services.given_up import GivenUp
 from services.registry import CONTROLLERS, TASKS
+from services.stack import COMMON, task_services
 from services.supervisor import USAGE_ERROR, RestartPolicy, Restarts
 from shared.bus import PARENT_ENV
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
+from shared.world_loader import DEFAULT_WORLD
 
 log = logging.getLogger("zencomp.up")
 TAIL_LINES = 15  # a crashed service's last lines, shown with the crash
@@ -35,20 +37,21 @@ CRITICAL = ("router", "sim")
 
 @dataclass(frozen=True)
 class ServiceSpec:
-    """One child: its name and its ``python -m`` arguments."""
+    """One child: the name it runs under, its module and its arguments."""
 
     name: str
+    module: str
     args: tuple[str, ...]
 
     def command(self) -> list[str]:
-        return [sys.executable, "-m", f"services.{self.name}", *self.args]
+        return [sys.executable, "-m", f"services.{self.module}", *self.args]
 
 
 @dataclass(frozen=True)
 class UpConfig:
     """What ``zencomp up`` starts and how."""
 
-    world: str = "box1"
+    world: str = DEFAULT_WORLD
     seed: int = 0
     speed: float = 1.0
     duration_s: float = 0.0
@@ -75,7 +78,7 @@ class UpConfig:
         if self.speed < 0 or self.duration_s < 0:
             raise ConfigError("speed and duration must be >= 0")
         if self.controller:  # checked here, so a bad file fails before anything starts
-            from services.controller.plugins import load_class, parse_ref
+            from services.plugins import load_class, parse_ref
             ref = parse_ref(self.controller)
             if ref.is_plugin:
                 load_class(ref.path, ref.name)
@@ -93,39 +96,35 @@ class UpConfig:
         if self.behaviour is not None and self.preset is not None:
             CONTROLLERS.get(CONTROLLERS.check(self.behaviour)).preset(self.preset)
 
+    @property
+    def sim_duration_s(self) -> float:
+        """The sim runs until stopped in a trial (its evaluator ends it), else --duration."""
+        return 0.0 if self.behaviour else self.duration_s
+
+    @property
+    def trial_duration_s(self) -> float:
+        return self.duration_s or TASKS.get(self.task).duration_s
+
+    @property
+    def initial(self) -> str:
+        """The localiser's initial estimate for the sim's --start."""
+        return {"default": "start", "random": "unknown"}.get(self.start, self.start)
+
     def services(self) -> list[ServiceSpec]:
-        connect = ("--mode", "client", "--connect", self.listen, "--robot", self.robot)
-        common = (*connect, "--world", self.world, "--seed", str(self.seed))
+        """The children, in start order, from the stack description (:mod:`services.stack`)."""
+        connect = ("--mode", "client", "--connect", self.listen)
         specs = []
-        if self.router:
-            specs.append(ServiceSpec("router", ("--listen", self.listen)))
-        if self.record:  # first, so that it hears the sim's first messages
-            specs.append(ServiceSpec("record", (*common, "-o", self.record)))
-        sim_duration = 0.0 if self.behaviour else self.duration_s
-        specs.append(ServiceSpec("sim", (*common, "--speed", str(self.speed),
-                                         f"--start={self.start}", "--duration",
-                                         str(sim_duration))))
-        task = TASKS.get(self.task)
-        specs += [ServiceSpec(sensor, common) for sensor in task.sensors]
-        estimators = set(task.estimators if self.behaviour else ())
-        estimators |= {"localiser"} if self.localiser else set()
-        initial = {"default": "start", "random": "unknown"}.get(self.start, self.start)
-        specs += [ServiceSpec(name, (*common, f"--initial={initial}"))
-                  for name in sorted(estimators)]
-        if self.behaviour:  # an autonomous trial: it ends when the evaluator does
-            preset = ("--preset", self.preset) if self.preset else ()
-            plugin = (("--controller", self.controller) if self.controller else ())
-            plugin += (("--controller-config", self.controller_config)
-                       if self.controller_config else ())
-            specs.append(ServiceSpec("controller", (*common, "--behaviour", self.behaviour,
-                                                    *preset, *plugin)))
-            specs.append(ServiceSpec(task.service, (
-                *common, "--task", task.name,
-                "--duration", str(self.duration_s or task.duration_s), "--out", self.results)))
-        if self.viewer:
-            specs.append(ServiceSpec("viewer", (*common, "--bind", self.viewer_bind,
-                                                "--port", str(self.viewer_port))))
-        return [ServiceSpec(s.name, s.args + self.extra.get(s.name, ())) for s in specs]
+        for service, name in task_services(self.task, autonomous=self.behaviour is not None,
+                                           localiser=self.localiser, viewer=self.viewer,
+                                           record=bool(self.record)):
+            settings = service.settings if name == "router" else (*COMMON, *service.settings)
+            values = [(s.flag, getattr(self, s.field)) for s in settings]
+            args = tuple(f"{flag}={value}" for flag, value in values
+                         if value not in (None, ""))
+            specs.append(ServiceSpec(name, service.module,
+                                     (() if name == "router" else connect) + args
+                                     + self.extra.get(name, ())))
+        return specs
 
     @property
     def stays_up(self) -> bool:

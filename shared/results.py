@@ -1,4 +1,4 @@
-"""Result files that are never half-written: atomic JSON and append-only JSON lines."""
+"""Result files that are never half-written: atomic JSON, CSV and PNG, append-only JSON lines."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 
 def write_bytes_atomic(path: Path, data: bytes) -> None:
@@ -98,3 +100,18 @@ class JsonLines:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def encode_png(img: np.ndarray) -> bytes:
+    """A BGR image as PNG bytes (OpenCV is imported on first use: campaign bookkeeping
+    never loads it)."""
+    import cv2
+    ok, data = cv2.imencode(".png", img)
+    if not ok:
+        raise OSError("could not encode a PNG image")
+    return data.tobytes()
+
+
+def write_png_atomic(path: Path, img: np.ndarray) -> None:
+    """Encode and write a PNG atomically, so a crash never leaves half an image."""
+    write_bytes_atomic(path, encode_png(img))

@@ -33,6 +33,7 @@ from shared.config import ConfigError
 from shared.faults import Faults
 from shared.keys import DEFAULT_ROBOT_ID, status_topic
 from shared.roles.node import Node
+from shared.world_loader import DEFAULT_WORLD
 
 log = logging.getLogger(__name__)
 IDLE_WAIT_S = 0.1  # longest wait for input before checking for a stop
@@ -56,7 +57,7 @@ def service_parser(prog: str, description: str, default_mode: str = "client"
 def add_world_args(parser: argparse.ArgumentParser, seed_help: str) -> None:
     """--world and --seed, defaulting to ZENCOMP_WORLD and ZENCOMP_SEED."""
     env = os.environ
-    parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", "simple"),
+    parser.add_argument("--world", default=env.get("ZENCOMP_WORLD", DEFAULT_WORLD),
                         help="world name or .toml path (env ZENCOMP_WORLD; default "
                              "%(default)s)")
     parser.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")),

@@ -15,6 +15,8 @@ from shared.world import World, WorldError
 from shared.world_schema import parse_world
 
 REPO_WORLDS = Path(__file__).resolve().parent.parent / "worlds"
+# the world every entry point defaults to (zencomp up, trial, each service, compose)
+DEFAULT_WORLD = "box1"
 
 
 def world_search_path() -> list[Path]:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from services.sim.base import BaseLimits, OmniBase
+from services.sim.omni_base import BaseLimits, OmniBase
 from shared.robot import Twist
 
 DT = 1 / 240

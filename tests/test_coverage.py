@@ -11,8 +11,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
-from services.coverage.render import render_map, write_png_atomic
+from services.coverage.render import render_map
 from shared.geometry import Pose2D
+from shared.results import write_png_atomic
 from shared.world_loader import load_world
 
 
@@ -166,7 +167,8 @@ def test_a_live_trial_stopped_by_ctrl_c_is_written_as_incomplete(services, route
     import time
     common = ("--connect", router, "--world", "box1")
     services("sim", *common)
-    coverage = services("coverage", *common, "--duration", "600", "--out", str(tmp_path))
+    coverage = services("evaluator", "--task", "coverage", *common,
+             "--duration", "600", "--out", str(tmp_path))
     time.sleep(5.0)
     coverage.proc.send_signal(signal.SIGINT)
     coverage.proc.wait(timeout=10)

@@ -10,11 +10,11 @@ import pytest
 
 from services.camera.model import CameraConfig, CameraModel, column_azimuth
 from services.camera.sensor import encode_image
-from services.doors.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
-from services.doors.patch import PatchConfig, colour_mask, detect_patch
-from services.doors.room_centre import room_centre
 from services.lidar.model import LidarModel
-from services.localiser.lines import LineConfig, extract_lines
+from services.perception.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
+from services.perception.lines import LineConfig, extract_lines
+from services.perception.patches import PatchConfig, colour_mask, detect_patch
+from services.perception.room_centre import room_centre
 from shared import messages as m
 from shared.geometry import Pose2D
 from shared.images import decode_image

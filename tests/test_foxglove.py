@@ -20,11 +20,11 @@ from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory
 from websockets.sync.client import connect
 
-from services.foxglove.convert import FoxgloveView
 from services.record.mcapfile import Recorder, TrialRecording
 from services.trials.lockstep import run_trial
 from services.trials.spec import TrialSpec
 from shared import messages as m
+from shared.foxglove_view import FoxgloveView
 from shared.world_loader import load_world
 from tests.conftest import ROOT, client_config, free_port
 
@@ -90,9 +90,9 @@ def test_foxglove_channels_decode_with_the_schemas_the_file_carries(tmp_path) ->
     assert frames == {("world", "base_link"), ("world", "odom"), ("base_link", "lidar")}
     assert len(decoded["/world"]) == 1
     # the tiles drawn are the evaluator's: its last tiles_pct of the same grid
-    from services.coverage.evaluator import CoverageConfig, TileGrid
-    grids = [TileGrid(r, CoverageConfig().tile_m, CoverageConfig().tile_alignment == "original")
-             for r in load_world("box1").rooms]
+    from services.coverage.evaluator import CoverageEvaluator
+    world = load_world("box1")
+    grids = CoverageEvaluator(world, world.start.pose).tiles  # the evaluator's own grid
     total = sum(g.shape[0] * g.shape[1] for g in grids)
     drawn = len(decoded["/robot/r0/coverage/tiles"][-1].entities[0].cubes)
     assert drawn == pytest.approx(raw["robot/r0/coverage/stats"][-1]["tiles_pct"] / 100 * total,

@@ -51,8 +51,10 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
                     "--viewer-port", str(viewer_port), "--results", str(tmp_path / "doors"),
                     "--record", str(tmp_path / "fuzzed.mcap"))
     common = ("--connect", up.endpoint, "--world", "two_rooms")
-    services("coverage", *common, "--out", str(tmp_path / "coverage"), "--duration", "600")
-    services("accuracy", *common, "--out", str(tmp_path / "accuracy"), "--duration", "600")
+    services("evaluator", "--task", "coverage", *common,
+             "--out", str(tmp_path / "coverage"), "--duration", "600")
+    services("evaluator", "--task", "localise-static", *common,
+             "--out", str(tmp_path / "accuracy"), "--duration", "600")
     services("foxglove", *common, "--port", str(fox_port))
     fifo = tmp_path / "js0"
     os.mkfifo(fifo)

@@ -16,9 +16,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from services.localiser.corners import CornerConfig, measured_corners, room_corners, to_robot_frame
-from services.localiser.lines import LineConfig, extract_lines
 from services.localiser.localiser import PRESETS, Localiser
 from services.localiser.solve import associate, consensus, solve_linear, solve_rigid
+from services.perception.lines import LineConfig, extract_lines
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import TrialSpec
 from shared.geometry import Pose2D, wrap_angle

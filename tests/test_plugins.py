@@ -12,7 +12,7 @@ import msgpack
 import pytest
 import zenoh
 
-from services.controller.plugins import load_class, parse_ref
+from services.plugins import load_class, parse_ref
 from services.trials.campaign import run_campaign
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import CampaignSpec, TrialSpec

@@ -169,7 +169,8 @@ def test_killing_the_live_sim_gives_an_invalid_trial_and_a_clean_new_one(service
     sim = services("sim", *common)
     services("lidar", *common)
     services("controller", *common, "--behaviour", "sweep", "--preset", "final")
-    coverage = services("coverage", *common, "--duration", "600", "--out", str(tmp_path))
+    coverage = services("evaluator", "--task", "coverage", *common,
+             "--duration", "600", "--out", str(tmp_path))
     time.sleep(8.0)  # the robot is sweeping
     sim.proc.kill()
     sim.proc.wait()

@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 import pybullet as pb
 
-from services.scene import OwnClient, build_scene
+from services.physics_scene import OwnClient, build_scene
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.world import World

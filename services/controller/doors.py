@@ -14,10 +14,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from services.doors.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
-from services.doors.patch import PatchConfig, PatchResult, detect_patch
-from services.doors.room_centre import room_centre
-from services.localiser.lines import LineConfig, extract_lines
+from services.perception.door_detector import Door, DoorConfig, detect_doors, drop_seen_through
+from services.perception.lines import LineConfig, extract_lines
+from services.perception.patches import PatchConfig, PatchResult, detect_patch
+from services.perception.room_centre import room_centre
 from shared import messages as m
 from shared.config import ConfigError, check_numbers
 from shared.geometry import wrap_angle

@@ -19,6 +19,7 @@ from shared.geometry import Pose2D
 from shared.robot import Twist
 from shared.roles.controller import ControllerKind
 from shared.roles.plugin import Command, Observation, built_in
+from shared.routes import CORNER_INSET_M, corner_tour
 from shared.world import World
 
 
@@ -26,7 +27,7 @@ from shared.world import World
 class WaypointParams:
     """Motion and arrival settings."""
 
-    corner_inset_m: float = 1.0
+    corner_inset_m: float = CORNER_INSET_M
     max_speed_mps: float = 0.6
     gain_per_s: float = 1.5          # speed = gain * distance, capped
     arrive_tol_m: float = 0.02       # estimated distance that counts as there
@@ -35,19 +36,6 @@ class WaypointParams:
 
     def __post_init__(self) -> None:
         check_numbers(self)
-
-
-def waypoints(world: World, inset_m: float) -> list[tuple[float, float]]:
-    """Centre, corner 1, centre, corner 2, ... for each room (corners ``inset_m`` in)."""
-    out: list[tuple[float, float]] = []
-    for room in world.rooms:
-        half = np.array(room.size_m) / 2 - inset_m
-        c = Pose2D(*room.center, room.yaw_rad)
-        for sx, sy in ((1, 1), (-1, 1), (-1, -1), (1, -1)):
-            corner = c.transform_points(np.array([[sx * half[0], sy * half[1]]]))[0]
-            out += [room.center, (float(corner[0]), float(corner[1]))]
-        out.append(room.center)
-    return out
 
 
 class Idle:
@@ -63,12 +51,12 @@ class Idle:
 
 
 class WaypointFollower:
-    """Visits :func:`waypoints` by the localiser's pose."""
+    """Visits the :func:`~shared.routes.corner_tour` by the localiser's pose."""
 
     needs = ("localiser",)
 
     def __init__(self, params: WaypointParams, rng: np.random.Generator, world: World) -> None:
-        self.p, self.points = params, waypoints(world, params.corner_inset_m)
+        self.p, self.points = params, corner_tour(world, params.corner_inset_m)
         self.k, self.leg_t0, self.dwell_t0 = 0, None, None
 
     def _state(self, t: float, name: str, cmd: Twist) -> Command:

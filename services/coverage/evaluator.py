@@ -23,7 +23,8 @@ from shared.config import ConfigError, check_numbers, doc
 from shared.geometry import Pose2D
 from shared.robot import RobotConfig
 from shared.schedule import CONTROL_PERIOD_S, TRIAL_DURATION_S
-from shared.world import Room, World
+from shared.tiles import TILE_M, TileGrid
+from shared.world import World
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ class CoverageConfig:
     """Trial length and grid settings."""
 
     duration_s: float = doc(TRIAL_DURATION_S, "trial length in sim seconds")
-    tile_m: float = doc(0.5, "side of the original's coverage tiles")
+    tile_m: float = doc(TILE_M, "side of the original's coverage tiles")
     tile_alignment: str = doc("original", "original (tiles shifted half a tile, as the "
                                           "original's rint keys) or room")
     swept_cell_m: float = doc(0.05, "cell of the swept-floor raster (at most 0.05 m)")
@@ -49,43 +50,6 @@ class CoverageConfig:
             raise ConfigError("CoverageConfig.tile_alignment must be 'original' or 'room'")
         if self.swept_cell_m > 0.05:
             raise ConfigError("CoverageConfig.swept_cell_m must be at most 0.05 m")
-
-
-@dataclass(frozen=True)
-class TileGrid:
-    """The tiles of one room: index <-> the region a point must be in to count."""
-
-    room: Room
-    tile_m: float
-    original: bool
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        nx, ny = (int(round(s / self.tile_m)) for s in self.room.size_m)
-        return ny, nx
-
-    @property
-    def origin(self) -> tuple[float, float]:
-        """World position of tile (0, 0)'s lower-left corner."""
-        left = self.room.center[0] - self.room.size_m[0] / 2
-        bottom = self.room.center[1] - self.room.size_m[1] / 2
-        shift = self.tile_m / 2 if self.original else 0.0
-        return left - shift, bottom - shift
-
-    def tile_of(self, x: float, y: float) -> tuple[int, int] | None:
-        """(row, col) of the tile holding one point, or None outside the grid."""
-        x0, y0 = self.origin
-        col, row = int((x - x0) // self.tile_m), int((y - y0) // self.tile_m)
-        ny, nx = self.shape
-        return (row, col) if 0 <= row < ny and 0 <= col < nx else None
-
-    def index(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(row, col, valid) of the tile holding each point."""
-        x0, y0 = self.origin
-        col = np.floor((np.asarray(x) - x0) / self.tile_m).astype(int)
-        row = np.floor((np.asarray(y) - y0) / self.tile_m).astype(int)
-        ny, nx = self.shape
-        return row, col, (row >= 0) & (row < ny) & (col >= 0) & (col < nx)
 
 
 @dataclass

@@ -2,13 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 
 from services.coverage.evaluator import CoverageEvaluator
-from shared.results import write_bytes_atomic
 
 PX_PER_M = 80
 COLOURS = {  # BGR
@@ -51,15 +48,3 @@ def render_map(ev: CoverageEvaluator, title: str) -> np.ndarray:
     cv2.putText(img, title, (10, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6, COLOURS["text"], 1,
                 cv2.LINE_AA)
     return img
-
-
-def encode_png(img: np.ndarray) -> bytes:
-    ok, data = cv2.imencode(".png", img)
-    if not ok:
-        raise OSError("could not encode a PNG image")
-    return data.tobytes()
-
-
-def write_png_atomic(path: Path, img: np.ndarray) -> None:
-    """Encode and write a PNG atomically, so a crash never leaves half an image."""
-    write_bytes_atomic(path, encode_png(img))

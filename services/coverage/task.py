@@ -8,12 +8,13 @@ counts contacts, publishes ``coverage/stats`` once per sim second, and draws the
 from __future__ import annotations
 
 from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
-from services.coverage.render import encode_png, render_map
-from services.trials.summary import write_summary
+from services.coverage.render import render_map
+from services.coverage.summary import COVERAGE_SUMMARY
 from shared import keys
 from shared import messages as m
 from shared.config import ConfigError
 from shared.geometry import Pose2D
+from shared.results import encode_png
 from shared.roles.node import Output
 from shared.roles.task import Task
 from shared.schedule import TOLERANCE_S
@@ -98,6 +99,6 @@ def coverage_evaluator(world: World, duration_s: float) -> CoverageTrial:
 
 
 COVERAGE = Task(name="coverage", sensors=("lidar",), controller="sweep",
-                evaluator=coverage_evaluator, service="coverage", summary=write_summary,
+                evaluator=coverage_evaluator, service="coverage", summary=COVERAGE_SUMMARY,
                 description="sweep a room for 3 minutes; tiles visited and floor swept",
                 score=("swept_pct", True))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 
-from services.doors.report import render_door_trial, write_door_summary
+from services.doors.report import DOOR_SUMMARY, render_door_trial
 from shared import keys
 from shared import messages as m
 from shared.config import ConfigError
@@ -117,6 +117,6 @@ class DoorTrial:
 
 
 DOORS = Task(name="doors", sensors=("lidar", "camera"), controller="doors",
-             evaluator=DoorTrial, service="crossing", summary=write_door_summary,
+             evaluator=DoorTrial, service="crossing", summary=DOOR_SUMMARY,
              duration_s=TIME_LIMIT_S, score=("success", True),
              description="room A -> B -> A through the door, guided by coloured patches")

@@ -1,7 +1,7 @@
 """The live bridge: the robot's Zenoh keys served to Foxglove or Lichtblick over WebSocket.
 
 Samples are taken from Zenoh's threads into a queue and converted in the bridge's own
-loop (:class:`services.foxglove.convert.FoxgloveView`), then logged on the Foxglove SDK's
+loop (:class:`shared.foxglove_view.FoxgloveView`), then logged on the Foxglove SDK's
 server. A Teleop panel publishing ``geometry_msgs/Twist`` JSON on a topic ending in
 ``cmd_vel`` or ``cmd/teleop`` drives the robot through ``cmd/teleop``.
 """
@@ -22,10 +22,10 @@ import foxglove.channels
 import zenoh
 from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, ServerListener
 
-from services.foxglove.convert import FoxgloveView
 from shared import keys
 from shared.bus import Bus
 from shared.faults import Faults
+from shared.foxglove_view import FoxgloveView
 from shared.messages import MessageError, VelocityCommand
 from shared.service import StatusBeat
 from shared.wire import MAX_PAYLOAD_BYTES

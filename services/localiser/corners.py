@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.localiser.lines import Segment
+from services.perception.lines import Segment
 from shared.config import ConfigError, check_numbers
 from shared.geometry import Pose2D
 from shared.world import Room

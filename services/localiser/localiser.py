@@ -16,8 +16,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from services.localiser.corners import CornerConfig, measured_corners, room_corners, to_robot_frame
-from services.localiser.lines import LineConfig, Segment, extract_lines
 from services.localiser.solve import associate, consensus, residuals, solve_linear, solve_rigid
+from services.perception.lines import LineConfig, Segment, extract_lines
 from shared.config import ConfigError, check_numbers
 from shared.geometry import Pose2D, wrap_angle
 from shared.lidar_filters import preprocess

@@ -12,13 +12,13 @@ import math
 
 import numpy as np
 
-from services.controller.waypoints import WaypointParams, waypoints
-from services.localiser.report import render_trajectories, write_localise_summary
+from services.localiser.report import LOCALISE_SUMMARY, render_trajectories
 from shared import keys
 from shared import messages as m
 from shared.geometry import Pose2D, wrap_angle
 from shared.roles.node import Output
 from shared.roles.task import Task
+from shared.routes import corner_tour
 from shared.world import World
 
 CONVERGED_M = (0.5, 0.05)   # the paper's convergence threshold, and a tight one
@@ -41,7 +41,7 @@ class LocaliseTrial:
 
     def __init__(self, world: World, duration_s: float, closed: bool = False) -> None:
         self.world, self.duration_s, self.closed = world, duration_s, closed
-        self.goals = waypoints(world, WaypointParams().corner_inset_m) if closed else []
+        self.goals = corner_tour(world) if closed else []
         self.truth: dict[float, Pose2D] = {}
         self.start: Pose2D | None = None
         self.odom: Pose2D | None = None
@@ -138,7 +138,7 @@ def _task(mode: str, controller: str, duration_s: float, **kw: object) -> Task:
     closed = mode == "closed"
     return Task(name=f"localise-{mode}", sensors=("lidar",), controller=controller,
                 evaluator=lambda world, d: LocaliseTrial(world, d, closed), service="accuracy",
-                summary=write_localise_summary, duration_s=duration_s,
+                summary=LOCALISE_SUMMARY, duration_s=duration_s,
                 estimators=("localiser",), preset_of="localiser",
                 score=("pos_err_m.mean", False), **kw)
 

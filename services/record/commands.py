@@ -57,7 +57,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 def foxglove_view(world: str):
     """A Foxglove converter, with the world's scene when a world is named."""
-    from services.foxglove.convert import FoxgloveView
+    from shared.foxglove_view import FoxgloveView
     from shared.world_loader import load_world
     return FoxgloveView(load_world(world) if world else None)
 

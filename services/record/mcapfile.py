@@ -43,7 +43,7 @@ class Recorder:
 
     def __init__(self, path: Path, metadata: dict[str, str], flush_interval_s: float = 1.0,
                  chunk_size: int = 512 * 1024, foxglove: Any = None) -> None:
-        """``foxglove``: a :class:`services.foxglove.convert.FoxgloveView` to also write
+        """``foxglove``: a :class:`shared.foxglove_view.FoxgloveView` to also write
         Foxglove's schemas beside the raw channels (``/<key>``, ``/tf``, ``/world``)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)

@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 
 import pybullet as pb
 
-from services.scene import build_scene
-from services.sim.base import BaseLimits, OmniBase
+from services.physics_scene import build_scene
 from services.sim.odometry import Odometry, OdometryNoise
+from services.sim.omni_base import BaseLimits, OmniBase
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D, wrap_angle
 from shared.robot import RobotConfig, RobotState, Twist

@@ -21,6 +21,7 @@ from shared.bus import (
 )
 from shared.roles.plugin import ControllerError
 from shared.schedule import TRIAL_DURATION_S
+from shared.world_loader import DEFAULT_WORLD
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +29,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     trial = sub.add_parser("trial", help="run one deterministic lock-step trial",
                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     trial.add_argument("--task", choices=TASKS.names(), default="coverage")
-    trial.add_argument("--world", default="box1")
+    trial.add_argument("--world", default=os.environ.get("ZENCOMP_WORLD", DEFAULT_WORLD))
     trial.add_argument("--seed", type=int, default=0)
     trial.add_argument("--preset", default=None,
                        help="the controller's parameter preset (default: its own)")
@@ -111,7 +112,7 @@ def _config_path(path: str) -> str:
 def controller_field(text: str, task_name: str) -> tuple[str, str]:
     """(TrialSpec.controller, preset) for a reference: the task's own controller with a
     preset stays in the preset field, so its trials keep their ids and results."""
-    from services.controller.plugins import parse_ref
+    from services.plugins import parse_ref
     ref = parse_ref(text)
     task = TASKS.get(task_name)
     if not ref.is_plugin and ref.name == task.controller and task.preset_of == "controller":

@@ -44,7 +44,7 @@ WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing",
                      "controller_timing", "sync")
 
 
-class Router:
+class Dispatcher:
     """Delivers each message to every node that takes its topic, then their outputs in turn."""
 
     def __init__(self, nodes: Sequence[Node], sinks: Sequence[Sink] = ()) -> None:
@@ -130,7 +130,7 @@ def build_controller(spec: TrialSpec, world: World) -> Controller:
     """The spec's controller (a built-in or a plug-in file), or else the task's own."""
     rng = stream(spec.seed, "controller")
     if spec.controller:
-        from services.controller.plugins import make_controller, parse_ref
+        from services.plugins import make_controller, parse_ref
         return make_controller(parse_ref(spec.controller), spec.controller_config, rng, world)
     _, kind, preset = trial_parts(spec)
     return kind.make(preset, rng, world)
@@ -170,9 +170,9 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
             physics = SimConfig(physics_hz=engine(spec.engine).physics_hz)
             sim = stack.enter_context(Simulator(world, physics, seed=spec.seed, start=start))
             nodes = _sensing_nodes(task, spec, world, start, controller, on_demand, stack)
-            router = Router([*nodes, control, EvaluatorNode(evaluator, task.service),
+            dispatcher = Dispatcher([*nodes, control, EvaluatorNode(evaluator, task.service),
                              CommandIntake(sim)], sinks)
-            for tick_t in _ticks(sim, router, evaluator, spec.duration_s):
+            for tick_t in _ticks(sim, dispatcher, evaluator, spec.duration_s):
                 t = tick_t  # kept for a failure's report
         except ControllerError as exc:
             log.warning("trial %s failed: %s", spec.trial_id, exc)
@@ -183,7 +183,7 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
     result = {**head, **evaluator.result(),
               "wall_s": round(wall_s, 3), "real_time_factor": round(t / wall_s, 2),
               "cost_ms_per_tick": {k: round(v * 1e3 / periods, 4)
-                                   for k, v in sorted(router.cost_s.items())}}
+                                   for k, v in sorted(dispatcher.cost_s.items())}}
     if isinstance(controller, PluginController):
         result["controller_timing"] = timing = controller.timing()
         if timing["slower_than_period"]:
@@ -214,29 +214,29 @@ def _sensing_nodes(task: Task, spec: TrialSpec, world: World, start, controller:
     return nodes
 
 
-def _ticks(sim: Simulator, router: Router, evaluator, duration_s: float) -> Iterator[float]:
+def _ticks(sim: Simulator, dispatcher: Dispatcher, evaluator, duration_s: float) -> Iterator[float]:
     """Publish each tick's state and step the simulator; yields sim time until the end.
 
     A tick whose state no one would take is stepped quietly (no state built), and the
     odometry is not integrated when no one takes it: the same results, less work.
     """
     state: RobotState | None = sim.observe()
-    sim.odometry_on = router.takes(keys.ODOM)
+    sim.odometry_on = dispatcher.takes(keys.ODOM)
     last_t = duration_s + CONTROL_PERIOD_S  # in case the evaluator never ends
     while True:
         if state is not None:
             t0 = time.perf_counter()
-            messages = state_messages(state, 0.0, router.wanted_at(state.t))
-            router.cost_s["sim"] += time.perf_counter() - t0
+            messages = state_messages(state, 0.0, dispatcher.wanted_at(state.t))
+            dispatcher.cost_s["sim"] += time.perf_counter() - t0
             for topic, msg in messages:
-                router.publish(topic, msg)
+                dispatcher.publish(topic, msg)
         t = sim.t
         yield t
         if evaluator.done or t >= last_t:
             return
         t0 = time.perf_counter()
-        state = sim.tick(quiet=not router.state_wanted_at(sim.next_tick_t))
-        router.cost_s["sim"] += time.perf_counter() - t0
+        state = sim.tick(quiet=not dispatcher.state_wanted_at(sim.next_tick_t))
+        dispatcher.cost_s["sim"] += time.perf_counter() - t0
 
 
 def deterministic_part(result: dict) -> dict:

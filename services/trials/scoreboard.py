@@ -148,8 +148,8 @@ def write_summaries(results: list[dict], spec: CampaignSpec, out: Path) -> None:
     done = [r for r in results if not r.get("failed")]
     if spec.controllers:
         done = [{**r, "preset": entrant(r)} for r in done]
-    if done:
-        TASKS.get(spec.task).summary(done, out)
+    if done and (summary := TASKS.get(spec.task).summary) is not None:
+        summary.write(done, out)
     write_scoreboard(results, spec.task, out)
     for r in results:
         if r.get("failed"):

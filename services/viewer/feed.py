@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from services.coverage.evaluator import CoverageConfig, TileGrid
-from services.viewer.scene import world_json
+from services.viewer.world_json import world_json
 from shared import keys
 from shared import messages as m
 from shared.config import check_numbers, doc
 from shared.geometry import Pose2D
+from shared.tiles import room_tiles
 from shared.world import World
 
 
@@ -83,9 +83,7 @@ class ViewFeed:
 
     def __init__(self, world: World, config: FeedConfig | None = None) -> None:
         self.world, self.config = world, config or FeedConfig()
-        coverage = CoverageConfig()
-        self.tiles = [TileGrid(room, coverage.tile_m, coverage.tile_alignment == "original")
-                      for room in world.rooms]
+        self.tiles = room_tiles(world)
         self.visited: set[tuple[int, int, int]] = set()
         self.latest: dict[keys.Topic, m.Message] = {}
         self.stats: dict[str, KeyStats] = {}

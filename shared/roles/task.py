@@ -9,15 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 from shared.roles.evaluator import Evaluator
 from shared.schedule import TRIAL_DURATION_S
+from shared.summary import Summary
 from shared.world import World
-
-
-def no_summary(results: list[dict], out: Path) -> None:
-    """For tasks without a campaign summary: the journal alone holds the results."""
 
 
 @dataclass(frozen=True)
@@ -29,7 +25,7 @@ class Task:
     controller: str                                   # the default registered controller
     evaluator: Callable[[World, float], Evaluator]    # (world, duration_s) -> evaluator
     service: str                                      # service that runs the evaluator live
-    summary: Callable[[list[dict], Path], None] = no_summary  # campaign tables and plots
+    summary: Summary | None = None                   # campaign tables and plot
     duration_s: float = TRIAL_DURATION_S
     description: str = ""
     estimators: tuple[str, ...] = ()                  # registered estimators (a localiser)

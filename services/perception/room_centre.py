@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from services.localiser.lines import Segment
+from services.perception.lines import Segment
 
 FAMILY_TOL_RAD = 0.2
 

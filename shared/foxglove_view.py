@@ -18,9 +18,9 @@ from typing import Any
 
 import foxglove.messages as fm
 
-from services.coverage.evaluator import CoverageConfig, TileGrid
 from shared import messages as m
 from shared.config import check_numbers
+from shared.tiles import TileGrid, room_tiles
 from shared.world import World
 
 WORLD_FRAME, ODOM_FRAME, BASE_FRAME, LIDAR_FRAME = "world", "odom", "base_link", "lidar"
@@ -138,9 +138,7 @@ class FoxgloveView:
     _visited: set[tuple[int, int, int]] = field(default_factory=set)
 
     def __post_init__(self) -> None:
-        coverage = CoverageConfig()  # the evaluator's own grid
-        self._grids = [TileGrid(room, coverage.tile_m, coverage.tile_alignment == "original")
-                       for room in (self.world.rooms if self.world is not None else ())]
+        self._grids = room_tiles(self.world) if self.world is not None else []
 
     def static(self, t_s: float = 0.0) -> list[tuple[str, Any]]:
         """What holds for the whole run: the world scene and base_link -> lidar."""

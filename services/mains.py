@@ -1,4 +1,4 @@
-"""The mains of the part services: a sensor, the controller, and a task's evaluator.
+"""Service mains: a sensor, the controller, an estimator and a task's evaluator, live.
 
 Each builds its part from the registry and its flags, and hands it to
 :func:`shared.service.serve`; the per-service ``__main__`` modules only name the part.
@@ -67,7 +67,7 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def body(stop: StopFlag) -> None:
-        from services.controller.plugins import make_controller, parse_ref
+        from services.plugins import make_controller, parse_ref
         text = args.controller or (f"{args.behaviour}:{args.preset}" if args.preset
                                    else args.behaviour)
         ref = parse_ref(text)
@@ -133,17 +133,19 @@ def estimator_main(name: str, doc: str, argv: list[str] | None = None) -> int:
     return run_service(args.log_level, body)
 
 
-def evaluator_main(service: str, doc: str, argv: list[str] | None = None) -> int:
-    """``python -m services.<service>``: the evaluator of a task it serves, live.
+def evaluator_main(doc: str, argv: list[str] | None = None) -> int:
+    """``python -m services.evaluator --task T``: the evaluator of task T, live, under the
+    task's service name.
 
     Writes the result and artefacts when the trial ends or the service is stopped.
     """
     env = os.environ
-    tasks = [name for name in TASKS.names() if TASKS.get(name).service == service]
-    parser = service_parser(f"python -m services.{service}", doc)
-    parser.add_argument("--task", choices=tasks, default=env.get("ZENCOMP_TASK", tasks[0]),
+    parser = service_parser("python -m services.evaluator", doc)
+    parser.add_argument("--task", choices=TASKS.names(), default=env.get("ZENCOMP_TASK",
+                                                                         "coverage"),
                         help="which task's trial (env ZENCOMP_TASK; default %(default)s)")
-    task = TASKS.get(parser.parse_known_args(argv)[0].task)
+    task = TASKS.get(TASKS.check(parser.parse_known_args(argv)[0].task))
+    service = task.service
     add_world_args(parser, "unused; accepted for a uniform command line")
     parser.add_argument("--duration", type=float,
                         default=float(env.get("ZENCOMP_DURATION", str(task.duration_s))),

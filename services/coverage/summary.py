@@ -1,0 +1,47 @@
+"""The coverage campaign's summary: tiles and swept floor per world and preset.
+
+The paper reported the best coverage of several runs per world (70 / 67 / 59 %),
+so its figure sits beside our maximum as well as our mean.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shared.summary import Column, Curve, Summary, stat
+
+PAPER_BEST_TILES_PCT = {"simple": 70.0, "box1": 67.0, "box2": 59.0}
+
+
+def paper_best(results: list[dict]) -> float | None:
+    return PAPER_BEST_TILES_PCT.get(results[0]["world"])
+
+
+def spread(metric: str, fmt: str = ".1f") -> tuple[Column, ...]:
+    """Mean, standard deviation, minimum and maximum of one metric."""
+    return tuple(Column(f"{metric}_{how}", f"{metric} {how}", stat(metric, how), fmt)
+                 for how in ("mean", "std", "min", "max"))
+
+
+def tiles_over_time(result: dict) -> np.ndarray | None:
+    """A trial's (t, tiles_pct) rows."""
+    return np.array(result["timeline"], float)[:, :2] if result.get("timeline") else None
+
+
+COVERAGE_SUMMARY = Summary(
+    title="Coverage campaign",
+    intro="tiles_pct: 0.5 m tiles visited by the robot centre, of all room tiles (the "
+          "original's metric). swept_pct: floor swept by the footprint, of the reachable "
+          "free floor. Paper: best run reported by the original paper.",
+    group_by=("world", "preset"),
+    columns=(Column("trials", "trials", len),
+             *spread("tiles_pct"),
+             Column("paper_best_tiles_pct", "paper (best run)", paper_best, ".0f"),
+             Column("best_tiles_pct", "best achievable tiles", stat("best_tiles_pct")),
+             *spread("swept_pct"),
+             Column("distance_m_mean", "distance m", stat("distance_m"), ".0f"),
+             Column("contacts_mean", "contacts", stat("contacts"))),
+    curve=Curve("coverage_over_time.png", "tiles_pct over sim time (mean, band = min..max)",
+                tiles_over_time, tuple((float(p), f"{p}%") for p in range(0, 101, 20)),
+                band=True),
+)
