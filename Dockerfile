@@ -6,6 +6,8 @@ ARG BASE_IMAGE=python:3.11-slim
 ARG RUNTIME_IMAGE=${BASE_IMAGE}
 
 FROM ${BASE_IMAGE} AS build
+# untagged after a build: .ci/base-image.sh removes images with this label
+LABEL zencomp.stage=build
 COPY . /src
 # after the install, drop what is never loaded: PyBullet's example assets (pybullet_data and
 # pybullet_envs) and its EGL renderer plug-in, the test suites numpy and scipy ship, pip and

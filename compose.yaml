@@ -1,7 +1,16 @@
-# zencomp as containers: `docker compose up` runs the robot stack and the web view at
-# http://127.0.0.1:8080/; any Zenoh client on this host reaches the router at
-# tcp/127.0.0.1:7447. Campaigns (profile "trials"):
-#   docker compose --profile trials up --scale runner=2 --exit-code-from campaign router runner campaign
+# zencomp as containers: `docker compose up` runs the robot stack (router, sim, lidar,
+# controller, the task's evaluator) and the web view at http://127.0.0.1:8080/; any Zenoh
+# client on this host reaches the router at tcp/127.0.0.1:7447. The services and their
+# settings are those of services/stack.py (tests/test_stack.py holds this file to it).
+# Profiles add the rest of the product:
+#   doors      the camera, for the two-room door task:
+#              ZENCOMP_TASK=doors ZENCOMP_WORLD=two_rooms docker compose --profile doors up
+#   localiser  the corner localiser (ZENCOMP_TASK=localise-static for its evaluator)
+#   joystick   a Linux joystick at /dev/input/js0 drives the robot
+#   foxglove   the Foxglove / Lichtblick bridge on ws://127.0.0.1:8765
+#   record     records robot/** into ./results/recording.mcap
+#   trials     a campaign and its runners:
+#     docker compose --profile trials up --scale runner=2 --exit-code-from campaign router runner campaign
 # Settings come from the environment (see the README); results land in ./results.
 # ZENCOMP_ZENOH_PROFILE=acl makes every service log in with its own user and the router
 # enforce who may publish what (docs/zenoh/acl/).
@@ -29,12 +38,15 @@ x-service: &service
     ZENCOMP_WORLD: ${ZENCOMP_WORLD:-box1}
     ZENCOMP_SEED: ${ZENCOMP_SEED:-0}
     ZENCOMP_SPEED: ${ZENCOMP_SPEED:-1}
-    ZENCOMP_BEHAVIOUR: ${ZENCOMP_BEHAVIOUR:-sweep}
-    ZENCOMP_PRESET: ${ZENCOMP_PRESET:-paper}
+    ZENCOMP_TASK: ${ZENCOMP_TASK:-coverage}
+    ZENCOMP_BEHAVIOUR: ${ZENCOMP_BEHAVIOUR:-}
+    ZENCOMP_PRESET: ${ZENCOMP_PRESET:-}
+    ZENCOMP_CONTROLLER: ${ZENCOMP_CONTROLLER:-}
     ZENCOMP_DURATION: ${ZENCOMP_DURATION:-180}
     ZENCOMP_CAMPAIGN: ${ZENCOMP_CAMPAIGN:-compose}
     ZENCOMP_ESTIMATOR_PRESET: ${ZENCOMP_LOCALISER_PRESET:-robust}
     ZENCOMP_INITIAL: ${ZENCOMP_INITIAL:-start}
+    ZENCOMP_START: ${ZENCOMP_START:-default}
     ZENCOMP_RESULTS: /results
   volumes:
     - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
@@ -67,7 +79,7 @@ services:
   sim:
     <<: *service
     depends_on: *after_router
-    command: ["python", "-m", "services.sim", "--start", "${ZENCOMP_START:-default}"]
+    command: ["python", "-m", "services.sim"]
     environment:
       <<: *env
       ZENCOMP_SERVICE: sim
@@ -82,6 +94,16 @@ services:
       ZENCOMP_SERVICE: lidar
       ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sensor.json5
 
+  camera:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["doors"]
+    command: ["python", "-m", "services.camera"]
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: camera
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sensor.json5
+
   controller:
     <<: *service
     depends_on: *after_router
@@ -94,19 +116,21 @@ services:
   localiser:
     <<: *service
     depends_on: *after_router
+    profiles: ["localiser"]
     command: ["python", "-m", "services.localiser"]
     environment:
       <<: *env
       ZENCOMP_SERVICE: localiser
       ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/localiser.json5
 
-  coverage:
+  evaluator:
     <<: *service
     depends_on: *after_router
-    command: ["python", "-m", "services.coverage"]
+    command: ["python", "-m", "services.evaluator"]
     environment:
       <<: *env
-      ZENCOMP_SERVICE: coverage
+      # its liveliness token is its task's evaluator name: coverage, crossing or accuracy
+      ZENCOMP_SERVICE: evaluator
       ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/evaluator.json5
     volumes:
       - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
@@ -122,6 +146,45 @@ services:
       ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/${ZENCOMP_VIEWER_ROLE:-viewer}.json5
     ports:
       - "${ZENCOMP_VIEWER_BIND:-127.0.0.1}:${ZENCOMP_VIEWER_PORT:-8080}:8080"
+
+  joystick:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["joystick"]
+    command: ["python", "-m", "services.joystick"]
+    devices:
+      - ${ZENCOMP_JOYSTICK:-/dev/input/js0}:/dev/input/js0
+    group_add: ["input"]
+    environment:
+      <<: *env
+      ZENCOMP_JOYSTICK: /dev/input/js0
+      ZENCOMP_SERVICE: joystick
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/operator.json5
+
+  foxglove:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["foxglove"]
+    command: ["python", "-m", "services.foxglove", "--bind", "0.0.0.0", "--port", "8765"]
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: foxglove
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/operator.json5
+    ports:
+      - "${ZENCOMP_FOXGLOVE_BIND:-127.0.0.1}:${ZENCOMP_FOXGLOVE_PORT:-8765}:8765"
+
+  record:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["record"]
+    command: ["python", "-m", "services.record", "--out", "/results/recording.mcap"]
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: record
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/viewer.json5
+    volumes:
+      - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+      - ${ZENCOMP_RESULTS_DIR:-./results}:/results
 
   runner:
     <<: *service

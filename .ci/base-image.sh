@@ -1,20 +1,25 @@
 #!/usr/bin/env bash
-# Builds a local Debian base image (python3, venv, pip) with debootstrap and `docker import`,
-# for machines that cannot pull python:3.11-slim from a registry. Then builds the zencomp
-# image on top of it with BASE_IMAGE. Users with a registry never need this.
+# The offline image build: the zencomp image with no registry at all. It makes a Debian base
+# image (python3, venv, pip) with debootstrap and `docker import`, its runtime twin without
+# package tools for the final stage, then the image itself on them.
 #
-#   .ci/base-image.sh [BASE_TAG] [IMAGE_TAG]     (defaults: zencomp-base:local, zencomp:latest)
+#   sudo bash .ci/base-image.sh [IMAGE_TAG] [BASE_TAG]
 #
-# It also makes BASE_TAG's runtime twin (zencomp-base-runtime:local) for the final stage.
-#
-# The Debian release and package mirror are read from this machine's own apt configuration.
+# Tags: IMAGE_TAG (or $ZENCOMP_IMAGE; default zencomp:latest) and BASE_TAG (or
+# $ZENCOMP_BASE_IMAGE; default zencomp-base:local, its twin <name>-runtime:<tag>).
+# Root is needed only while a base is made (debootstrap and chroot). A base is made again
+# when its inputs change (the Debian release, the mirror, its recipe below), never silently
+# reused otherwise; the build's intermediate images are removed. The Debian release and
+# package mirror are read from this machine's own apt configuration.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 root="" rt=""
 trap 'rm -rf ${root:+"$root"} ${rt:+"$rt"}' EXIT
-base_tag=${1:-zencomp-base:local}
-image_tag=${2:-zencomp:latest}
+image_tag=${1:-${ZENCOMP_IMAGE:-zencomp:latest}}
+base_tag=${2:-${ZENCOMP_BASE_IMAGE:-zencomp-base:local}}
+# bump when the base's making below changes: the label on a base says what made it
+recipe="minbase python3,python3-venv,python3-pip,ca-certificates; docs, man, locales dropped; v2"
 
 . /etc/os-release
 release=${VERSION_CODENAME:?cannot tell the Debian release from /etc/os-release}
@@ -36,7 +41,16 @@ mirror_from_apt() {
 mirror=$(mirror_from_apt | grep -v security | head -n 1 || true)
 [ -n "$mirror" ] || { echo "no apt mirror for $release found in /etc/apt" >&2; exit 1; }
 
-if ! docker image inspect "$base_tag" >/dev/null 2>&1; then
+inputs=$(printf '%s|%s|%s' "$release" "$mirror" "$recipe" | sha256sum | cut -c1-16)
+label() { docker image inspect --format "{{ index .Config.Labels \"zencomp.inputs\" }}" "$1" 2>/dev/null || true; }
+needs_root() {
+    [ "$(id -u)" = 0 ] || { echo "making $1 needs root (debootstrap, chroot): run with sudo" >&2; exit 1; }
+}
+if [ "$(label "$base_tag")" = "$inputs" ]; then
+    echo "base $base_tag: inputs unchanged ($inputs), reused" >&2
+else
+    docker image inspect "$base_tag" >/dev/null 2>&1 && echo "base $base_tag: inputs changed, made again" >&2
+    needs_root "$base_tag"
     command -v debootstrap >/dev/null || { apt-get update -qq && apt-get install -y -qq debootstrap; }
     root=$(mktemp -d)
     echo "debootstrap $release from $mirror into $root" >&2
@@ -46,14 +60,18 @@ if ! docker image inspect "$base_tag" >/dev/null 2>&1; then
     rm -rf "$root"/var/cache/apt/archives/*.deb "$root"/var/lib/apt/lists/* \
         "$root"/usr/share/doc/* "$root"/usr/share/man/* "$root"/usr/share/info/* \
         "$root"/usr/share/locale/*
-    tar -C "$root" -c . | docker import \
+    tar -C "$root" -c . | docker import --change "LABEL zencomp.inputs=$inputs" \
         --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$base_tag" >&2
 fi
 
 # the image's final stage runs on the base without pip, setuptools and venv (28 MB that only
 # the build stage uses), made from the base itself
 runtime_tag="${base_tag%:*}-runtime:${base_tag##*:}"
-if ! docker image inspect "$runtime_tag" >/dev/null 2>&1; then
+twin_inputs=$(docker image inspect --format '{{.Id}}' "$base_tag" | sha256sum | cut -c1-16)
+if [ "$(label "$runtime_tag")" = "$twin_inputs" ]; then
+    echo "runtime base $runtime_tag: made from this $base_tag, reused" >&2
+else
+    needs_root "$runtime_tag"
     rt=$(mktemp -d)
     cid=$(docker create "$base_tag")
     docker export "$cid" | tar -C "$rt" -x
@@ -83,7 +101,7 @@ if ! docker image inspect "$runtime_tag" >/dev/null 2>&1; then
     chroot "$rt" env LANG=C.UTF-8 python3 -c "import ssl, sqlite3, ctypes, lzma, bz2, zlib, hashlib, decimal, \
 uuid, json, multiprocessing, asyncio, locale, encodings.idna; locale.setlocale(locale.LC_ALL, '')"
     chroot "$rt" useradd --help >/dev/null
-    tar -C "$rt" -c . | docker import \
+    tar -C "$rt" -c . | docker import --change "LABEL zencomp.inputs=$twin_inputs" \
         --change 'ENV LANG=C.UTF-8' --change 'CMD ["python3"]' - "$runtime_tag" >&2
 fi
 
@@ -93,4 +111,7 @@ rm -f wheelhouse/zencomp-*.whl
 python3 -m pip wheel --quiet -w wheelhouse . >&2
 docker build --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \
     -t "$image_tag" . >&2
+# the build stage (1.3 GB with the legacy builder) is left untagged: remove it and any
+# earlier build's, which carry the stage's label
+docker image prune --force --filter label=zencomp.stage=build >/dev/null
 echo "$image_tag"

@@ -15,6 +15,9 @@ teleop, emergency stops, markers, sync trials) are listed as not rate-checked.
 from __future__ import annotations
 
 import argparse
+import logging
+import os
+import sys
 import threading
 import time
 from collections import defaultdict
@@ -24,7 +27,8 @@ import zenoh
 
 from shared import keys
 from shared import messages as m
-from shared.bus import open_session, options_from_args
+from shared.bus import SessionAbortedError, add_zenoh_args, open_session, options_from_args
+from shared.keys import DEFAULT_ROBOT_ID
 from shared.schedule import CONTROL_PERIOD_S, TICK_HZ
 from shared.service import STATUS_PERIOD_S
 
@@ -143,3 +147,22 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
         out.write(f"PROBLEM: {problem}\n")
     out.write("ok\n" if not problems else f"{len(problems)} problem(s)\n")
     return 1 if problems else 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    doctor = sub.add_parser("doctor", help="what is alive, how fast each key flows, drops; "
+                            "exit 1 on a missing service or a slow key")
+    doctor.add_argument("--robot", default=os.environ.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
+    doctor.add_argument("--listen-s", type=float, default=3.0, help="how long to listen")
+    doctor.add_argument("--require", type=lambda v: [x for x in v.split(",") if x],
+                        default=["sim"], help="services that must be alive (comma-separated)")
+    add_zenoh_args(doctor)
+    doctor.set_defaults(run=run_command)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
+    try:
+        return diagnose(args, sys.stdout)
+    except SessionAbortedError:
+        return 1

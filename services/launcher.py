@@ -117,6 +117,8 @@ class UpConfig:
         for service, name in task_services(self.task, autonomous=self.behaviour is not None,
                                            localiser=self.localiser, viewer=self.viewer,
                                            record=bool(self.record)):
+            if name == "router" and not self.router:
+                continue  # one is already running at --zenoh-listen
             settings = service.settings if name == "router" else (*COMMON, *service.settings)
             values = [(s.flag, getattr(self, s.field)) for s in settings]
             args = tuple(f"{flag}={value}" for flag, value in values

@@ -26,7 +26,7 @@ from shared.service import add_world_args, run_service, serve, service_parser
 from shared.world import World
 from shared.world_loader import load_world
 
-log = logging.getLogger("zencomp.shells")
+log = logging.getLogger("zencomp.mains")
 
 
 def sensor_main(name: str, doc: str, argv: list[str] | None = None) -> int:
@@ -52,13 +52,16 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     """``python -m services.controller``: a built-in controller or a plug-in file, live."""
     env = os.environ
     parser = service_parser("python -m services.controller", doc)
+    task = env.get("ZENCOMP_TASK") or "coverage"
     parser.add_argument("--behaviour", choices=CONTROLLERS.names(),
-                        default=env.get("ZENCOMP_BEHAVIOUR", CONTROLLERS.names()[0]),
-                        help="which controller (env ZENCOMP_BEHAVIOUR; default %(default)s)")
-    parser.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
+                        default=env.get("ZENCOMP_BEHAVIOUR") or TASKS.get(TASKS.check(task))
+                        .controller,
+                        help="which controller (env ZENCOMP_BEHAVIOUR; default: the one of "
+                             "the task in ZENCOMP_TASK, %(default)s)")
+    parser.add_argument("--preset", default=env.get("ZENCOMP_PRESET") or None,
                         help="its parameter preset (env ZENCOMP_PRESET; default: the "
                              "controller's own)")
-    parser.add_argument("--controller", default=env.get("ZENCOMP_CONTROLLER", ""),
+    parser.add_argument("--controller", default=env.get("ZENCOMP_CONTROLLER") or "",
                         help="instead of --behaviour: FILE.py:ClassName of a plug-in (or "
                              "NAME[:PRESET]; env ZENCOMP_CONTROLLER)")
     parser.add_argument("--controller-config", default="",

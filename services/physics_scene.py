@@ -2,18 +2,38 @@
 
 The simulator adds the robot on top of box bodies; the LiDAR builds the same
 geometry in its own client as one static triangle mesh, which PyBullet ray-casts
-about twice as fast as boxes with identical hits.
+about twice as fast as boxes with identical hits. PyBullet is imported here, once and
+without its build-time banner; the simulator and the sensor models take it from here.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import sys
+from types import ModuleType
 from typing import Self
 
 import numpy as np
-import pybullet as pb
 
 from shared.world import World
+
+
+def _import_quietly() -> ModuleType:
+    """``import pybullet`` with its C code's "pybullet build time" line kept off stderr."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            import pybullet
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
+pb = _import_quietly()
 
 WALL_RGBA = (0.85, 0.85, 0.8, 1.0)
 BOX_RGBA = (0.6, 0.45, 0.25, 1.0)

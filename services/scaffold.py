@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 from shared.config import ConfigError
@@ -95,3 +96,21 @@ def new_controller(name: str, folder: Path) -> list[Path]:
     for path, text in files.items():
         path.write_text(text)
     return list(files)
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    new = sub.add_parser("new", help="write a starter: zencomp new controller NAME")
+    new.add_argument("what", choices=["controller"])
+    new.add_argument("name", help="module name, e.g. wall_bouncer (class WallBouncer)")
+    new.add_argument("--dir", default=".", help="folder to write NAME.py and test_NAME.py in")
+    new.set_defaults(run=run_command)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    written = new_controller(args.name, Path(args.dir))
+    for path in written:
+        print(f"wrote {path}")
+    print(f"score it: zencomp trial --controller {written[0]}:{class_name(args.name)}")
+    print(f"test it:  python -m pip install pytest (once), then "
+          f"python -m pytest {written[1]}")
+    return 0

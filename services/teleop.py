@@ -9,8 +9,10 @@ auto-repeat keeps arriving: with none for ``HOLD_S``, the robot is told to stop.
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import select
+import signal
 import sys
 import termios
 import threading
@@ -20,8 +22,9 @@ from dataclasses import dataclass, field
 
 from shared import keys
 from shared import messages as m
-from shared.bus import Bus, open_session, options_from_args
+from shared.bus import Bus, SessionAbortedError, add_zenoh_args, open_session, options_from_args
 from shared.faults import Faults
+from shared.keys import DEFAULT_ROBOT_ID
 from shared.robot import TELEOP_FAST, TELEOP_SLOW, Twist
 
 HOLD_S = 0.6        # longer than a terminal's first auto-repeat delay
@@ -103,3 +106,22 @@ def run(args: argparse.Namespace, stop: threading.Event) -> int:
             termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         print("\r")
     return 0
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    teleop = sub.add_parser("teleop", help="drive the robot from this terminal (W/A/S/D/Q/E)")
+    teleop.add_argument("--robot", default=os.environ.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID))
+    add_zenoh_args(teleop)
+    teleop.set_defaults(run=run_command)
+
+
+def run_command(args: argparse.Namespace) -> int:
+    """``zencomp teleop``: until Ctrl-C or SIGTERM."""
+    logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        return run(args, stop)
+    except SessionAbortedError:
+        return 0

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import logging
+import signal
 import sys
 import threading
 from typing import Any, TextIO
 
 from shared import keys
-from shared.bus import open_session, options_from_args
+from shared.bus import SessionAbortedError, add_zenoh_args, open_session, options_from_args
 from shared.messages import Message, MessageError
 
 
@@ -75,3 +77,26 @@ def echo(args: argparse.Namespace, stop: threading.Event, out: TextIO = sys.stdo
         sub.undeclare()
     return 0
 
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    keys_cmd = sub.add_parser("keys", help="print the key table with fields and units")
+    keys_cmd.add_argument("--markdown", action="store_true", help="Markdown, as in docs/keys.md")
+    keys_cmd.set_defaults(run=lambda args: print_keys(args.markdown) or 0)
+    echo_cmd = sub.add_parser("echo", help="print decoded messages live, like ros2 topic echo")
+    echo_cmd.add_argument("key", help="key expression, e.g. robot/r0/sim/pose or robot/r0/**")
+    echo_cmd.add_argument("--count", type=int, default=0,
+                          help="stop after N messages (0 = never)")
+    add_zenoh_args(echo_cmd)
+    echo_cmd.set_defaults(run=run_echo)
+
+
+def run_echo(args: argparse.Namespace) -> int:
+    """``zencomp echo``: until Ctrl-C, SIGTERM or --count messages."""
+    logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        return echo(args, stop)
+    except SessionAbortedError:
+        return 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import difflib
 import math
 import os
 from collections.abc import Mapping
@@ -94,3 +95,39 @@ def config_from_flags(args: argparse.Namespace, cls: type[C], **fixed: Any) -> C
     values = {f.name: getattr(args, f"cfg_{f.name}") for f in _flag_fields(cls)
               if hasattr(args, f"cfg_{f.name}")}
     return cls(**{**values, **fixed})
+
+
+class CommandParser(argparse.ArgumentParser):
+    """An argument parser whose errors suggest the closest flag or choice.
+
+    An unknown flag is reported by the parser of the subcommand it was given to (with
+    that subcommand's usage), with the nearest known flag: ``--behavior`` -> ``--behaviour``.
+    """
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            target = self._chosen_subparser(parsed) or self
+            flags = [o for a in target._actions for o in a.option_strings]
+            hints = [hint for e in extras if e.startswith("-")
+                     for hint in difflib.get_close_matches(e.split("=")[0], flags, n=1)]
+            target.error(f"unrecognized arguments: {' '.join(extras)}"
+                         + (f"; did you mean {hints[0]}?" if hints else ""))
+        return parsed
+
+    def _chosen_subparser(self, parsed: argparse.Namespace) -> argparse.ArgumentParser | None:
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(getattr(parsed, action.dest, None) or "")
+                if isinstance(chosen, CommandParser):
+                    return chosen._chosen_subparser(parsed) or chosen
+        return None
+
+    def error(self, message: str):  # type: ignore[override]
+        if message.startswith("argument ") and "invalid choice: " in message:
+            wrong = message.split("invalid choice: ", 1)[1].split(" ")[0].strip("'")
+            choices = [c.strip("' ,)") for c in message.split("(choose from ", 1)[-1].split()]
+            hint = difflib.get_close_matches(wrong, choices, n=1)
+            if hint:
+                message += f"; did you mean {hint[0]!r}?"
+        super().error(message)

@@ -12,6 +12,7 @@ coverage evaluator's grid) one on ``/robot/<id>/coverage/tiles``.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -123,9 +124,26 @@ def tiles_scene(grids: list[TileGrid], visited: set[tuple[int, int, int]],
         timestamp=timestamp(t_s), frame_id=WORLD_FRAME, id="coverage/tiles", cubes=cubes)])
 
 
-def numeric_fields(msg: m.Message) -> dict[str, Any]:
+@dataclass(frozen=True)
+class JsonFields:
+    """A message's plottable fields for a JSON channel, under the message's type name (the
+    schema name Foxglove shows, e.g. ``zencomp.CoverageStats``)."""
+
+    type_name: str
+    fields: dict[str, Any]
+
+    def schema_json(self) -> bytes:
+        """A JSON Schema of the fields, as the channel's schema."""
+        kinds = {bool: "boolean", int: "integer", float: "number", str: "string"}
+        properties = {k: {"type": kinds[type(v)]} for k, v in self.fields.items()}
+        return json.dumps({"title": self.type_name, "type": "object",
+                           "properties": properties}, sort_keys=True).encode()
+
+
+def numeric_fields(msg: m.Message) -> JsonFields:
     """The fields a plot can use (numbers and short strings), for the JSON channels."""
-    return {k: v for k, v in msg.to_dict().items() if isinstance(v, int | float | str)}
+    return JsonFields(f"zencomp.{type(msg).__name__}",
+                      {k: v for k, v in msg.to_dict().items() if isinstance(v, int | float | str)})
 
 
 @dataclass

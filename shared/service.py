@@ -29,7 +29,7 @@ from shared.bus import (
     open_session,
     options_from_args,
 )
-from shared.config import ConfigError
+from shared.config import CommandParser, ConfigError
 from shared.faults import Faults
 from shared.keys import DEFAULT_ROBOT_ID, status_topic
 from shared.roles.node import Node
@@ -43,8 +43,8 @@ STATUS_PERIOD_S = 1.0  # wall seconds between a service's status messages
 def service_parser(prog: str, description: str, default_mode: str = "client"
                    ) -> argparse.ArgumentParser:
     """An argument parser with --robot, --log-level and the Zenoh flags."""
-    parser = argparse.ArgumentParser(prog=prog, description=description.strip(),
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = CommandParser(prog=prog, description=description.strip(),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default=os.environ.get("ZENCOMP_ROBOT", DEFAULT_ROBOT_ID),
                         help="robot id; keys live under robot/<id>/ (env ZENCOMP_ROBOT; "
                              "default %(default)s)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import signal
 import subprocess
 import sys
@@ -76,3 +77,55 @@ def test_router_on_a_busy_port_fails_with_a_clear_error(services) -> None:
     assert second.returncode == 2
     assert "cannot start the router" in second.stderr
     assert first.alive()
+
+
+def run_cli(*args: str, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "services", *args], cwd=kw.pop("cwd", ROOT),
+                          text=True, capture_output=True, timeout=120, **kw)
+
+
+@pytest.mark.parametrize(("args", "usage", "hint"), [
+    (("up", "--behavior", "none"), "usage: zencomp up", "did you mean --behaviour?"),
+    (("campaign", "--trails", "3"), "usage: zencomp campaign", "did you mean --trials?"),
+    (("trial", "--world", "box1", "--sede", "3"), "usage: zencomp trial",
+     "did you mean --seed?"),
+    (("upp",), "usage: zencomp", "did you mean 'up'?"),
+    (("up", "--behaviour", "swep"), "usage: zencomp up", "did you mean 'sweep'?"),
+])
+def test_a_misspelt_flag_gets_its_subcommand_s_usage_and_the_nearest_flag(args, usage,
+                                                                         hint) -> None:
+    done = run_cli(*args)
+    assert done.returncode == 2
+    assert usage in done.stderr and hint in done.stderr, done.stderr
+
+
+def test_a_service_s_misspelt_flag_gets_the_nearest_one() -> None:
+    done = subprocess.run([sys.executable, "-m", "services.lidar", "--wrold", "box1"], cwd=ROOT,
+                          text=True, capture_output=True, timeout=120)
+    assert done.returncode == 2 and "did you mean --world?" in done.stderr
+
+
+def test_every_command_is_dispatched_to_its_module() -> None:
+    from services.cli import parser
+    sub = next(a for a in parser()._actions if a.dest == "command")
+    assert {"up", "keys", "echo", "teleop", "doctor", "health", "new", "trial", "campaign",
+            "runner", "record", "replay", "info", "foxglove"} == set(sub.choices)
+    for name, command in sub.choices.items():
+        assert callable(command.get_default("run")), f"{name} has no run function"
+
+
+def test_a_trial_prints_no_pybullet_banner_and_its_starter_commands_work(tmp_path) -> None:
+    trial = run_cli("trial", "--world", "simple", "--duration", "2", "--seed", "3")
+    assert trial.returncode == 0, trial.stderr
+    assert "pybullet build time" not in trial.stderr + trial.stdout
+    new = run_cli("new", "controller", "bouncy", "--dir", str(tmp_path))
+    assert new.returncode == 0, new.stderr
+    lines = new.stdout.splitlines()
+    score = next(ln for ln in lines if ln.startswith("score it: ")).removeprefix("score it: ")
+    assert "pip install pytest" in next(ln for ln in lines if ln.startswith("test it:"))
+    words = score.split()
+    assert words[0] == "zencomp"
+    scored = run_cli(*words[1:], "--duration", "2")
+    assert scored.returncode == 0, scored.stderr
+    result = json.loads(scored.stdout)
+    assert result["task"] == "coverage" and "Bouncy" in result["preset"] + str(result)

@@ -99,7 +99,7 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
     stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_WORLD="box1",
                   ZENCOMP_PRESET="final")
     try:
-        stack.run("up", "-d")
+        stack.run("--profile", "localiser", "up", "-d")
         with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
             listen = Listener(session)
             for leaf in ("lidar/scan", "sim/pose", "coverage/stats", "localiser/pose"):

@@ -108,8 +108,8 @@ def test_past_its_restart_limit_the_simulator_stops_the_run(zencomp_up) -> None:
 def test_the_supervision_table_is_the_code() -> None:
     from services.launcher import CRITICAL
     assert CRITICAL == ("router", "sim")
-    readme = (ROOT / "README.md").read_text()
-    assert "| router, sim | the run stops" in readme
+    page = (ROOT / "docs" / "reliability.md").read_text()
+    assert "| router, sim | the run stops" in page
 
 
 def gone(pid: int) -> bool:
@@ -134,9 +134,9 @@ def test_no_service_outlives_a_killed_launcher(zencomp_up) -> None:
 
 
 def test_the_default_policy_is_the_documented_one() -> None:
-    """README: on-failure, backoff doubling from 0.5 s to 8 s, 5 restarts a minute."""
-    from services.cli import _parser
-    args = _parser().parse_args(["up"])
+    """docs/reliability.md: on-failure, backoff doubling from 0.5 s to 8 s, 5 restarts a minute."""
+    from services.cli import parser
+    args = parser().parse_args(["up"])
     assert (args.restart, args.restart_limit) == ("on-failure", 5)
     r = Restarts(RestartPolicy(max_per_minute=args.restart_limit))
     assert [r.crashed(float(k), 1) for k in range(5)] == [0.5, 1.0, 2.0, 4.0, 8.0]

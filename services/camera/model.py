@@ -14,9 +14,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-import pybullet as pb
 
-from services.physics_scene import OwnClient, build_scene
+from services.physics_scene import OwnClient, build_scene, pb
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.world import World

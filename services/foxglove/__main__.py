@@ -39,5 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     return run_service(args.log_level, lambda stop: run(args, stop))
 
 
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    """``zencomp foxglove``: the flags are this module's own (``--help`` lists them)."""
+    foxglove = sub.add_parser("foxglove", add_help=False,
+                              help="serve the robot live to Foxglove or Lichtblick on "
+                                   "ws://127.0.0.1:8765 (--help for its flags)")
+    foxglove.add_argument("args", nargs=argparse.REMAINDER)
+    foxglove.set_defaults(run=lambda args: main(args.args))
+
+
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -25,7 +25,7 @@ from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, S
 from shared import keys
 from shared.bus import Bus
 from shared.faults import Faults
-from shared.foxglove_view import FoxgloveView
+from shared.foxglove_view import FoxgloveView, JsonFields
 from shared.messages import MessageError, VelocityCommand
 from shared.service import StatusBeat
 from shared.wire import MAX_PAYLOAD_BYTES
@@ -96,10 +96,19 @@ class Bridge:
         for topic, out in outputs:
             channel = self.channels.get(topic)
             if channel is None:
-                kind = (foxglove.Channel if isinstance(out, dict)
-                        else getattr(foxglove.channels, f"{type(out).__name__}Channel"))
-                channel = self.channels[topic] = kind(topic, context=self.context)
-            channel.log(out, log_time=log_time_ns)
+                channel = self.channels[topic] = self._channel(topic, out)
+            channel.log(out.fields if isinstance(out, JsonFields) else out, log_time=log_time_ns)
+
+    def _channel(self, topic: str, out: Any) -> Any:
+        """A channel of the SDK's schema for its messages; for JSON fields, one whose schema
+        is named by the zencomp message type."""
+        if isinstance(out, JsonFields):
+            schema = foxglove.Schema(name=out.type_name, encoding="jsonschema",
+                                     data=out.schema_json())
+            return foxglove.Channel(topic, schema=schema, message_encoding="json",
+                                    context=self.context)
+        kind = getattr(foxglove.channels, f"{type(out).__name__}Channel")
+        return kind(topic, context=self.context)
 
     def take(self, key: str, payload: bytes, log_time_ns: int) -> None:
         self.received += 1

@@ -13,10 +13,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as pb
 
 from services.lidar.boxes import BoxCaster
-from services.physics_scene import OwnClient, build_mesh_scene
+from services.physics_scene import OwnClient, build_mesh_scene, pb
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.schedule import CONTROL_PERIOD_S

@@ -53,6 +53,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     info = sub.add_parser("info", help="what a recording holds: keys, counts, rates, span")
     info.add_argument("file", type=Path)
     info.add_argument("--json", action="store_true", help="print the summary as JSON")
+    record.set_defaults(run=lambda args: run_record(args, args.argv))
+    replay.set_defaults(run=run_replay)
+    info.set_defaults(run=run_info)
 
 
 def foxglove_view(world: str):

@@ -25,6 +25,7 @@ from mcap.writer import CompressionType, Writer
 
 from services.record.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_bytes
 from shared import keys
+from shared.foxglove_view import JsonFields
 from shared.messages import Message, MessageError
 
 log = logging.getLogger(__name__)
@@ -105,20 +106,23 @@ class Recorder:
             self._last_flush_ns = log_time_ns
 
     def _write_foxglove(self, outputs: list[tuple[str, Any]], log_time_ns: int) -> None:
-        """Foxglove messages: protobuf with the SDK's schemas, or schemaless JSON maps."""
+        """Foxglove messages: protobuf with the SDK's schemas, or JSON maps named by type."""
         for topic, out in outputs:
             if topic not in self._fox_channels:
-                if isinstance(out, dict):
-                    self._fox_channels[topic] = self._writer.register_channel(topic, "json", 0)
+                if isinstance(out, JsonFields):
+                    name, encoding, schema_data = out.type_name, "jsonschema", out.schema_json()
+                    message_encoding = "json"
                 else:
                     schema = type(out).get_schema()
-                    if schema.name not in self._fox_schemas:
-                        self._fox_schemas[schema.name] = self._writer.register_schema(
-                            schema.name, schema.encoding, schema.data)
-                    self._fox_channels[topic] = self._writer.register_channel(
-                        topic, schema.encoding, self._fox_schemas[schema.name])
-            data = (json.dumps(out, separators=(",", ":")).encode() if isinstance(out, dict)
-                    else out.encode())
+                    name, encoding, schema_data = schema.name, schema.encoding, schema.data
+                    message_encoding = schema.encoding
+                if name not in self._fox_schemas:
+                    self._fox_schemas[name] = self._writer.register_schema(name, encoding,
+                                                                           schema_data)
+                self._fox_channels[topic] = self._writer.register_channel(
+                    topic, message_encoding, self._fox_schemas[name])
+            data = (json.dumps(out.fields, separators=(",", ":")).encode()
+                    if isinstance(out, JsonFields) else out.encode())
             self._writer.add_message(self._fox_channels[topic], log_time=log_time_ns,
                                      data=data, publish_time=log_time_ns)
 

@@ -91,6 +91,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     runner.add_argument("--stay", action="store_true",
                         help="keep waiting for work after the campaign is done")
     add_zenoh_args(runner)
+    trial.set_defaults(run=run_trial_command)
+    camp.set_defaults(run=run_campaign_command)
+    runner.set_defaults(run=run_runner_command)
 
 
 def add_sync_args(parser: argparse.ArgumentParser) -> None:

@@ -1,0 +1,76 @@
+"""One stack description: ``zencomp up`` and ``compose.yaml`` run the same services."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from services.launcher import UpConfig
+from services.registry import ESTIMATORS, SENSORS, TASKS
+from services.stack import BY_NAME, COMMON, STACK, task_services
+
+ROOT = Path(__file__).resolve().parent.parent
+COMPOSE = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
+CAMPAIGN_ONLY = {"runner", "campaign"}  # the trials profile: campaigns, not the robot stack
+
+
+def test_compose_runs_every_service_of_the_stack_and_nothing_else() -> None:
+    assert set(COMPOSE) - CAMPAIGN_ONLY == set(BY_NAME)
+
+
+@pytest.mark.parametrize("service", STACK, ids=lambda s: s.name)
+def test_each_compose_service_is_the_stack_s(service) -> None:
+    entry = COMPOSE[service.name]
+    assert tuple(entry["command"][:3]) == service.command()
+    assert entry.get("profiles", []) == ([service.profile] if service.profile else [])
+    env = entry["environment"]
+    for setting in (*(COMMON if service.name != "router" else ()), *service.settings):
+        if setting.env:
+            assert setting.env in env, f"{service.name}: compose does not set {setting.env}"
+    assert env["ZENCOMP_SERVICE"] == service.name
+
+
+def test_every_sensor_and_estimator_of_a_task_is_a_stack_service() -> None:
+    for name in TASKS.names():
+        task = TASKS.get(name)
+        assert set(task.sensors) | set(task.estimators) <= set(BY_NAME), name
+    assert set(SENSORS.names()) | set(ESTIMATORS.names()) <= set(BY_NAME)
+
+
+@pytest.mark.parametrize("task", TASKS.names())
+def test_zencomp_up_starts_what_the_stack_says_for_each_task(task) -> None:
+    config = UpConfig(task=task, behaviour=TASKS.get(task).controller)
+    started = [(spec.name, spec.module) for spec in config.services()]
+    expected = [(name, service.module) for service, name in task_services(
+        task, autonomous=True, localiser=False, viewer=True, record=False)]
+    assert started == expected
+    evaluator = dict(started)[TASKS.get(task).service]
+    assert evaluator == "evaluator"
+    spec = next(s for s in config.services() if s.module == "evaluator")
+    assert f"--task={task}" in spec.args
+    # what a compose profile adds for this task's sensors is named in the compose header
+    for sensor in TASKS.get(task).sensors:
+        if BY_NAME[sensor].profile:
+            assert f"--profile {BY_NAME[sensor].profile}" in (ROOT / "compose.yaml").read_text()
+
+
+def test_every_service_reads_the_environment_compose_sets() -> None:
+    """A setting with an environment variable is read by its service: the name is in its
+    module's source (or in the service mains it uses)."""
+    mains = (ROOT / "services" / "mains.py").read_text() + \
+        (ROOT / "shared" / "service.py").read_text()
+    for service in STACK:
+        folder = ROOT / "services" / service.module
+        text = "".join(p.read_text() for p in folder.rglob("*.py")) + mains
+        for setting in service.settings:
+            if setting.env:
+                assert setting.env in text, f"{service.name} never reads {setting.env}"
+
+
+def test_without_its_router_up_starts_the_rest_against_the_given_one() -> None:
+    config = UpConfig(router=False, listen="tcp/127.0.0.1:7999")
+    names = [spec.name for spec in config.services()]
+    assert "router" not in names and names[0] == "sim"
+    assert all("tcp/127.0.0.1:7999" in spec.args for spec in config.services())
