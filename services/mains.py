@@ -53,9 +53,9 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     env = os.environ
     parser = service_parser("python -m services.controller", doc)
     task = env.get("ZENCOMP_TASK") or "coverage"
+    default = (TASKS.get(task).controller if task in TASKS.names() else CONTROLLERS.names()[0])
     parser.add_argument("--behaviour", choices=CONTROLLERS.names(),
-                        default=env.get("ZENCOMP_BEHAVIOUR") or TASKS.get(TASKS.check(task))
-                        .controller,
+                        default=env.get("ZENCOMP_BEHAVIOUR") or default,
                         help="which controller (env ZENCOMP_BEHAVIOUR; default: the one of "
                              "the task in ZENCOMP_TASK, %(default)s)")
     parser.add_argument("--preset", default=env.get("ZENCOMP_PRESET") or None,
@@ -147,7 +147,10 @@ def evaluator_main(doc: str, argv: list[str] | None = None) -> int:
     parser.add_argument("--task", choices=TASKS.names(), default=env.get("ZENCOMP_TASK",
                                                                          "coverage"),
                         help="which task's trial (env ZENCOMP_TASK; default %(default)s)")
-    task = TASKS.get(TASKS.check(parser.parse_known_args(argv)[0].task))
+    chosen = parser.parse_known_args(argv)[0].task
+    if chosen not in TASKS.names():  # from ZENCOMP_TASK, which argparse does not check
+        parser.error(f"ZENCOMP_TASK {chosen!r}: use one of {', '.join(TASKS.names())}")
+    task = TASKS.get(chosen)
     service = task.service
     add_world_args(parser, "unused; accepted for a uniform command line")
     parser.add_argument("--duration", type=float,

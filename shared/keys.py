@@ -143,6 +143,12 @@ def topic_for_key(key: str) -> Topic | None:
     return next((t for t in TOPICS if t.leaf == leaf), None)
 
 
+def robot_of(key: str) -> str | None:
+    """The robot id of a concrete key under ``robot/<id>/``, else None."""
+    parts = key.split("/")
+    return parts[1] if len(parts) >= 3 and parts[0] == "robot" and parts[1] else None
+
+
 def key_table_markdown() -> str:
     """The key table as Markdown: one row per field, as kept in ``docs/keys.md``."""
     lines = [

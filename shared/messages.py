@@ -37,6 +37,8 @@ class Clock(Message):
                               hi=1e4)
     run: str = wire_field("", "the simulator run's identity: a new one when the sim restarts",
                           "", max_len=64)
+    world: str = wire_field("", "the world the live simulator runs (its name, or the file's)",
+                            "", max_len=256)
 
 
 @dataclass(frozen=True, kw_only=True)

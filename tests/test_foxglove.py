@@ -69,6 +69,8 @@ def test_foxglove_channels_decode_with_the_schemas_the_file_carries(tmp_path) ->
                 raw.setdefault(channel.topic, []).append(msgpack.unpackb(message.data))
             elif channel.message_encoding == "json":
                 decoded.setdefault(channel.topic, []).append(json.loads(message.data))
+                assert reader.get_summary().schemas[channel.schema_id].name.startswith(
+                    "zencomp."), channel.topic
         f.seek(0)
         for _, channel, _, proto in make_reader(
                 f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
@@ -175,6 +177,8 @@ def test_the_live_bridge_advertises_streams_and_takes_teleop(zencomp_up) -> None
         client.read_advertised({"/robot/r0/sim/pose", "/robot/r0/lidar/scan",
                                 "/robot/r0/sim/clock", "/tf", "/world"}, 40)
         assert client.channels["/robot/r0/lidar/scan"]["schemaName"] == "foxglove.PointCloud"
+        # a JSON channel is named by its message type, as Foxglove shows it
+        assert client.channels["/robot/r0/sim/clock"]["schemaName"] == "zencomp.Clock"
         subs = client.subscribe(["/robot/r0/sim/clock", "/robot/r0/lidar/scan"])
         got = client.messages(40, 20)
         clocks = [json.loads(p)["t"] for s, p in got if subs[s] == "/robot/r0/sim/clock"]

@@ -115,7 +115,8 @@ def test_a_live_run_is_recorded_whole_and_replayed_in_order_and_time(router, zen
     out = tmp_path / "live.mcap"
     with zenoh.open(client_config(router)) as session:
         seen = Keeper(session, "robot/**")
-        recorder = zencomp("record", "-o", str(out), "--connect", router, "--world", "box1")
+        # no --world: the recorder learns it from the sim's clock
+        recorder = zencomp("record", "-o", str(out), "--connect", router)
         time.sleep(2.0)  # both subscribed before anything is published
         up = zencomp_up("--no-router", "--zenoh-listen", router, "--world", "box1",
                         "--no-viewer", "--duration", "10", "--results",
@@ -127,6 +128,9 @@ def test_a_live_run_is_recorded_whole_and_replayed_in_order_and_time(router, zen
         seen.sub.undeclare()
     assert recorder.returncode == 0, log
     assert is_complete(out)
+    info = subprocess.run([sys.executable, "-m", "services", "info", str(out)], cwd=ROOT,
+                          capture_output=True, text=True, check=True).stdout
+    assert "world:     box1 (named on sim/clock)" in info, info
     recorded = list(read_records(out))
     with seen.lock:
         observed = [(k, p) for _, k, p in seen.got if not k.endswith("/status")]
@@ -303,18 +307,20 @@ def test_a_recording_replayed_into_the_viewer_shows_its_poses(services, router,
     try:
         replay = subprocess.Popen([sys.executable, "-m", "services", "replay", str(path),
                                    "--connect", router], cwd=ROOT)
-        xs = []
+        xs, marked_replay = [], []
         end = time.monotonic() + 15
         while time.monotonic() < end:  # frames until the replay has ended
             frame = json.loads(ws.recv(timeout=5))
             if frame.get("type") == "frame" and "pose" in frame:
                 xs.append((frame["pose"]["x"], frame["pose"]["y"]))
+                marked_replay.append("replay" in frame["services"])
             if replay.poll() is not None and xs:
                 break
         replay.wait(timeout=30)
     finally:
         ws.__exit__(None, None, None)
     assert xs, "the viewer never showed a pose"
+    assert any(marked_replay), "the page was never told that a replay plays (it says live)"
     assert all(y == pytest.approx(0.25) for _, y in xs)
     assert xs[-1][0] - xs[0][0] > 1.0  # the page saw the robot move along the recorded line
     assert xs == sorted(xs)

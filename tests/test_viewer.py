@@ -115,6 +115,17 @@ def test_b64_points_round_trip_keeps_at_most_the_limit(points, limit) -> None:
     assert {tuple(p) for p in back} <= {tuple(p) for p in arr[:, :2]}
 
 
+def test_the_hud_shows_any_client_s_teleop_with_its_age_and_the_bus_s_stop() -> None:
+    feed = ViewFeed(BOX1)
+    assert "teleop" not in feed.frame(0.0)
+    joystick = m.VelocityCommand(t=0.0, vx=0.4, vy=0.0, wz=-0.5)
+    feed.take("robot/r0/cmd/teleop", joystick.to_bytes(), now_s=10.0)
+    feed.take("robot/r0/cmd/estop", m.EmergencyStop(t=0.0, engaged=1).to_bytes(), now_s=10.1)
+    frame = feed.frame(10.3)
+    assert frame["teleop"] == {"vx": 0.4, "vy": 0.0, "wz": -0.5, "age_s": 0.3}
+    assert frame["estop"] is True
+
+
 def test_feed_config_is_validated() -> None:
     with pytest.raises(ConfigError, match="rate_hz"):
         FeedConfig(rate_hz=0)

@@ -13,6 +13,7 @@ from pathlib import Path
 import zenoh
 
 from services.record.mcapfile import NS_PER_S, Recorder, read_records
+from shared import keys
 from shared.bus import Bus, ZenohOptions, open_session
 from shared.config import ConfigError
 from shared.faults import Faults
@@ -135,6 +136,8 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
     with open_session(options, stop) as session:
         # per recorded key, worked out once: its publisher (remapped), or None if filtered out
         publishers: dict[str, zenoh.Publisher | None] = {}
+        # a replay token on each robot it plays back, so a view can say it is not live
+        tokens: dict[str, zenoh.LivelinessToken] = {}
 
         def publisher_for(recorded: str) -> zenoh.Publisher | None:
             if filters and not any(f.intersects(zenoh.KeyExpr(recorded)) for f in filters):
@@ -144,6 +147,9 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
                 key = remap.apply(key)
             # a recording is played back whole: wait for room rather than drop (at speed 0
             # the default, drop under congestion, lost about one message in 2,000)
+            robot = keys.robot_of(key)
+            if robot is not None and robot not in tokens:
+                tokens[robot] = Bus(session, robot).declare_alive("replay")
             return session.declare_publisher(key,
                                              congestion_control=zenoh.CongestionControl.BLOCK)
 
@@ -174,4 +180,6 @@ def replay_bus(options: ZenohOptions, path: Path, config: ReplayConfig,
         for pub in publishers.values():
             if pub is not None:
                 pub.undeclare()
+        for token in tokens.values():
+            token.undeclare()
     return sent

@@ -119,7 +119,10 @@ def run_info(args: argparse.Namespace, out: TextIO = sys.stdout) -> int:
     if args.json:
         out.write(json.dumps(summary, indent=2) + "\n")
         return 0
-    meta = summary["metadata"].get("zencomp", {})
+    meta = dict(summary["metadata"].get("zencomp", {}))
+    heard = summary["metadata"].get("zencomp.heard", {}).get("world")
+    if not meta.get("world") and heard:
+        meta["world"] = f"{heard} (named on sim/clock)"
     out.write(f"file:      {summary['path']}{'' if summary['complete'] else ' (cut off)'}\n"
               f"duration:  {summary['duration_s']:.3f} s\n"
               f"messages:  {summary['messages']} ({summary['payload_bytes']} payload bytes)\n")

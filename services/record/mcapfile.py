@@ -26,7 +26,7 @@ from mcap.writer import CompressionType, Writer
 from services.record.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_bytes
 from shared import keys
 from shared.foxglove_view import JsonFields
-from shared.messages import Message, MessageError
+from shared.messages import Clock, Message, MessageError
 
 log = logging.getLogger(__name__)
 METADATA_NAME = "zencomp"
@@ -64,6 +64,7 @@ class Recorder:
         self._foxglove = foxglove
         self._fox_schemas: dict[str, int] = {}
         self._fox_channels: dict[str, int] = {}
+        self.heard_world = ""  # the world named on sim/clock, for a file made without --world
 
     def _channel(self, key: str, message: type[Message]) -> int:
         if key not in self._channels:
@@ -95,6 +96,8 @@ class Recorder:
                                  data=payload, publish_time=round(msg.t * NS_PER_S),
                                  sequence=(msg.seq if seq is None else seq) & 0xFFFFFFFF)
         self.written[key] += 1
+        if not self.heard_world and isinstance(msg, Clock) and msg.world:
+            self.heard_world = msg.world
         if self._foxglove is not None:
             if self._last_flush_ns is None:
                 self._write_foxglove(self._foxglove.static(msg.t), log_time_ns)
@@ -135,6 +138,8 @@ class Recorder:
             "written": str(sum(self.written.values())),
             "malformed": str(sum(self.malformed.values())),
             "unknown": str(sum(self.unknown.values()))})
+        if self.heard_world:
+            self._writer.add_metadata(f"{METADATA_NAME}.heard", {"world": self.heard_world})
         self._writer.finish()
         self._file.close()
 

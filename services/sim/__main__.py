@@ -95,7 +95,7 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
         faults = Faults("sim")
         health = Health(intake, inboxes, faults)
         while True:
-            for topic, msg in state_messages(state, args.speed, run=run_id):
+            for topic, msg in state_messages(state, args.speed, run=run_id, world=world.name):
                 bus.publish(topic, msg)
             if stop.is_set() or (args.duration and state.t >= args.duration - 1e-9):
                 break

@@ -20,17 +20,18 @@ STATE_TOPICS = (keys.CLOCK, keys.ODOM, keys.POSE)  # what state_messages sends e
 
 
 def state_messages(state: RobotState, speed: float,
-                   wanted: Callable[[Topic], bool] = lambda _: True, run: str = ""
-                   ) -> list[Output]:
+                   wanted: Callable[[Topic], bool] = lambda _: True, run: str = "",
+                   world: str = "") -> list[Output]:
     """Clock, odometry, ground truth and (when one began) a contact event; only ``wanted``.
 
     ``run`` is the live sim's identity (empty in lock-step trials, which are runs by
-    construction): consumers that keep state over time reset when it changes.
+    construction): consumers that keep state over time reset when it changes. ``world``
+    names the live sim's world on ``sim/clock``, so any client can tell which it is.
     """
     t, p, v = state.t, state.pose, state.velocity
     out: list[Output] = []
     if wanted(keys.CLOCK):
-        out.append((keys.CLOCK, m.Clock(t=t, speed=speed, run=run)))
+        out.append((keys.CLOCK, m.Clock(t=t, speed=speed, run=run, world=world)))
     if wanted(keys.ODOM):  # before the pose, so odometry at t is in before the scan at t
         o, ov = state.odom_pose, state.odom_velocity
         out.append((keys.ODOM, m.Odometry(t=t, x=o.x, y=o.y, yaw=o.yaw, vx=ov.vx, vy=ov.vy,

@@ -96,6 +96,7 @@ class ViewFeed:
         self.unknown = 0  # samples on keys outside the key table
         self.sim_t = 0.0  # the newest sim time seen
         self.recent_poses: deque[m.Pose] = deque(maxlen=256)  # to draw a scan where it was taken
+        self.teleop_at_s = -math.inf  # when the last cmd/teleop arrived (from any client)
 
     def take(self, key: str, payload: bytes, now_s: float) -> None:
         """One received sample: decoded, counted and folded into the view."""
@@ -126,6 +127,8 @@ class ViewFeed:
                 self.errors.popleft()
         elif topic is keys.CAMERA_IMAGE:
             self.camera_seq += 1
+        elif topic is keys.CMD_TELEOP:
+            self.teleop_at_s = now_s
 
     def _pose(self, pose: m.Pose) -> None:
         self.recent_poses.append(pose)
@@ -201,6 +204,11 @@ class ViewFeed:
         if (cov := get(keys.COVERAGE_STATS)) is not None:
             out["coverage"] = {k: getattr(cov, k) for k in (
                 "elapsed", "remaining", "tiles_pct", "swept_pct", "distance_m", "contacts")}
+        if (cmd := get(keys.CMD_TELEOP)) is not None:  # any client's, this page's included
+            out["teleop"] = {"vx": cmd.vx, "vy": cmd.vy, "wz": cmd.wz,
+                             "age_s": round(now_s - self.teleop_at_s, 2)}
+        if (estop := get(keys.CMD_ESTOP)) is not None:
+            out["estop"] = bool(estop.engaged)
         out["tiles"] = sorted(self.visited)
         out["trail_len"] = len(self.trail)
         out["camera_id"] = self.camera_seq

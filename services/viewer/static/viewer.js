@@ -2,6 +2,7 @@
 "use strict";
 
 const $ = id => document.getElementById(id);
+const TELEOP_FRESH_S = 0.5;  // the base's own teleop timeout: an older command drives nothing
 const state = { world: null, grids: [], frame: null, scanXY: null, trail: [], swept: 0,
                 image: null, limits: { slow: [0.3, 0.8], fast: [0.8, 2.0] }, estop: false };
 const stats = { frames: 0, drawn: 0, fps: 0, messages: 0, sent: 0, drawTimes: [] };
@@ -28,6 +29,9 @@ function receive(msg) {
     layout();
   } else if (msg.type === "frame") {
     state.frame = msg;
+    const replaying = msg.services.includes("replay");  // zencomp replay holds this token
+    $("link").textContent = replaying ? "replay" : "live";
+    $("link").className = replaying ? "warn" : "ok";
     state.scanXY = msg.scan ? decodeXY(msg.scan.xy) : null;
     if (msg.trail_len < state.trail.length) { state.trail = []; state.swept = 0; layout(); }
     dirty = true;
@@ -100,7 +104,12 @@ function hud(f) {
   if (f.coverage) rows.push(["coverage", `${fmt(f.coverage.swept_pct, 1)} % swept, ${fmt(f.coverage.tiles_pct, 1)} % tiles`],
                             ["time left", `${fmt(f.coverage.remaining, 0)} s`]);
   if (f.localiser) rows.push(["match error", `${fmt(f.localiser.max_match_error_m * 100, 1)} cm (${f.localiser.matches} pairs)`]);
-  rows.push(["teleop", state.estop ? "EMERGENCY STOP" : describe(current)], ["page fps", fmt(stats.fps, 0)]);
+  // teleop: the newest cmd/teleop on the bus, from any client (this page, a joystick,
+  // zencomp teleop, Foxglove), while fresh; this page: what this page sends
+  const bus = f.teleop && f.teleop.age_s < TELEOP_FRESH_S ? describe(f.teleop) : "none";
+  rows.push(["teleop", f.estop ? "EMERGENCY STOP" : bus],
+            ["this page", state.estop ? "EMERGENCY STOP" : describe(current)],
+            ["page fps", fmt(stats.fps, 0)]);
   $("hud").innerHTML = rows.map(([k, v]) => `<tr><td>${k}</td><td class="num">${v}</td></tr>`).join("");
   $("services").innerHTML = f.services.map(s => `<span>${s}</span>`).join("");
   const v = f.viewer || {};
