@@ -9,6 +9,7 @@ its summary, plots, chosen maps and ``trials.jsonl`` are copied to their place i
 """
 
 import argparse
+import json
 import shutil
 import subprocess
 import sys
@@ -57,14 +58,33 @@ CAMPAIGNS = [
 ]
 
 
+def rewrite_summary(folder: str, campaign: list[str], files: dict[str, str]) -> None:
+    """The summary files of one stored campaign, written again from its stored trials."""
+    from services.registry import TASKS
+    task = TASKS.get(campaign[campaign.index("--task") + 1])
+    trials = DOCS / folder / files["trials.jsonl"]
+    results = [json.loads(line) for line in trials.read_text().splitlines() if line.strip()]
+    with tempfile.TemporaryDirectory(prefix="zencomp-published-") as tmp:
+        task.summary.write(results, Path(tmp))
+        for source, name in files.items():
+            if (Path(tmp) / source).exists():
+                shutil.copyfile(Path(tmp) / source, DOCS / folder / name)
+    print(f"docs/{folder}: summary of {len(results)} stored trials")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--only", help="one docs folder, e.g. activity2")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--summaries-only", action="store_true",
+                        help="rewrite each summary from the stored trials.jsonl, run nothing")
     args = parser.parse_args()
     for folder, campaign, files in CAMPAIGNS:
         if args.only and folder != args.only:
+            continue
+        if args.summaries_only:
+            rewrite_summary(folder, campaign, files)
             continue
         with tempfile.TemporaryDirectory(prefix="zencomp-published-") as tmp:
             t0 = time.monotonic()

@@ -71,7 +71,8 @@ class Column:
 
 @dataclass(frozen=True)
 class Curve:
-    """A figure over sim time: the mean over each group's trials (and their range)."""
+    """A figure over sim time: the mean over each group's trials (and their range), each
+    trial sampled at the same times; one that ended early holds its last value."""
 
     file: str                                        # e.g. coverage_over_time.png
     title: str
@@ -110,9 +111,10 @@ def plot(curve: Curve, groups: dict[str, list[np.ndarray]]) -> np.ndarray:
     cv2.putText(img, curve.title, (left, 25), text, 0.6, (20, 20, 20), 1, cv2.LINE_AA)
     for k, (name, series) in enumerate(groups.items()):
         colour = PALETTE[k % len(PALETTE)]
-        n = min(len(s) for s in series)
-        stack = np.stack([s[:n] for s in series])
-        times, values = stack[0, :, 0], stack[:, :, 1]
+        longest = max(series, key=len)  # a trial that ended early holds its last value
+        times = longest[:, 0]
+        values = np.stack([np.concatenate([s[:, 1], np.full(len(longest) - len(s), s[-1, 1])])
+                           for s in series])
         if curve.band:
             lo, hi = values.min(axis=0), values.max(axis=0)
             band = [px(t, v) for t, v in zip(times, hi, strict=True)] + \

@@ -117,14 +117,16 @@ def test_a_live_run_is_recorded_whole_and_replayed_in_order_and_time(router, zen
         seen = Keeper(session, "robot/**")
         # no --world: the recorder learns it from the sim's clock
         recorder = zencomp("record", "-o", str(out), "--connect", router)
-        time.sleep(2.0)  # both subscribed before anything is published
-        up = zencomp_up("--no-router", "--zenoh-listen", router, "--world", "box1",
-                        "--no-viewer", "--duration", "10", "--results",
-                        str(tmp_path / "results"), listen=False)
-        assert up.wait(120) == 0, up.output()
-        time.sleep(1.0)
-        recorder.send_signal(signal.SIGINT)
-        log, _ = recorder.communicate(timeout=30)
+        try:
+            time.sleep(2.0)  # both subscribed before anything is published
+            up = zencomp_up("--no-router", "--zenoh-listen", router, "--world", "box1",
+                            "--no-viewer", "--duration", "10", "--results",
+                            str(tmp_path / "results"), listen=False)
+            assert up.wait(120) == 0, up.output()
+            time.sleep(1.0)
+        finally:
+            recorder.send_signal(signal.SIGINT)
+            log, _ = recorder.communicate(timeout=30)
         seen.sub.undeclare()
     assert recorder.returncode == 0, log
     assert is_complete(out)
