@@ -39,16 +39,16 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     help="whose sensors run, and whose evaluator with --behaviour (default: "
                          "the task of the behaviour, e.g. doors for doors; else coverage)")
     up.add_argument("--behaviour", choices=[*CONTROLLERS.names(), "none"],
-                    default=env.get("ZENCOMP_BEHAVIOUR", "sweep"),
-                    help="the controller, run with the task's evaluator as a trial of "
-                         f"--duration (default {TRIAL_DURATION_S:g} s); none: a bare robot to "
-                         "drive by hand")
+                    default=env.get("ZENCOMP_BEHAVIOUR") or None,
+                    help="the controller (default: the task's, sweep for coverage), run with "
+                         f"the task's evaluator as a trial of --duration (default "
+                         f"{TRIAL_DURATION_S:g} s); none: a bare robot to drive by hand")
     up.add_argument("--controller", default="",
                     help="run this plug-in (FILE.py:ClassName) as the controller, live, "
                          "scored by the task's evaluator")
     up.add_argument("--controller-config", default="",
                     help="TOML file of the plug-in's settings")
-    up.add_argument("--preset", default=env.get("ZENCOMP_PRESET"),
+    up.add_argument("--preset", default=env.get("ZENCOMP_PRESET") or None,
                     help="the controller's parameter preset (default: its own)")
     up.add_argument("--localiser", action="store_true",
                     help="also run the corner localiser (from the start pose; with --start "
@@ -70,22 +70,27 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.set_defaults(run=run)
 
 
+def config_from_args(args: argparse.Namespace) -> UpConfig:
+    """The launcher's config from the flags; a :class:`ConfigError` names a bad one."""
+    resolve_world(args.world)
+    return UpConfig(world=args.world, seed=args.seed, speed=args.speed,
+                    duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
+                    router=not args.no_router, start=args.start, task=args.task,
+                    localiser=args.localiser, results=args.results,
+                    record=str(Path(args.record).resolve()) if args.record else "",
+                    behaviour=None if args.behaviour == "none" else (
+                        args.behaviour or TASKS.get(args.task or "coverage").controller),
+                    preset=args.preset, viewer=not args.no_viewer,
+                    controller=args.controller,
+                    restart=RestartPolicy(mode=args.restart, max_per_minute=args.restart_limit),
+                    controller_config=str(Path(args.controller_config).resolve())
+                    if args.controller_config else "",
+                    viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)
+
+
 def run(args: argparse.Namespace) -> int:
     try:
-        resolve_world(args.world)
-        config = UpConfig(world=args.world, seed=args.seed, speed=args.speed,
-                          duration_s=args.duration, robot=args.robot, listen=args.zenoh_listen,
-                          router=not args.no_router, start=args.start, task=args.task,
-                          localiser=args.localiser, results=args.results,
-                          record=str(Path(args.record).resolve()) if args.record else "",
-                          behaviour=None if args.behaviour == "none" else args.behaviour,
-                          preset=args.preset, viewer=not args.no_viewer,
-                          controller=args.controller,
-                          restart=RestartPolicy(mode=args.restart,
-                                                max_per_minute=args.restart_limit),
-                          controller_config=str(Path(args.controller_config).resolve())
-                          if args.controller_config else "",
-                          viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)
+        config = config_from_args(args)
         found = preflight.problems(config)
     except ConfigError as exc:
         found = [str(exc)]
@@ -94,4 +99,3 @@ def run(args: argparse.Namespace) -> int:
     if found:
         return 2
     return run_up(config)
-

@@ -74,3 +74,19 @@ def test_without_its_router_up_starts_the_rest_against_the_given_one() -> None:
     names = [spec.name for spec in config.services()]
     assert "router" not in names and names[0] == "sim"
     assert all("tcp/127.0.0.1:7999" in spec.args for spec in config.services())
+
+
+@pytest.mark.parametrize(("flags", "controller", "evaluator"), [
+    ([], "sweep", "coverage"),
+    (["--task", "doors", "--world", "two_rooms"], "doors", "crossing"),
+    (["--behaviour", "doors", "--world", "two_rooms"], "doors", "crossing"),
+    (["--task", "localise-closed"], "waypoints", "accuracy"),
+])
+def test_up_runs_the_task_s_controller_unless_told_otherwise(flags, controller,
+                                                             evaluator) -> None:
+    from services.cli import parser
+    from services.up import config_from_args
+    specs = {s.name: s for s in config_from_args(parser().parse_args(["up", *flags]))
+             .services()}
+    assert f"--behaviour={controller}" in specs["controller"].args
+    assert specs[evaluator].module == "evaluator"
