@@ -9,10 +9,8 @@ auto-repeat keeps arriving: with none for ``HOLD_S``, the robot is told to stop.
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 import select
-import signal
 import sys
 import termios
 import threading
@@ -22,7 +20,7 @@ from dataclasses import dataclass, field
 
 from shared import keys
 from shared import messages as m
-from shared.bus import Bus, SessionAbortedError, add_zenoh_args, open_session, options_from_args
+from shared.bus import Bus, add_zenoh_args, open_session, options_from_args, until_signalled
 from shared.faults import Faults
 from shared.keys import DEFAULT_ROBOT_ID
 from shared.robot import TELEOP_FAST, TELEOP_SLOW, Twist
@@ -117,11 +115,4 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 def run_command(args: argparse.Namespace) -> int:
     """``zencomp teleop``: until Ctrl-C or SIGTERM."""
-    logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        return run(args, stop)
-    except SessionAbortedError:
-        return 0
+    return until_signalled(run, args)

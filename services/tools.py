@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import logging
-import signal
 import sys
 import threading
 from typing import Any, TextIO
 
 from shared import keys
-from shared.bus import SessionAbortedError, add_zenoh_args, open_session, options_from_args
+from shared.bus import add_zenoh_args, open_session, options_from_args, until_signalled
 from shared.messages import Message, MessageError
 
 
@@ -92,11 +90,4 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 def run_echo(args: argparse.Namespace) -> int:
     """``zencomp echo``: until Ctrl-C, SIGTERM or --count messages."""
-    logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        return echo(args, stop)
-    except SessionAbortedError:
-        return 0
+    return until_signalled(echo, args)

@@ -14,6 +14,7 @@ import json
 import logging
 import os
 import signal
+import sys
 import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -73,6 +74,19 @@ class ZenohOptions:
 
 class SessionAbortedError(RuntimeError):
     """A stop was requested while still waiting for the first connection."""
+
+
+def until_signalled(body, args) -> int:
+    """Run a terminal command's ``body(args, stop)`` until Ctrl-C or SIGTERM sets ``stop``;
+    a stop while still connecting ends it quietly (exit 0)."""
+    logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        return body(args, stop)
+    except SessionAbortedError:
+        return 0
 
 
 def _split(value: str | None) -> list[str]:
