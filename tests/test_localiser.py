@@ -184,3 +184,22 @@ def test_live_localiser_tracks_the_robot_and_drops_garbage(services) -> None:
     counted = re.search(r"messages in \((\d+) malformed", localiser.output())
     assert counted and 1 <= int(counted.group(1)) <= 4, localiser.output()
     assert "Traceback" not in localiser.output()
+
+
+finite = st.floats(-3.0, 3.0, allow_nan=False)
+
+
+@given(x=finite, y=finite, yaw=st.floats(-3.1, 3.1), ox=finite, oy=finite,
+       oyaw=st.floats(-3.1, 3.1))
+def test_a_localiser_that_joins_late_carries_its_start_by_all_the_odometry(
+        x, y, yaw, ox, oy, oyaw) -> None:
+    """The initial pose is where odometry began: the first odometry heard, however late,
+    moves the estimate by all of it (a live localiser may start after the robot moved)."""
+    start, odom = Pose2D(x, y, yaw), Pose2D(ox, oy, oyaw)
+    loc = Localiser(load_world("box1").rooms, PRESETS["robust"], np.random.default_rng(0),
+                    start)
+    loc.predict(odom)
+    expected = start.compose(odom)
+    assert loc.pose.x == pytest.approx(expected.x, abs=1e-9)
+    assert loc.pose.y == pytest.approx(expected.y, abs=1e-9)
+    assert wrap_angle(loc.pose.yaw - expected.yaw) == pytest.approx(0.0, abs=1e-9)

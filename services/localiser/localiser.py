@@ -129,7 +129,9 @@ class Localiser:
         self.model_world = room_corners(rooms)
         self.pose = initial
         self.ambiguous = False
-        self._odom: Pose2D | None = None
+        # a known initial pose is the robot's where odometry began (the odom frame's origin),
+        # so a localiser that joins late still carries it by all the motion since
+        self._odom: Pose2D | None = Pose2D(0.0, 0.0, 0.0) if initial is not None else None
 
     def predict(self, odom: Pose2D) -> None:
         """Carry the estimate by the odometry motion since the last call."""
