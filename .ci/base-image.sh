@@ -109,9 +109,14 @@ fi
 # and every dependency's (pip reuses its cache for those)
 rm -f wheelhouse/zencomp-*.whl
 python3 -m pip wheel --quiet -w wheelhouse . >&2
+previous=$(docker image inspect --format '{{.Id}}' "$image_tag" 2>/dev/null || true)
 docker build --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \
     -t "$image_tag" . >&2
 # the build stage (1.3 GB with the legacy builder) is left untagged: remove it and any
-# earlier build's, which carry the stage's label
+# earlier build's, which carry the stage's label; and the image this one replaced under
+# the same tag, unless a container still uses it
 docker image prune --force --filter label=zencomp.stage=build >/dev/null
+if [ -n "$previous" ] && [ "$previous" != "$(docker image inspect --format '{{.Id}}' "$image_tag")" ]; then
+    docker image rm "$previous" >/dev/null 2>&1 || true
+fi
 echo "$image_tag"

@@ -39,10 +39,15 @@ def image() -> str:
     return build_image()
 
 
-def test_the_image_is_no_larger_than_the_readme_says(image) -> None:
+def test_the_image_is_no_larger_than_documented(image) -> None:
     size = image_size_mb(image)
-    assert size <= 500.0, f"the image is {size:.0f} MB; the README says 496 MB (target 500)"
-    assert size >= 400.0, f"the image is {size:.0f} MB: update the README's figure"
+    assert size <= 500.0, f"the image is {size:.0f} MB; docs/performance.md says 496 (target 500)"
+    assert size >= 400.0, f"the image is {size:.0f} MB: update the figure in docs/performance.md"
+    # the offline build leaves no untagged build stage behind (1.3 GB each time otherwise)
+    left = subprocess.run(["docker", "images", "-q", "-f", "dangling=true", "-f",
+                           "label=zencomp.stage=build"], capture_output=True, text=True,
+                          check=True).stdout.split()
+    assert not left, f"untagged build-stage images left: {left}"
 
 
 class Listener:
