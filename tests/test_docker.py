@@ -260,3 +260,22 @@ def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(
             zenoh.open(client_config(endpoint, timeout_ms=3000)).close()
     finally:
         stack.run("down", "-t", "3", check=False)
+
+
+def test_the_doors_profile_runs_the_door_task_with_its_camera_and_evaluator(image,
+                                                                             tmp_path) -> None:
+    """ZENCOMP_TASK picks the controller and the evaluator; the profile adds the camera."""
+    port = free_port()
+    stack = Stack(f"zd{port}", port, tmp_path / "results", ZENCOMP_WORLD="two_rooms",
+                  ZENCOMP_TASK="doors")
+    try:
+        stack.run("--profile", "doors", "up", "-d")
+        with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
+            listen = Listener(session)
+            for leaf in ("camera/image", "controller/markers", "crossing/status"):
+                listen.wait(leaf, 90)
+            states = {d["state"] for _, d in listen.of("controller/state")}
+            assert states and not states & {"SPIRAL", "TURN", "FORWARD", "FOLLOW_WALL"}, states
+        assert "evaluator" in stack.run("ps", "--services").stdout.split()
+    finally:
+        stack.run("down", "-t", "3", check=False)
