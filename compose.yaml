@@ -152,9 +152,11 @@ services:
     depends_on: *after_router
     profiles: ["joystick"]
     command: ["python", "-m", "services.joystick"]
+    # joystick devices are readable by every user (mode 0664) on common distributions;
+    # where they are not, ZENCOMP_INPUT_GID names the host's input group (a number)
     devices:
       - ${ZENCOMP_JOYSTICK:-/dev/input/js0}:/dev/input/js0
-    group_add: ["input"]
+    group_add: ["${ZENCOMP_INPUT_GID:-10001}"]
     environment:
       <<: *env
       ZENCOMP_JOYSTICK: /dev/input/js0
