@@ -203,3 +203,76 @@ def test_a_localiser_that_joins_late_carries_its_start_by_all_the_odometry(
     assert loc.pose.x == pytest.approx(expected.x, abs=1e-9)
     assert loc.pose.y == pytest.approx(expected.y, abs=1e-9)
     assert wrap_angle(loc.pose.yaw - expected.yaw) == pytest.approx(0.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("wrong_by", [Pose2D(0.0, 0.0, math.pi / 2), Pose2D(1.5, -1.0, 2.5)])
+def test_a_lost_robust_localiser_finds_itself_again_from_the_scan(wrong_by) -> None:
+    """An estimate that no scan can confirm (here 90 degrees or metres off) is searched
+    for again over the whole map after ``recover_after`` invalid scans."""
+    truth = Pose2D(1.5, 0.8, 0.5)
+    loc = Localiser(ROOM, PRESETS["robust"], np.random.default_rng(0),
+                    initial=truth.compose(wrong_by))
+    first = loc.step(room_scan(truth))
+    assert not first.valid
+    for k in range(PRESETS["robust"].recover_after):
+        est = loc.step(room_scan(truth, seed=k + 1))
+    assert est.valid and loc.recoveries == 1
+    twin = Pose2D(-truth.x, -truth.y, wrap_angle(truth.yaw + math.pi))  # the room's symmetry
+    assert est.ambiguous
+    assert min(est.pose.distance_to(p) + abs(wrap_angle(est.pose.yaw - p.yaw))
+               for p in (truth, twin)) < 0.03
+    steady = loc.step(room_scan(truth, seed=99))
+    assert steady.valid and loc.recoveries == 1  # found: tracking again, no more searching
+
+
+def test_the_faithful_preset_never_searches_again() -> None:
+    truth = Pose2D(1.5, 0.8, 0.5)
+    loc = Localiser(ROOM, PRESETS["seed"], np.random.default_rng(0),
+                    initial=truth.compose(Pose2D(0.0, 0.0, math.pi / 2)))
+    for k in range(10):
+        loc.step(room_scan(truth, seed=k))
+    assert loc.recoveries == 0
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("world", ["box1", "box2"])
+def test_a_live_localiser_started_while_the_robot_spins_tracks_it(services, world) -> None:
+    """The spinning preset, and the localiser started 3 s late: it still tracks (its start
+    stands at the odometry origin, and a lost estimate is searched for again)."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    common = ("--connect", endpoint, "--world", world, "--seed", "1")
+    services("router", "--listen", endpoint)
+    services("sim", *common, "--speed", "1")
+    services("lidar", *common)
+    services("controller", *common, "--behaviour", "sweep", "--preset", "paper")
+    truth: dict[float, dict] = {}
+    estimates: list[dict] = []
+    lock = threading.Lock()
+
+    def on_sample(sample) -> None:
+        data = msgpack.unpackb(sample.payload.to_bytes())
+        with lock:
+            (truth.__setitem__(data["t"], data) if str(sample.key_expr).endswith("sim/pose")
+             else estimates.append(data))
+
+    with zenoh.open(client_config(endpoint)) as session:
+        subs = [session.declare_subscriber("robot/r0/sim/pose", on_sample),
+                session.declare_subscriber("robot/r0/localiser/pose", on_sample)]
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and not any(abs(p["wz"]) > 1.0
+                                                      for p in list(truth.values())):
+            time.sleep(0.1)
+        time.sleep(3.0)  # spinning for a while before the localiser starts
+        services("localiser", *common, "--initial=start")
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline and len(estimates) < 60:
+            time.sleep(0.1)
+        for sub in subs:
+            sub.undeclare()
+    with lock:
+        scored = [(e, truth[e["t"]]) for e in estimates if e["t"] in truth]
+    assert len(scored) >= 50, (len(scored), len(estimates))
+    last = scored[-20:]  # the last 2 s
+    errors = [math.hypot(e["x"] - p["x"], e["y"] - p["y"]) for e, p in last]
+    assert max(errors) < 0.05, errors
+    assert all(e["valid"] == 1 for e, _ in last)

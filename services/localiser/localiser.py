@@ -50,9 +50,10 @@ class LocaliserConfig:
     bootstrap_steps: int = 5             # grid positions per axis over 80 % of the room
     bootstrap_headings: int = 8
     ambiguity_tol_m: float = 0.05        # hypotheses this close in score are equally good
+    recover_after: int = 0               # invalid scans in a row before a global search (0: never)
 
     def __post_init__(self) -> None:
-        check_numbers(self, unchecked=("max_match_error_m",))
+        check_numbers(self, unchecked=("max_match_error_m",), nonnegative=("recover_after",))
         if self.solver not in SOLVERS:
             raise ConfigError(f"LocaliserConfig.solver must be one of {SOLVERS}")
         if self.min_matches < 2:
@@ -63,7 +64,7 @@ SEED = LocaliserConfig()
 ROBUST = replace(SEED, lines=LineConfig(min_points=20, refits=2),
                  corners=CornerConfig(nms_radius_m=0.3), gate_m=2.0, use_consensus=True,
                  solver="rigid", normal_equations=False, iterations=2, use_odometry=True,
-                 align_heading=True)
+                 align_heading=True, recover_after=5)
 PRESETS = {"seed": SEED, "robust": ROBUST}
 
 
@@ -132,6 +133,8 @@ class Localiser:
         # a known initial pose is the robot's where odometry began (the odom frame's origin),
         # so a localiser that joins late still carries it by all the motion since
         self._odom: Pose2D | None = Pose2D(0.0, 0.0, 0.0) if initial is not None else None
+        self.invalid_run = 0  # scans in a row without a valid solve
+        self.recoveries = 0   # global searches that found the robot again
 
     def predict(self, odom: Pose2D) -> None:
         """Carry the estimate by the odometry motion since the last call."""
@@ -178,6 +181,9 @@ class Localiser:
             if delta is None or worst >= cfg.max_match_error_m:
                 break
             self.pose, valid = self.pose.compose(_scaled(delta, cfg.gain)), True
+        self.invalid_run = 0 if valid else self.invalid_run + 1
+        if cfg.recover_after and self.invalid_run >= cfg.recover_after:
+            valid = self._recover(corners)
         model, rows, cols = self._match(corners, self.pose, cfg.gate_m)
         err = np.linalg.norm(corners[rows] - model[cols], axis=1)
         return Estimate(
@@ -186,6 +192,19 @@ class Localiser:
             matches=len(rows), max_match_error_m=float(err.max()) if len(err) else 0.0,
             residual_m=float(err.mean()) if len(err) else 0.0,
             features=Features(lines, corners, model, np.column_stack([rows, cols])))
+
+    def _recover(self, corners: np.ndarray) -> bool:
+        """Lost for ``recover_after`` scans: search the whole map from this scan and take
+        the hypothesis nearest the prediction (ambiguous if others score as well)."""
+        found = self.search(corners)
+        if not found:
+            return False
+        prior = self.pose
+        self.pose = min(found, key=lambda p: p.distance_to(prior)
+                        + abs(wrap_angle(p.yaw - prior.yaw)))
+        self.ambiguous, self.invalid_run = len(found) > 1, 0
+        self.recoveries += 1
+        return True
 
     def search(self, corners: np.ndarray) -> list[Pose2D]:
         """Grid search for the pose (the original's Activity-4 bootstrap), best first.
