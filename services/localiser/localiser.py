@@ -17,6 +17,7 @@ import numpy as np
 
 from services.localiser.corners import CornerConfig, measured_corners, room_corners, to_robot_frame
 from services.localiser.solve import associate, consensus, residuals, solve_linear, solve_rigid
+from services.localiser.walls import WallTrackConfig, track
 from services.perception.lines import LineConfig, Segment, extract_lines
 from shared.config import ConfigError, check_numbers
 from shared.geometry import Pose2D, wrap_angle
@@ -51,6 +52,8 @@ class LocaliserConfig:
     bootstrap_headings: int = 8
     ambiguity_tol_m: float = 0.05        # hypotheses this close in score are equally good
     recover_after: int = 0               # invalid scans in a row before a global search (0: never)
+    track_walls: bool = False            # track on the map's edges; corners only when that fails
+    walls: WallTrackConfig = field(default_factory=WallTrackConfig)
 
     def __post_init__(self) -> None:
         check_numbers(self, unchecked=("max_match_error_m",), nonnegative=("recover_after",))
@@ -64,7 +67,7 @@ SEED = LocaliserConfig()
 ROBUST = replace(SEED, lines=LineConfig(min_points=20, refits=2),
                  corners=CornerConfig(nms_radius_m=0.3), gate_m=2.0, use_consensus=True,
                  solver="rigid", normal_equations=False, iterations=2, use_odometry=True,
-                 align_heading=True, recover_after=5)
+                 align_heading=True, recover_after=5, track_walls=True)
 PRESETS = {"seed": SEED, "robust": ROBUST}
 
 
@@ -125,8 +128,12 @@ class Localiser:
     """Tracks one robot's pose; ``initial`` None means unknown (search first)."""
 
     def __init__(self, rooms: tuple[Room, ...], config: LocaliserConfig,
-                 rng: np.random.Generator, initial: Pose2D | None = None) -> None:
+                 rng: np.random.Generator, initial: Pose2D | None = None,
+                 edges: np.ndarray | None = None) -> None:
+        """``edges``: the map's wall and box edges (:func:`walls.map_edges`), for
+        ``track_walls``; without them the localiser tracks on corners alone."""
         self.rooms, self.config, self.rng = rooms, config, rng
+        self.edges = edges
         self.model_world = room_corners(rooms)
         self.pose = initial
         self.ambiguous = False
@@ -134,6 +141,7 @@ class Localiser:
         # so a localiser that joins late still carries it by all the motion since
         self._odom: Pose2D | None = Pose2D(0.0, 0.0, 0.0) if initial is not None else None
         self.invalid_run = 0  # scans in a row without a valid solve
+        self.confirmed = False  # the last scan gave a valid estimate: the prior is good
         self.recoveries = 0   # global searches that found the robot again
 
     def predict(self, odom: Pose2D) -> None:
@@ -161,6 +169,14 @@ class Localiser:
         cfg = self.config
         pts = preprocess(np.asarray(points, dtype=float), cfg.range_max_m, cfg.bin_rad,
                          cfg.isolation_radius_m, "planar")
+        if cfg.track_walls and self.edges is not None and self.confirmed:
+            tracked = track(pts, self.pose, self.edges, cfg.walls)
+            if tracked.ok:
+                self.pose, self.invalid_run = tracked.pose, 0
+                return Estimate(self.pose, True, self.ambiguous,
+                                symmetric_poses(self.pose, self.rooms) if self.ambiguous
+                                else (), matches=tracked.matches,
+                                max_match_error_m=tracked.max_error_m, residual_m=tracked.rms_m)
         lines = tuple(extract_lines(pts, cfg.lines, self.rng))
         corners = measured_corners(list(lines), cfg.corners)
         if self.pose is None:
@@ -186,6 +202,7 @@ class Localiser:
             valid = self._recover(corners)
         model, rows, cols = self._match(corners, self.pose, cfg.gate_m)
         err = np.linalg.norm(corners[rows] - model[cols], axis=1)
+        self.confirmed = valid
         return Estimate(
             self.pose, valid, self.ambiguous,
             symmetric_poses(self.pose, self.rooms) if self.ambiguous else (),

@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from services.localiser.localiser import PRESETS, Estimate, Localiser, LocaliserConfig
+from services.localiser.walls import map_edges
 from shared import keys
 from shared import messages as m
 from shared.geometry import Pose2D, wrap_angle
@@ -102,13 +103,13 @@ def perturbed(start: Pose2D, rng: np.random.Generator) -> Pose2D:
 def build(world: World, config: LocaliserConfig, rng: np.random.Generator,
           start: Pose2D | None) -> LocaliserNode:
     initial = perturbed(start, rng) if start is not None else None
-    return LocaliserNode(Localiser(world.rooms, config, rng, initial))
+    return LocaliserNode(Localiser(world.rooms, config, rng, initial, map_edges(world)))
 
 
 def build_live(world: World, config: LocaliserConfig, rng: np.random.Generator,
                initial: Pose2D | None) -> LocaliserNode:
     def fresh() -> Localiser:
-        return Localiser(world.rooms, config, rng, initial)
+        return Localiser(world.rooms, config, rng, initial, map_edges(world))
     return LocaliserNode(fresh(), restart=fresh)
 
 
