@@ -176,7 +176,9 @@ class Localiser:
                 return Estimate(self.pose, True, self.ambiguous,
                                 symmetric_poses(self.pose, self.rooms) if self.ambiguous
                                 else (), matches=tracked.matches,
-                                max_match_error_m=tracked.max_error_m, residual_m=tracked.rms_m)
+                                max_match_error_m=tracked.max_error_m, residual_m=tracked.rms_m,
+                                features=Features(model=to_robot_frame(self.model_world,
+                                                                       self.pose)))
         lines = tuple(extract_lines(pts, cfg.lines, self.rng))
         corners = measured_corners(list(lines), cfg.corners)
         if self.pose is None:
