@@ -24,7 +24,7 @@ RUN python3 -m venv /opt/zencomp \
  && site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
  && rm -rf "$site/pybullet_data" "$site/pybullet_envs" "$site"/eglRenderer*.so \
  && /opt/zencomp/bin/python -m pip uninstall --yes --quiet pip setuptools \
- && find "$site/scipy" "$site/numpy" -type d -name tests -prune -exec rm -rf {} + \
+ && find "$site/scipy" "$site/numpy" "$site/shapely" -type d -name tests -prune -exec rm -rf {} + \
  && find "$site" \( -name '*.h' -o -name '*.a' -o -name '*.pxd' -o -name '*.pyx' -o -name '*.pyi' \
         -o -name '_simd.*.so' \) -delete \
  && rm -rf "$site/numpy/_core/include" \
@@ -36,14 +36,16 @@ RUN python3 -m venv /opt/zencomp \
 # PyBullet's module ships with its symbol table (134 MB of its 140 MB), as do zenoh's,
 # foxglove's and zstandard's: strip them, with binutils fetched for this stage only (a
 # build without a package mirror keeps them whole), then check that each still loads and
-# works (numpy's and scipy's modules are left alone: stripping them saves 3 MB)
+# works; numpy's and scipy's extension modules are stripped too (3 MB), and shapely's GEOS
 RUN site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
  && if command -v strip >/dev/null || (apt-get update -qq \
         && apt-get install -y -qq --no-install-recommends binutils >/dev/null); then \
         strip --strip-unneeded "$site"/pybullet*.so "$site"/zenoh/*.so \
-            "$site"/foxglove/*.so "$site"/zstandard/*.so; \
+            "$site"/foxglove/*.so "$site"/zstandard/*.so "$site"/shapely.libs/*.so* \
+            "$site"/shapely/*.so; \
+        find "$site/numpy" "$site/scipy" -name '*.so' -exec strip --strip-unneeded {} +; \
     else echo "no strip: the shared objects stay whole" >&2; fi \
- && /opt/zencomp/bin/python -B -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, numpy as np; \
+ && /opt/zencomp/bin/python -B -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, shapely, numpy as np; \
 from scipy.optimize import linear_sum_assignment; from scipy.spatial import cKDTree; from scipy import stats; \
 p.connect(p.DIRECT); p.stepSimulation(); linear_sum_assignment(np.eye(3)); \
 cKDTree(np.eye(3)).query_pairs(1.5); stats.t.ppf(0.975, 9); np.linalg.lstsq(np.eye(3), np.ones(3)); \

@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from bench.report import emit, percentile  # noqa: E402
 from services.lidar.model import LidarModel  # noqa: E402
 from services.localiser.localiser import PRESETS, Localiser  # noqa: E402
-from services.localiser.walls import map_edges  # noqa: E402
+from services.perception.walls import map_edges  # noqa: E402
 from shared.geometry import Pose2D  # noqa: E402
 from shared.seeding import stream  # noqa: E402
 from shared.world_loader import load_world  # noqa: E402

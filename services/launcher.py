@@ -106,6 +106,13 @@ class UpConfig:
         return self.duration_s or TASKS.get(self.task).duration_s
 
     @property
+    def needs_localiser(self) -> bool:
+        """Whether the built-in controller reads the localiser's estimate (``plan``)."""
+        if self.behaviour is None or self.controller:
+            return False
+        return "localiser" in getattr(CONTROLLERS.get(self.behaviour).build, "needs", ())
+
+    @property
     def initial(self) -> str:
         """The localiser's initial estimate for the sim's --start."""
         return {"default": "start", "random": "unknown"}.get(self.start, self.start)
@@ -115,7 +122,8 @@ class UpConfig:
         connect = ("--mode", "client", "--connect", self.listen)
         specs = []
         for service, name in task_services(self.task, autonomous=self.behaviour is not None,
-                                           localiser=self.localiser, viewer=self.viewer,
+                                           localiser=self.localiser or self.needs_localiser,
+                                           viewer=self.viewer,
                                            record=bool(self.record)):
             if name == "router" and not self.router:
                 continue  # one is already running at --zenoh-listen

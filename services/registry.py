@@ -70,6 +70,7 @@ CONTROLLERS = Registry("controller", {
     "idle": "services.controller.waypoints:IDLE",
     "waypoints": "services.controller.waypoints:WAYPOINTS",
     "doors": "services.controller.doors:DOORS",
+    "plan": "services.controller.plan:PLAN",
 })
 ESTIMATORS = Registry("estimator", {
     "localiser": "services.localiser.node:LOCALISER",

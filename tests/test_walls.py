@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from services.localiser.walls import WallTrackConfig, map_edges, track
+from services.perception.walls import WallTrackConfig, map_edges, track
 from shared.geometry import Pose2D, wrap_angle
 from shared.world_loader import load_world
 from tests.test_localiser import room_scan

@@ -28,7 +28,7 @@ class LaneConfig:
     """How lanes are laid."""
 
     overlap_m: float = 0.04   # neighbouring lanes sweep this much of the floor twice
-    margin_m: float = 0.02    # clearance kept between the body and every wall and box
+    margin_m: float = 0.04    # clearance kept between the body and every wall and box
     min_lane_m: float = 0.05  # shorter pieces of lane are dropped
     spur_m: float = 0.3       # half the width below which a strip is a spur, not a room
 
@@ -47,10 +47,10 @@ def body(robot: RobotConfig, heading: float) -> np.ndarray:
     return robot.footprint(Pose2D(0.0, 0.0, heading))
 
 
-def free_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
-               config: LaneConfig) -> list[Polygon]:
-    """Where the robot centre can be at ``heading``, in the piece of floor it can reach
-    from ``start``: one part per room and one for each doorway between rooms."""
+def centre_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
+                 config: LaneConfig) -> Polygon:
+    """Where the robot centre can be at ``heading``, in the floor it can reach from
+    ``start`` (walls and boxes grown by the body and the margin)."""
     footprint = body(robot, heading)
     grown = [MultiPoint([tuple(o - b) for o in np.asarray(poly) for b in footprint])
              .convex_hull.buffer(config.margin_m, join_style="mitre")
@@ -59,7 +59,14 @@ def free_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
     inside = shapely.union_all(rooms).envelope.buffer(1.0, join_style="mitre")
     free = inside.difference(shapely.union_all(grown))
     here = Point(start.x, start.y)
-    reached = min(getattr(free, "geoms", [free]), key=lambda part: part.distance(here))
+    return min(getattr(free, "geoms", [free]), key=lambda part: part.distance(here))
+
+
+def free_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
+               config: LaneConfig) -> list[Polygon]:
+    """:func:`centre_space` in pieces: one per room and one per doorway between rooms."""
+    reached = centre_space(world, robot, heading, start, config)
+    rooms = [Polygon(room.footprint()) for room in world.rooms]
     parts = [reached.intersection(room) for room in rooms]
     parts.append(reached.difference(shapely.union_all(rooms)))
     # a room's piece less its narrow spurs (into a doorway): lanes spread over the room's

@@ -17,8 +17,8 @@ import numpy as np
 
 from services.localiser.corners import CornerConfig, measured_corners, room_corners, to_robot_frame
 from services.localiser.solve import associate, consensus, residuals, solve_linear, solve_rigid
-from services.localiser.walls import WallTrackConfig, track
 from services.perception.lines import LineConfig, Segment, extract_lines
+from services.perception.walls import WallTrackConfig, track
 from shared.config import ConfigError, check_numbers
 from shared.geometry import Pose2D, wrap_angle
 from shared.lidar_filters import preprocess

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from services.localiser.localiser import PRESETS, Estimate, Localiser, LocaliserConfig
-from services.localiser.walls import map_edges
+from services.perception.walls import map_edges
 from shared import keys
 from shared import messages as m
 from shared.geometry import Pose2D, wrap_angle

@@ -30,7 +30,7 @@ from shared.robot import RobotState
 from shared.roles.controller import Controller, ControllerKind, ControllerNode
 from shared.roles.evaluator import EvaluatorNode
 from shared.roles.node import Node
-from shared.roles.plugin import ControllerError, PluginController
+from shared.roles.plugin import SOURCE_OF, ControllerError, PluginController
 from shared.roles.sensor import SensorNode
 from shared.roles.task import Task
 from shared.schedule import CONTROL_PERIOD_S
@@ -206,7 +206,9 @@ def _sensing_nodes(task: Task, spec: TrialSpec, world: World, start, controller:
                                   engine(spec.engine).sensor_config(sensor_kind.config))
         nodes.append(SensorNode(sensor, _demand(controller, sensor.topic, on_demand)))
         stack.callback(nodes[-1].close)
-    for name in task.estimators:
+    needed = [name for topic in controller.inputs
+              if (name := SOURCE_OF.get(topic)) in ESTIMATORS.names()]
+    for name in dict.fromkeys([*task.estimators, *needed]):  # the task's, then the controller's
         kind = ESTIMATORS.get(name)
         preset = spec.preset if task.preset_of == name else kind.default_preset
         nodes.append(kind.make(world, preset, stream(spec.seed, name), start))

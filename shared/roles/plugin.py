@@ -169,4 +169,5 @@ def built_in(cls: type) -> Any:
     """A ``ControllerKind`` builder for a plug-in class built as ``cls(params, rng, world)``."""
     def build(params: Any, rng: np.random.Generator, world: Any) -> PluginController:
         return PluginController(cls(params, rng, world))
+    build.needs = tuple(getattr(cls, "needs", DEFAULT_NEEDS))  # what it reads, unbuilt
     return build

@@ -78,6 +78,14 @@ class EdgeMap:
         self.a_u = np.einsum("ij,ij->i", self.a, self.u)
         self.a_n = np.einsum("ij,ij->i", self.a, self.n)
 
+    def distance(self, points: np.ndarray) -> np.ndarray:
+        """Per point: its distance to the nearest edge (ends included), for telling what
+        the map explains from what it does not."""
+        along = points @ self.u.T - self.a_u
+        across = points @ self.n.T - self.a_n
+        beyond = along - np.clip(along, 0.0, self.length)
+        return np.sqrt(np.min(across ** 2 + beyond ** 2, axis=1))
+
     def nearest(self, points: np.ndarray, viewpoint: tuple[float, float]
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per point: its distance to the nearest edge the viewpoint can see (the faces

@@ -1,0 +1,242 @@
+"""``plan``: a localised systematic sweep of the reachable floor.
+
+From its first pose it lays lanes over the reachable floor (:mod:`lanes`), visits them
+nearest end first, routes each transfer around walls and boxes (:mod:`transfers`) and
+follows the path at one heading, sideways where the path goes sideways, within the
+base's speed and acceleration. It knows where it is from the localiser (preset
+``default``) or from odometry after the localiser's first fix (``odometry``). A lost
+localiser stops it until the estimate is valid again; the live scan stops it before
+anything nearer than the plan expects, and a stretch blocked for a while is skipped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from services.controller.lanes import (
+    LaneConfig,
+    body,
+    centre_space,
+    free_space,
+    lane_heading,
+    lanes,
+)
+from services.controller.transfers import Router, nearest_free
+from services.perception.walls import map_edges
+from shared import messages as m
+from shared.config import check_numbers
+from shared.geometry import Pose2D, wrap_angle
+from shared.robot import RobotConfig
+from shared.roles.controller import ControllerKind
+from shared.roles.plugin import Command, Observation, built_in
+from shared.schedule import CONTROL_PERIOD_S
+from shared.world import World
+
+Point2 = tuple[float, float]
+CORNER_MIN = 0.05  # a right-angled corner (a lane's end at a wall) is met at 5 % of top speed
+LOOK_AHEAD = 6     # waypoints looked at for the speed to meet their corners
+
+
+@dataclass(frozen=True)
+class PlanParams:
+    """Speeds, gains and the safety layer's margins."""
+
+    max_speed_mps: float = 1.2
+    accel_mps2: float = 1.5            # below the base's 2 m/s^2
+    lookahead_m: float = 0.2
+    arrive_m: float = 0.02
+    heading_gain_per_s: float = 3.0
+    max_turn_radps: float = 2.0
+    stop_margin_m: float = 0.06        # the body stops this far short of the unexpected
+    surprise_m: float = 0.08           # an obstacle this much nearer than planned is one
+    unmapped_m: float = 0.08           # a scan point this far from every mapped wall or box
+    transfer_clearance_m: float = 0.06  # transfers keep this much more room than lanes
+    align_rad: float = 0.05            # first turn in place to the sweep's heading
+    skip_after_s: float = 3.0          # a stretch blocked this long is left out
+    use_localiser: bool = True         # False: odometry alone after the first fix
+    lanes: LaneConfig = field(default_factory=LaneConfig)
+
+    def __post_init__(self) -> None:
+        check_numbers(self)
+
+
+class PlannedSweep:
+    """The ``plan`` controller (see the module doc)."""
+
+    needs = ("localiser", "lidar", "odom")
+
+    def __init__(self, params: PlanParams, rng: np.random.Generator, world: World) -> None:
+        self.p, self.world, self.robot = params, world, RobotConfig()
+        self.edges = map_edges(world)
+        self.heading = lane_heading(world)
+        self.path: list[tuple[Point2, bool]] = []   # (waypoint, on a lane)
+        self.k = 0                                   # the waypoint being driven to
+        self.odom_to_world: Pose2D | None = None
+        self.v = np.zeros(2)                          # commanded world velocity
+        self.blocked_since: float | None = None
+        self.lost_s = 0.0
+        self.segments: list = []
+
+    # ---- planning ---------------------------------------------------------------------
+    def _plan(self, here: Pose2D) -> None:
+        free = centre_space(self.world, self.robot, self.heading, here, self.p.lanes)
+        # transfers keep farther off than lanes: they cut corners while lanes run straight
+        roomy = free.buffer(-self.p.transfer_clearance_m, join_style="mitre")
+        router = Router(roomy if roomy.area > 0.5 * free.area else free)
+        pieces = free_space(self.world, self.robot, self.heading, here, self.p.lanes)
+        todo = [tuple(map(tuple, seg.coords)) for seg in
+                lanes(pieces, self.heading, self.robot.width_m - self.p.lanes.overlap_m,
+                      self.p.lanes)]
+        self.segments = todo[:]
+        at: Point2 = nearest_free(free, (here.x, here.y))
+        path: list[tuple[Point2, bool]] = [(at, False)]
+        while todo:
+            k, flip = min(((i, f) for i in range(len(todo)) for f in (0, 1)),
+                          key=lambda c: math.dist(at, todo[c[0]][-1 if c[1] else 0]))
+            a, b = (todo[k][-1], todo[k][0]) if flip else (todo[k][0], todo[k][-1])
+            del todo[k]
+            path += [(q, False) for q in router.route(at, a)[1:]]
+            path.append((b, True))
+            at = b
+        self.path, self.k = path, 1
+
+    # ---- where the robot is -----------------------------------------------------------
+    def _pose(self, obs: Observation) -> Pose2D | None:
+        est, odom = obs.localiser, obs.odom
+        fix = est is not None and est.valid
+        if odom is not None and fix and (self.p.use_localiser or self.odom_to_world is None):
+            self.odom_to_world = Pose2D(est.x, est.y, est.yaw).compose(
+                Pose2D(odom.x, odom.y, odom.yaw).inverse())
+        if self.p.use_localiser:
+            return Pose2D(est.x, est.y, est.yaw) if fix else None
+        if self.odom_to_world is None or odom is None:
+            return None
+        return self.odom_to_world.compose(Pose2D(odom.x, odom.y, odom.yaw))
+
+    # ---- driving ----------------------------------------------------------------------
+    def step(self, obs: Observation) -> Command:
+        pose = self._pose(obs)
+        if pose is None:
+            self.v[:] = 0.0
+            self.lost_s += CONTROL_PERIOD_S if self.path else 0.0
+            return Command(state="LOST" if self.path else "WAITING")
+        if not self.path:
+            turn = wrap_angle(self.heading - pose.yaw)
+            if abs(turn) > self.p.align_rad:  # turn in place first: a turning body sweeps wide
+                wz = float(np.clip(self.p.heading_gain_per_s * turn, -self.p.max_turn_radps,
+                                   self.p.max_turn_radps))
+                return Command(0.0, 0.0, wz, state="ALIGN")
+            self._plan(pose)
+        here = np.array([pose.x, pose.y])
+        while self.k < len(self.path) and \
+                np.linalg.norm(np.array(self.path[self.k][0]) - here) < self.p.arrive_m:
+            self.k += 1
+        if self.k >= len(self.path):
+            self.v[:] = 0.0
+            return Command(state="DONE", markers=self._markers(pose, None))
+        target, on_lane = self.path[self.k]
+        want = self._velocity(here, np.array(target))
+        want = self._safe(obs, pose, want, np.linalg.norm(np.array(target) - here))
+        dv = want - self.v
+        limit = self.p.accel_mps2 * CONTROL_PERIOD_S
+        if np.linalg.norm(dv) > limit:
+            dv *= limit / np.linalg.norm(dv)
+        self.v = self.v + dv
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        vx, vy = c * self.v[0] + s * self.v[1], -s * self.v[0] + c * self.v[1]
+        wz = float(np.clip(self.p.heading_gain_per_s * wrap_angle(self.heading - pose.yaw),
+                           -self.p.max_turn_radps, self.p.max_turn_radps))
+        state = "BLOCKED" if self.blocked_since is not None else ("LANE" if on_lane
+                                                                   else "TRANSFER")
+        return Command(vx, vy, wz, state=f"{state} {self.k}/{len(self.path) - 1}",
+                       markers=self._markers(pose, target))
+
+    def _velocity(self, here: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Toward a point ``lookahead`` along the path, slowing into sharp corners."""
+        prev = np.array(self.path[self.k - 1][0])
+        seg = target - prev
+        length = float(np.linalg.norm(seg))
+        u = seg / length if length > 1e-9 else np.zeros(2)
+        along = float(np.clip(np.dot(here - prev, u), 0.0, length))
+        carrot = prev + u * min(length, along + self.p.lookahead_m)
+        speed = self._speed_limit(float(np.linalg.norm(target - here)))
+        gap = carrot - here
+        dist = float(np.linalg.norm(gap))
+        return gap / dist * min(speed, dist / CONTROL_PERIOD_S) if dist > 1e-9 else gap
+
+    def _speed_limit(self, to_target_m: float) -> float:
+        """The fastest speed from which every corner of the next few metres of path can
+        be met at its own speed (a right angle at ``CORNER_MIN`` of top speed)."""
+        limit, ahead = self.p.max_speed_mps, to_target_m
+        late = float(np.linalg.norm(self.v)) * CONTROL_PERIOD_S + self.p.arrive_m
+        for j in range(self.k, min(self.k + LOOK_AHEAD, len(self.path))):
+            here, nxt = np.array(self.path[j][0]), None
+            if j + 1 < len(self.path):
+                nxt = np.array(self.path[j + 1][0]) - here
+            into = here - np.array(self.path[j - 1][0])
+            corner = CORNER_MIN
+            if nxt is not None and np.linalg.norm(nxt) > 1e-9 and np.linalg.norm(into) > 1e-9:
+                corner = max(CORNER_MIN, float(np.dot(into, nxt) / np.linalg.norm(into)
+                                               / np.linalg.norm(nxt)))
+            limit = min(limit, math.sqrt((corner * self.p.max_speed_mps) ** 2
+                                         + 2 * self.p.accel_mps2 * max(0.0, ahead - late)))
+            if nxt is None or ahead > 2.0:
+                break
+            ahead += float(np.linalg.norm(nxt))
+        return limit
+
+    def _safe(self, obs: Observation, pose: Pose2D, want: np.ndarray,
+              planned_m: float) -> np.ndarray:
+        """Slower (or stopped) before anything the scan shows nearer than the plan."""
+        speed = float(np.linalg.norm(want))
+        pts = obs.points[:, :2] if obs.scan is not None else np.zeros((0, 2))
+        if len(pts):  # what the map explains was planned around: only the rest can surprise
+            seen = self.edges.distance(pose.transform_points(pts))
+            pts = pts[seen > self.p.unmapped_m]
+        if speed < 1e-6 or not len(pts):
+            self.blocked_since = None
+            return want
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        u = np.array([c * want[0] + s * want[1], -s * want[0] + c * want[1]]) / speed
+        n = np.array([-u[1], u[0]])
+        corners = body(self.robot, 0.0)
+        front, side = float(np.max(corners @ u)), corners @ n
+        along, across = pts @ u, pts @ n
+        beside = (across > side.min() - 0.005) & (across < side.max() + 0.005)
+        ahead = along[(along > 0) & beside] - front
+        free = float(ahead.min()) if len(ahead) else math.inf
+        if free >= planned_m - self.p.surprise_m:
+            self.blocked_since = None
+            return want
+        allowed = math.sqrt(2 * self.p.accel_mps2 * max(0.0, free - self.p.stop_margin_m))
+        if allowed < 0.05:
+            self.blocked_since = self.blocked_since if self.blocked_since is not None \
+                else obs.t
+            if obs.t - self.blocked_since >= self.p.skip_after_s:
+                self.k, self.blocked_since = self.k + 1, None  # leave this stretch out
+            return np.zeros(2)
+        return want * min(1.0, allowed / speed)
+
+    def _markers(self, pose: Pose2D, target: Point2 | None) -> m.ControllerMarkers:
+        """The lanes still to sweep (up to 40) and the current target, robot frame."""
+        ends = [(self.path[i - 1][0], self.path[i][0])
+                for i in range(max(self.k, 1), len(self.path)) if self.path[i][1]][:40]
+        to_robot = pose.inverse()
+        flat = np.array([q for pair in ends for q in pair], float).reshape(-1, 2)
+        local = to_robot.transform_points(flat) if len(flat) else np.zeros((0, 2))
+        segs = np.column_stack([local, np.zeros(len(local))]).astype(np.float32)
+        if target is None:
+            return m.ControllerMarkers(t=0.0, points=np.zeros((0, 3), np.float32), labels="",
+                                       segments=segs, image_boxes=np.zeros((0, 3), np.float32))
+        aim = to_robot.transform_points(np.array([target], float))[0]
+        return m.ControllerMarkers(t=0.0, points=np.array([[aim[0], aim[1], 0.0]], np.float32),
+                                   labels="target", segments=segs,
+                                   image_boxes=np.zeros((0, 3), np.float32))
+
+
+PRESETS = {"default": PlanParams(), "odometry": PlanParams(use_localiser=False)}
+PLAN = ControllerKind("plan", PRESETS, built_in(PlannedSweep), default_preset="default",
+                      summary="localised lanes over the reachable floor")
