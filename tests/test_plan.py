@@ -34,3 +34,11 @@ def test_odometry_alone_is_a_preset_and_the_localiser_runs_for_the_planner() -> 
     result = run_trial(TrialSpec(world="simple", seed=3, duration_s=30.0,
                                  controller="plan:odometry"))
     assert not result.get("failed") and result["swept_pct"] > 5.0  # drifting: it may touch
+
+
+def test_a_start_outside_the_free_space_is_brought_to_its_nearest_point() -> None:
+    from shapely.geometry import box
+
+    from services.controller.transfers import nearest_free
+    assert nearest_free(box(0, 0, 1, 1), (2.0, 0.5)) == (1.0, 0.5)
+    assert nearest_free(box(0, 0, 1, 1), (0.5, 0.5)) == (0.5, 0.5)

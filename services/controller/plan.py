@@ -77,8 +77,6 @@ class PlannedSweep:
         self.odom_to_world: Pose2D | None = None
         self.v = np.zeros(2)                          # commanded world velocity
         self.blocked_since: float | None = None
-        self.lost_s = 0.0
-        self.segments: list = []
 
     # ---- planning ---------------------------------------------------------------------
     def _plan(self, here: Pose2D) -> None:
@@ -90,7 +88,6 @@ class PlannedSweep:
         todo = [tuple(map(tuple, seg.coords)) for seg in
                 lanes(pieces, self.heading, self.robot.width_m - self.p.lanes.overlap_m,
                       self.p.lanes)]
-        self.segments = todo[:]
         at: Point2 = nearest_free(free, (here.x, here.y))
         path: list[tuple[Point2, bool]] = [(at, False)]
         while todo:
@@ -121,7 +118,6 @@ class PlannedSweep:
         pose = self._pose(obs)
         if pose is None:
             self.v[:] = 0.0
-            self.lost_s += CONTROL_PERIOD_S if self.path else 0.0
             return Command(state="LOST" if self.path else "WAITING")
         if not self.path:
             turn = wrap_angle(self.heading - pose.yaw)

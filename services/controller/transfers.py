@@ -9,6 +9,7 @@ import math
 import numpy as np
 import shapely
 from shapely.geometry import LineString, Point, Polygon
+from shapely.ops import nearest_points
 
 Point2 = tuple[float, float]
 
@@ -93,5 +94,5 @@ def nearest_free(free: Polygon, p: Point2) -> Point2:
     """``p`` if inside ``free``, else the closest point of it."""
     if free.contains(Point(p)):
         return p
-    q = shapely.ops.nearest_points(free, Point(p))[0]
+    q = nearest_points(free, Point(p))[0]
     return (q.x, q.y)
