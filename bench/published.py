@@ -46,6 +46,12 @@ CAMPAIGNS = [
         "maps/localise-moving-box2-seed-000.png": "localise-moving-box2-seed-000.png"}),
     localise("closed", {
         "maps/localise-closed-box1-robust-000.png": "localise-closed-box1-robust-000.png"}),
+    ("planner", ["--task", "coverage", "--worlds", "simple,box1,box2", "--controllers",
+                 "plan,plan:odometry,sweep:final,sweep:paper", "--trials", "10", "--seed", "1"],
+     {"summary.md": "summary.md", "scoreboard.md": "scoreboard.md",
+      "scoreboard.png": "scoreboard.png", "coverage_over_time.png": "coverage_over_time.png",
+      "trials.jsonl": "trials.jsonl", "maps/coverage-box2-plan-default-000.png":
+      "coverage-box2-plan-default-000.png"}),
     ("activity3", ["--task", "doors", "--worlds", "two_rooms", "--presets", "paper,final",
                    "--trials", "50", "--seed", "1"],
      {"summary.md": "summary.md", "summary.csv": "summary.csv",

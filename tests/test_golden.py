@@ -41,7 +41,9 @@ def test_a_published_trial_reruns_bit_for_bit(path: str, trial_id: str) -> None:
     line = deterministic_part(stored(path, trial_id))
     spec = TrialSpec(**{k: line[k] for k in SPEC_FIELDS if k in line})
     fresh = json.loads(json.dumps(deterministic_part(run_trial(spec))))
-    assert json.dumps(fresh, sort_keys=True) == json.dumps(line, sort_keys=True)
+    # fields added to results since the line was stored are new, not different
+    assert json.dumps({k: fresh.get(k) for k in line}, sort_keys=True) \
+        == json.dumps(line, sort_keys=True)
 
 
 def test_the_published_summaries_hold_every_trial_of_their_campaign_once() -> None:

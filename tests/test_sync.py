@@ -66,7 +66,9 @@ def test_a_sync_trial_equals_the_same_logic_in_process(router, tmp_path: Path) -
     plugin.write_text(textwrap.dedent(BOUNCER))
     local = run_trial(TrialSpec(world="box1", seed=2, duration_s=40.0,
                                 controller=f"{plugin}:Bouncer"))
-    skip = ("trial_id", "controller", "controller_config", "timeline")
+    # the states an in-process controller reported; one over the bus keeps its own
+    skip = ("trial_id", "controller", "controller_config", "timeline", "controller_states_s",
+            "lost_s")
     assert over_bus["distance_m"] > 2.0
     assert ({k: v for k, v in deterministic_part(over_bus).items() if k not in skip}
             == {k: v for k, v in deterministic_part(local).items() if k not in skip})

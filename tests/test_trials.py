@@ -120,7 +120,9 @@ def test_activity1_trials_match_the_stored_results_bit_for_bit(line: str) -> Non
     fresh = json.loads(json.dumps(deterministic_part(run_trial(spec))))
     assert fresh.pop("engine") == "reference"
     assert fresh.pop("trial_id") == stored.pop("trial_id") + "-reference"
-    assert json.dumps(fresh, sort_keys=True) == json.dumps(stored, sort_keys=True)
+    # fields added to results since the line was stored are new, not different
+    assert json.dumps({k: fresh.get(k) for k in stored}, sort_keys=True) \
+        == json.dumps(stored, sort_keys=True)
 
 
 @pytest.mark.integration

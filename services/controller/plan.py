@@ -11,6 +11,7 @@ anything nearer than the plan expects, and a stretch blocked for a while is skip
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -24,7 +25,7 @@ from services.controller.lanes import (
     lane_heading,
     lanes,
 )
-from services.controller.transfers import Router, nearest_free
+from services.controller.sweep_path import detour, grown, lay
 from services.perception.walls import map_edges
 from shared import messages as m
 from shared.config import check_numbers
@@ -35,8 +36,10 @@ from shared.roles.plugin import Command, Observation, built_in
 from shared.schedule import CONTROL_PERIOD_S
 from shared.world import World
 
+log = logging.getLogger("zencomp.plan")
 Point2 = tuple[float, float]
-CORNER_MIN = 0.05  # a right-angled corner (a lane's end at a wall) is met at 5 % of top speed
+STOP_SPEED = 0.06  # m/s at the path's last point
+DETOUR_RANGE_M = 2.0  # unmapped scan points this near are laid round
 LOOK_AHEAD = 6     # waypoints looked at for the speed to meet their corners
 
 
@@ -54,8 +57,10 @@ class PlanParams:
     surprise_m: float = 0.08           # an obstacle this much nearer than planned is one
     unmapped_m: float = 0.08           # a scan point this far from every mapped wall or box
     transfer_clearance_m: float = 0.06  # transfers keep this much more room than lanes
+    corner_slack_m: float = 0.02       # how far a corner taken at speed may swing wide
     align_rad: float = 0.05            # first turn in place to the sweep's heading
-    skip_after_s: float = 3.0          # a stretch blocked this long is left out
+    detour_after_s: float = 0.5        # stopped this long: the path goes round what stops it
+    skip_after_s: float = 3.0          # a stretch still blocked this long is left out
     use_localiser: bool = True         # False: odometry alone after the first fix
     lanes: LaneConfig = field(default_factory=LaneConfig)
 
@@ -77,28 +82,27 @@ class PlannedSweep:
         self.odom_to_world: Pose2D | None = None
         self.v = np.zeros(2)                          # commanded world velocity
         self.blocked_since: float | None = None
+        self.detoured = False            # this stop has laid the path again already
+        self.lost_lane_m = 0.0           # lane length given up to unmapped obstacles
 
     # ---- planning ---------------------------------------------------------------------
     def _plan(self, here: Pose2D) -> None:
-        free = centre_space(self.world, self.robot, self.heading, here, self.p.lanes)
-        # transfers keep farther off than lanes: they cut corners while lanes run straight
-        roomy = free.buffer(-self.p.transfer_clearance_m, join_style="mitre")
-        router = Router(roomy if roomy.area > 0.5 * free.area else free)
+        self.free = centre_space(self.world, self.robot, self.heading, here, self.p.lanes)
         pieces = free_space(self.world, self.robot, self.heading, here, self.p.lanes)
-        todo = [tuple(map(tuple, seg.coords)) for seg in
-                lanes(pieces, self.heading, self.robot.width_m - self.p.lanes.overlap_m,
-                      self.p.lanes)]
-        at: Point2 = nearest_free(free, (here.x, here.y))
-        path: list[tuple[Point2, bool]] = [(at, False)]
-        while todo:
-            k, flip = min(((i, f) for i in range(len(todo)) for f in (0, 1)),
-                          key=lambda c: math.dist(at, todo[c[0]][-1 if c[1] else 0]))
-            a, b = (todo[k][-1], todo[k][0]) if flip else (todo[k][0], todo[k][-1])
-            del todo[k]
-            path += [(q, False) for q in router.route(at, a)[1:]]
-            path.append((b, True))
-            at = b
-        self.path, self.k = path, 1
+        todo = lanes(pieces, self.heading, self.robot.width_m - self.p.lanes.overlap_m,
+                     self.p.lanes)
+        self.path = lay(self.free, todo, (here.x, here.y), self.p.transfer_clearance_m)
+        self.k = 1
+
+    def _detour(self, here: Pose2D, seen: np.ndarray) -> None:
+        """Lay the path again around what the scan shows and the map does not have."""
+        obstacle = grown(seen, body(self.robot, self.heading), self.p.lanes.margin_m)
+        self.free, self.path, lost_m = detour(
+            self.free, self.path, self.k, (here.x, here.y), obstacle,
+            self.p.transfer_clearance_m, self.p.lanes.min_lane_m)
+        self.k, self.lost_lane_m = 1, self.lost_lane_m + lost_m
+        log.info("plan: %d unmapped points ahead; path laid again around them (%.1f m of "
+                 "lane given up)", len(seen), lost_m)
 
     # ---- where the robot is -----------------------------------------------------------
     def _pose(self, obs: Observation) -> Pose2D | None:
@@ -163,21 +167,32 @@ class PlannedSweep:
         dist = float(np.linalg.norm(gap))
         return gap / dist * min(speed, dist / CONTROL_PERIOD_S) if dist > 1e-9 else gap
 
+    def _corner_speed(self, into: np.ndarray, out: np.ndarray | None) -> float:
+        """The speed at which a turn from ``into`` to ``out`` swings at most
+        ``corner_slack_m`` wide: turning a velocity v through an angle a at the base's
+        acceleration drifts about v^2 sin(a/2) / accel off the path."""
+        if out is None:
+            return STOP_SPEED
+        norms = float(np.linalg.norm(into) * np.linalg.norm(out))
+        if norms < 1e-12:
+            return self.p.max_speed_mps
+        cos = float(np.clip(np.dot(into, out) / norms, -1.0, 1.0))
+        half_sin = math.sqrt(max(0.0, (1.0 - cos) / 2.0))
+        if half_sin < 1e-6:
+            return self.p.max_speed_mps
+        return max(STOP_SPEED, min(self.p.max_speed_mps, math.sqrt(
+            self.p.accel_mps2 * self.p.corner_slack_m / half_sin)))
+
     def _speed_limit(self, to_target_m: float) -> float:
         """The fastest speed from which every corner of the next few metres of path can
-        be met at its own speed (a right angle at ``CORNER_MIN`` of top speed)."""
+        still be slowed to (see :meth:`_corner_speed`)."""
         limit, ahead = self.p.max_speed_mps, to_target_m
         late = float(np.linalg.norm(self.v)) * CONTROL_PERIOD_S + self.p.arrive_m
         for j in range(self.k, min(self.k + LOOK_AHEAD, len(self.path))):
-            here, nxt = np.array(self.path[j][0]), None
-            if j + 1 < len(self.path):
-                nxt = np.array(self.path[j + 1][0]) - here
-            into = here - np.array(self.path[j - 1][0])
-            corner = CORNER_MIN
-            if nxt is not None and np.linalg.norm(nxt) > 1e-9 and np.linalg.norm(into) > 1e-9:
-                corner = max(CORNER_MIN, float(np.dot(into, nxt) / np.linalg.norm(into)
-                                               / np.linalg.norm(nxt)))
-            limit = min(limit, math.sqrt((corner * self.p.max_speed_mps) ** 2
+            here = np.array(self.path[j][0])
+            nxt = np.array(self.path[j + 1][0]) - here if j + 1 < len(self.path) else None
+            corner = self._corner_speed(here - np.array(self.path[j - 1][0]), nxt)
+            limit = min(limit, math.sqrt(corner ** 2
                                          + 2 * self.p.accel_mps2 * max(0.0, ahead - late)))
             if nxt is None or ahead > 2.0:
                 break
@@ -193,7 +208,7 @@ class PlannedSweep:
             seen = self.edges.distance(pose.transform_points(pts))
             pts = pts[seen > self.p.unmapped_m]
         if speed < 1e-6 or not len(pts):
-            self.blocked_since = None
+            self.blocked_since, self.detoured = None, False
             return want
         c, s = math.cos(pose.yaw), math.sin(pose.yaw)
         u = np.array([c * want[0] + s * want[1], -s * want[0] + c * want[1]]) / speed
@@ -205,13 +220,21 @@ class PlannedSweep:
         ahead = along[(along > 0) & beside] - front
         free = float(ahead.min()) if len(ahead) else math.inf
         if free >= planned_m - self.p.surprise_m:
-            self.blocked_since = None
+            self.blocked_since, self.detoured = None, False
             return want
-        allowed = math.sqrt(2 * self.p.accel_mps2 * max(0.0, free - self.p.stop_margin_m))
+        # the scan is up to a period old and the command takes a period to act
+        late_m = 2 * CONTROL_PERIOD_S * float(np.linalg.norm(self.v))
+        allowed = math.sqrt(2 * self.p.accel_mps2
+                            * max(0.0, free - self.p.stop_margin_m - late_m))
         if allowed < 0.05:
             self.blocked_since = self.blocked_since if self.blocked_since is not None \
                 else obs.t
-            if obs.t - self.blocked_since >= self.p.skip_after_s:
+            stopped_s = obs.t - self.blocked_since
+            if stopped_s >= self.p.detour_after_s and not self.detoured:
+                near = pts[np.hypot(pts[:, 0], pts[:, 1]) < DETOUR_RANGE_M]
+                self._detour(pose, pose.transform_points(near))
+                self.detoured = True
+            elif stopped_s >= self.p.skip_after_s:
                 self.k, self.blocked_since = self.k + 1, None  # leave this stretch out
             return np.zeros(2)
         return want * min(1.0, allowed / speed)

@@ -9,6 +9,10 @@ Two metrics:
   original's grid did, which shifts the tiles half a tile toward -x and -y.
 * ``swept_pct`` - the physical one: floor swept by the robot's rotated footprint
   (5 cm cells), percent of the reachable free floor (see :mod:`floor`).
+
+``overlap_pct`` says how much of the swept floor was swept again: the share of it
+the footprint entered in two or more separate passes (a pass is a run of samples in
+which a cell stays under the swept hull).
 """
 
 from __future__ import annotations
@@ -70,6 +74,9 @@ class CoverageEvaluator:
         self.reach: Reachability = reachability(self.world, self.robot, self.grid, self.start,
                                                 cfg.headings)
         self.swept = self.grid.zeros()
+        self.passes = np.zeros(self.swept.shape, np.uint16)   # entries under the footprint
+        self._under = np.full(self.swept.shape, -2, np.int64)  # last sample a cell was under
+        self._samples = 0
         self.trajectory: list[tuple[float, float, float]] = []
         self.timeline: list[tuple[float, float, float]] = []
         self.distance_m = 0.0
@@ -138,12 +145,30 @@ class CoverageEvaluator:
             self.distance_m += pose.distance_to(self._last)
             both = np.vstack([body, self._last_body]).astype(np.float32)
             swept = cv2.convexHull(both).reshape(-1, 2).astype(float)
-        self.grid.fill(self.swept, swept)
+        self._sweep(swept)
         self._last, self._last_body = pose, body
         self.trajectory.append((t, pose.x, pose.y))
         if not self.timeline or self.elapsed_s - self.timeline[-1][0] \
                 >= self.config.timeline_period_s - 1e-9:
             self.timeline.append((round(self.elapsed_s, 6), self.tiles_pct, self.swept_pct))
+
+    def _sweep(self, hull: np.ndarray) -> None:
+        """Mark the hull swept; a cell it enters anew starts one more pass over it."""
+        window = self.grid.cover(hull)
+        self._samples += 1
+        if window is None:
+            return
+        cells, inside = window
+        self.swept[cells] |= inside
+        under = self._under[cells]
+        self.passes[cells] += inside & (under != self._samples - 1)
+        under[inside] = self._samples
+
+    @property
+    def overlap_pct(self) -> float:
+        """Percent of the swept reachable floor swept in two or more passes."""
+        swept = (self.swept & self.reach.floor).astype(bool)
+        return 100.0 * int((self.passes[swept] >= 2).sum()) / max(1, int(swept.sum()))
 
     def add_contacts(self, count: int) -> None:
         self.contacts += count
@@ -169,6 +194,9 @@ class CoverageEvaluator:
             "best_tiles_pct": round(self.best_tiles_pct, 4),
             "tiles_total": self.total_tiles,
             "reachable_floor_m2": round(self.reach.floor_area_m2(self.grid), 4),
+            "unswept_m2": round(self.reach.floor_area_m2(self.grid)
+                                * (1.0 - self.swept_pct / 100.0), 4),
+            "overlap_pct": round(self.overlap_pct, 4),
             "distance_m": round(self.distance_m, 4),
             "contacts": self.contacts,
             "sim_duration_s": round(self.elapsed_s, 6),

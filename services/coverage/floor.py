@@ -41,7 +41,14 @@ class FloorGrid:
         return np.zeros((self.rows, self.cols), dtype=np.uint8)
 
     def fill(self, mask: np.ndarray, polygon: np.ndarray) -> None:
-        """Set every cell whose centre lies inside (or on) a convex polygon (metres).
+        """Set every cell whose centre lies inside (or on) a convex polygon (metres)."""
+        window = self.cover(polygon)
+        if window is not None:
+            mask[window[0]] |= window[1]
+
+    def cover(self, polygon: np.ndarray) -> tuple[tuple[slice, slice], np.ndarray] | None:
+        """The cells whose centre lies inside (or on) a convex polygon: a window of the
+        grid and the inside mask over it, or None if the polygon misses the grid.
 
         The edge test of :func:`~shared.geometry.points_in_convex_polygon`, with each
         edge's row and column terms worked out once and crossed by broadcasting.
@@ -53,14 +60,14 @@ class FloorGrid:
         c1 = min(math.ceil((xhi - self.x0_m) / self.cell_m - 0.5) + 1, self.cols)
         r1 = min(math.ceil((yhi - self.y0_m) / self.cell_m - 0.5) + 1, self.rows)
         if c0 >= c1 or r0 >= r1:
-            return
+            return None
         xs = self.x0_m + (np.arange(c0, c1) + 0.5) * self.cell_m
         ys = self.y0_m + (np.arange(r0, r1) + 0.5) * self.cell_m
         edge = np.concatenate([poly[1:], poly[:1]]) - poly  # each vertex to the next
         rows = edge[:, :1] * (ys - poly[:, 1:])          # (edges, rows)
         cols = edge[:, 1:] * (xs - poly[:, :1])          # (edges, cols)
         inside = (rows[:, :, None] - cols[:, None, :] >= -1e-12).all(axis=0)
-        mask[r0:r1, c0:c1] |= inside
+        return (slice(r0, r1), slice(c0, c1)), inside
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
         return (int((y - self.y0_m) // self.cell_m), int((x - self.x0_m) // self.cell_m))

@@ -185,6 +185,8 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
               "cost_ms_per_tick": {k: round(v * 1e3 / periods, 4)
                                    for k, v in sorted(dispatcher.cost_s.items())}}
     if isinstance(controller, PluginController):
+        states = {k: round(v, 6) for k, v in sorted(controller.state_s.items())}
+        result["controller_states_s"], result["lost_s"] = states, states.get("LOST", 0.0)
         result["controller_timing"] = timing = controller.timing()
         if timing["slower_than_period"]:
             log.warning("%s takes %.1f ms per step, more than its %.0f ms period: live, it "

@@ -128,6 +128,7 @@ class PluginController:
         self.inputs = tuple(SOURCES[n] for n in needs)
         self.period_s = float(getattr(plugin, "period_s", CONTROL_PERIOD_S))
         self.steps, self.step_s, self.slowest_s = 0, 0.0, 0.0
+        self.state_s: dict[str, float] = {}  # sim time per state's first word (LANE, LOST...)
         self._wants = getattr(plugin, "wants", None)
 
     def wants(self, topic: keys.Topic) -> bool:
@@ -146,6 +147,8 @@ class PluginController:
         self.slowest_s = max(self.slowest_s, took)
         messages: list = []
         if cmd.state:
+            word = cmd.state.split(maxsplit=1)[0]
+            self.state_s[word] = self.state_s.get(word, 0.0) + self.period_s
             messages.append((keys.CONTROLLER_STATE, m.ControllerState(
                 t=t, state=cmd.state, vx=cmd.vx, vy=cmd.vy, wz=cmd.wz)))
         if cmd.markers is not None:
