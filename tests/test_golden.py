@@ -23,10 +23,12 @@ GOLDEN = [  # (stored campaign, trial id): the default engine unless the file sa
     ("activity2/static-trials.jsonl", "localise-static-box1-robust-000"),
     ("activity2/moving-trials.jsonl", "localise-moving-box2-seed-000"),
     ("activity2/closed-trials.jsonl", "localise-closed-box1-robust-000"),
+    ("planner/trials.jsonl", "coverage-box2-plan-default-003"),
     ("activity3/trials.jsonl", "doors-two_rooms-paper-000"),
     ("activity3/trials.jsonl", "doors-two_rooms-final-000"),
 ]
-SPEC_FIELDS = ("world", "seed", "preset", "duration_s", "task", "index", "engine")
+SPEC_FIELDS = ("world", "seed", "preset", "duration_s", "task", "index", "engine", "controller",
+               "controller_config")
 
 
 def stored(path: str, trial_id: str) -> dict:
@@ -51,7 +53,7 @@ def test_the_published_summaries_hold_every_trial_of_their_campaign_once() -> No
                            ("activity2/static-trials.jsonl", 60),
                            ("activity2/moving-trials.jsonl", 60),
                            ("activity2/closed-trials.jsonl", 60),
-                           ("activity3/trials.jsonl", 100),
+                           ("activity3/trials.jsonl", 100), ("planner/trials.jsonl", 120),
                            ("activity3/trials-two_rooms_b.jsonl", 40)):
         ids = [json.loads(line)["trial_id"] for line in (DOCS / path).read_text().splitlines()]
         assert len(ids) == len(set(ids)) == expected, path
