@@ -11,20 +11,23 @@ LABEL zencomp.stage=build
 COPY . /src
 # after the install, drop what is never loaded: PyBullet's example assets (pybullet_data and
 # pybullet_envs) and its EGL renderer plug-in, the test suites numpy and scipy ship, pip and
-# setuptools (nothing is installed into the image's environment after this stage), and what
+# setuptools (nothing is installed into the image's environment after this stage), Dask's
+# array, dataframe and bag collections (campaigns use only its scheduler), and what
 # only compiling against the packages uses (C headers, static and Cython sources, type stubs,
 # numpy's SIMD test module); a library that two packages bundle byte for byte is kept once
 RUN python3 -m venv /opt/zencomp \
  && if ls /src/wheelhouse/zencomp-*.whl >/dev/null 2>&1; then \
-        /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse zencomp; \
+        /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse 'zencomp[cluster]'; \
     else \
-        /opt/zencomp/bin/pip install --no-cache-dir /src; \
+        /opt/zencomp/bin/pip install --no-cache-dir '/src[cluster]'; \
     fi \
  && cp -r /src/worlds /opt/zencomp/worlds \
  && site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
  && rm -rf "$site/pybullet_data" "$site/pybullet_envs" "$site"/eglRenderer*.so \
  && /opt/zencomp/bin/python -m pip uninstall --yes --quiet pip setuptools \
- && find "$site/scipy" "$site/numpy" "$site/shapely" -type d -name tests -prune -exec rm -rf {} + \
+ && find "$site/scipy" "$site/numpy" "$site/shapely" "$site/dask" "$site/distributed" "$site/tornado" \
+        -type d \( -name tests -o -name test \) -prune -exec rm -rf {} + \
+ && rm -rf "$site/dask/array" "$site/dask/dataframe" "$site/dask/bag" \
  && find "$site" \( -name '*.h' -o -name '*.a' -o -name '*.pxd' -o -name '*.pyx' -o -name '*.pyi' \
         -o -name '_simd.*.so' \) -delete \
  && rm -rf "$site/numpy/_core/include" \
@@ -36,16 +39,18 @@ RUN python3 -m venv /opt/zencomp \
 # PyBullet's module ships with its symbol table (134 MB of its 140 MB), as do zenoh's,
 # foxglove's and zstandard's: strip them, with binutils fetched for this stage only (a
 # build without a package mirror keeps them whole), then check that each still loads and
-# works; numpy's and scipy's extension modules are stripped too (3 MB), and shapely's GEOS
+# works; numpy's and scipy's extension modules are stripped too (3 MB), and shapely's GEOS,
+# and lz4's, PyYAML's, msgpack's and psutil's modules (about 8 MB)
 RUN site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
  && if command -v strip >/dev/null || (apt-get update -qq \
         && apt-get install -y -qq --no-install-recommends binutils >/dev/null); then \
         strip --strip-unneeded "$site"/pybullet*.so "$site"/zenoh/*.so \
             "$site"/foxglove/*.so "$site"/zstandard/*.so "$site"/shapely.libs/*.so* \
-            "$site"/shapely/*.so; \
+            "$site"/shapely/*.so "$site"/lz4/*.so "$site"/lz4/*/*.so "$site"/yaml/*.so \
+            "$site"/msgpack/*.so "$site"/psutil/*.so; \
         find "$site/numpy" "$site/scipy" -name '*.so' -exec strip --strip-unneeded {} +; \
     else echo "no strip: the shared objects stay whole" >&2; fi \
- && /opt/zencomp/bin/python -B -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, shapely, numpy as np; \
+ && /opt/zencomp/bin/python -B -c "import pybullet as p, zenoh, foxglove, zstandard, cv2, shapely, numpy as np, lz4.frame, yaml, msgpack, psutil, distributed; \
 from scipy.optimize import linear_sum_assignment; from scipy.spatial import cKDTree; from scipy import stats; \
 p.connect(p.DIRECT); p.stepSimulation(); linear_sum_assignment(np.eye(3)); \
 cKDTree(np.eye(3)).query_pairs(1.5); stats.t.ppf(0.975, 9); np.linalg.lstsq(np.eye(3), np.ones(3)); \
@@ -58,7 +63,7 @@ from services.registry import TASKS; \
 [importlib.import_module(f'services.{m.name}.__main__') for m in pkgutil.iter_modules(services.__path__) \
  if m.ispkg and importlib.util.find_spec(f'services.{m.name}.__main__')]; \
 [TASKS.get(name) for name in TASKS.names()]; \
-import services.cli, services.trials.runner, services.trials.lockstep, services.trials.coordinator"
+import services.cli, services.trials.lockstep, services.trials.campaign, services.trials.executors"
 
 FROM ${RUNTIME_IMAGE}
 ENV VIRTUAL_ENV=/opt/zencomp \

@@ -9,8 +9,9 @@
 #   joystick   a Linux joystick at /dev/input/js0 drives the robot
 #   foxglove   the Foxglove / Lichtblick bridge on ws://127.0.0.1:8765
 #   record     records robot/** into ./results/recording.mcap
-#   trials     a campaign and its runners:
-#     docker compose --profile trials up --scale runner=2 --exit-code-from campaign router runner campaign
+#   cluster    a Dask scheduler (dashboard on http://127.0.0.1:8787/) and campaign workers:
+#     docker compose --profile cluster up -d --scale worker=2
+#     zencomp campaign --worlds simple,box1 --cluster tcp://127.0.0.1:8786
 # Settings come from the environment (see the README); results land in ./results.
 # ZENCOMP_ZENOH_PROFILE=acl makes every service log in with its own user and the router
 # enforce who may publish what (docs/zenoh/acl/).
@@ -43,7 +44,6 @@ x-service: &service
     ZENCOMP_PRESET: ${ZENCOMP_PRESET:-}
     ZENCOMP_CONTROLLER: ${ZENCOMP_CONTROLLER:-}
     ZENCOMP_DURATION: ${ZENCOMP_DURATION:-180}
-    ZENCOMP_CAMPAIGN: ${ZENCOMP_CAMPAIGN:-compose}
     ZENCOMP_ESTIMATOR_PRESET: ${ZENCOMP_LOCALISER_PRESET:-robust}
     ZENCOMP_INITIAL: ${ZENCOMP_INITIAL:-start}
     ZENCOMP_START: ${ZENCOMP_START:-default}
@@ -188,41 +188,35 @@ services:
       - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results
 
-  runner:
+  # the cluster profile: a Dask scheduler and zencomp workers for campaigns run from the host,
+  #   docker compose --profile cluster up -d --scale worker=2
+  #   zencomp campaign ... --cluster tcp://127.0.0.1:8786
+  # (results are written by the submitting `zencomp campaign`, on the host)
+  scheduler:
     <<: *service
-    depends_on: *after_router
-    profiles: ["trials"]
-    command: ["zencomp", "runner"]
+    profiles: ["cluster"]
+    command: ["dask", "scheduler", "--host", "0.0.0.0", "--port", "8786",
+              "--dashboard-address", ":8787"]
+    ports:
+      - "127.0.0.1:${ZENCOMP_SCHEDULER_PORT:-8786}:8786"
+      - "127.0.0.1:${ZENCOMP_DASHBOARD_PORT:-8787}:8787"
+    healthcheck:
+      test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 8786), 2)"]
+      interval: 5s
+      timeout: 3s
+      retries: 10
     environment:
-      <<: *env
-      ZENCOMP_SERVICE: runner
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/trials.json5
+      ZENCOMP_SERVICE: scheduler
 
-  campaign:
+  worker:
     <<: *service
-    depends_on: *after_router
-    profiles: ["trials"]
-    restart: "no"
-    command:
-      - zencomp
-      - campaign
-      - --distributed
-      - --worlds
-      - ${ZENCOMP_CAMPAIGN_WORLDS:-simple,box1,box2}
-      - --presets
-      - ${ZENCOMP_CAMPAIGN_PRESETS:-paper}
-      - --trials
-      - "${ZENCOMP_CAMPAIGN_TRIALS:-10}"
-      - --seed
-      - "${ZENCOMP_CAMPAIGN_SEED:-1}"
-      - --duration
-      - "${ZENCOMP_DURATION:-180}"
-      - --out
-      - /results/${ZENCOMP_CAMPAIGN:-compose}
+    profiles: ["cluster"]
+    depends_on:
+      scheduler:
+        condition: service_healthy
+    # one worker process per container, one trial at a time; scale with --scale worker=N
+    command: ["zencomp", "worker", "tcp://scheduler:8786", "--processes", "1"]
+    healthcheck:
+      disable: true
     environment:
-      <<: *env
-      ZENCOMP_SERVICE: campaign
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/trials.json5
-    volumes:
-      - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
-      - ${ZENCOMP_RESULTS_DIR:-./results}:/results
+      ZENCOMP_SERVICE: worker

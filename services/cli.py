@@ -19,7 +19,7 @@ COMMANDS = (  # in the order of ``zencomp --help``
     "services.doctor",            # doctor
     "services.health",            # health
     "services.scaffold",          # new
-    "services.trials.commands",   # trial, campaign, runner
+    "services.trials.commands",   # trial, campaign, worker
     "services.record.commands",   # record, replay, info
     "services.foxglove.__main__",  # foxglove
 )

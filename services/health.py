@@ -8,12 +8,11 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 
 import zenoh
 
 from shared.bus import add_zenoh_args, options_from_args
-from shared.keys import alive_key, runner_alive_key
+from shared.keys import alive_key
 
 
 def token_key(service: str) -> str | None:
@@ -26,8 +25,6 @@ def token_key(service: str) -> str | None:
     if service == "evaluator":
         from services.registry import TASKS
         service = TASKS.get(TASKS.check(os.environ.get("ZENCOMP_TASK", "coverage"))).service
-    if service == "runner":
-        return runner_alive_key(f"{socket.gethostname()}-$*")
     return alive_key("*", service)
 
 

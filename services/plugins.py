@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import importlib.util
 import sys
+import tempfile
 import tomllib
 import traceback
 from dataclasses import dataclass
@@ -24,6 +25,27 @@ from shared.config import ConfigError
 from shared.roles.controller import Controller
 from shared.roles.plugin import ControllerError, PluginController
 from shared.world import World
+
+SHIPPED: dict[str, str] = {}  # a plug-in file's path where it was written -> its copy here
+
+
+def receive_files(files: dict[str, bytes]) -> None:
+    """Put plug-in files shipped from another machine in place, under a folder of this
+    one's, so that references to their original paths load the copies."""
+    for path, data in files.items():
+        digest = hashlib.sha1(path.encode() + b"\0" + data).hexdigest()[:16]
+        copy = Path(tempfile.gettempdir()) / "zencomp-plugins" / digest / Path(path).name
+        if not copy.is_file():
+            copy.parent.mkdir(parents=True, exist_ok=True)
+            tmp = copy.with_suffix(copy.suffix + ".part")
+            tmp.write_bytes(data)
+            tmp.replace(copy)
+        SHIPPED[path] = str(copy)
+
+
+def local_path(path: str) -> str:
+    """Where the file at ``path`` is on this machine: its shipped copy, else itself."""
+    return SHIPPED.get(path, path)
 
 
 @dataclass(frozen=True)
@@ -56,7 +78,7 @@ def parse_ref(text: str) -> ControllerRef:
         if not tail.isidentifier():
             raise ConfigError(f"--controller {text!r}: {tail!r} is not a class name")
         path = Path(head).expanduser().resolve()
-        if not path.is_file():
+        if not Path(local_path(str(path))).is_file():
             raise ConfigError(f"--controller {text!r}: no file {path}")
         return ControllerRef(tail, path=str(path))
     name, _, preset = text.partition(":")
@@ -71,7 +93,7 @@ def load_class(path: str, name: str) -> type:
     module_name = "zencomp_plugin_" + hashlib.sha1(path.encode()).hexdigest()[:12]
     module = sys.modules.get(module_name)
     if module is None:
-        spec = importlib.util.spec_from_file_location(module_name, path)
+        spec = importlib.util.spec_from_file_location(module_name, local_path(path))
         if spec is None or spec.loader is None:
             raise ConfigError(f"{path}: not a Python file")
         module = importlib.util.module_from_spec(spec)
@@ -96,7 +118,7 @@ def load_config(path: str) -> dict:
     if not path:
         return {}
     try:
-        with open(path, "rb") as f:
+        with open(local_path(path), "rb") as f:
             return tomllib.load(f)
     except FileNotFoundError as exc:
         raise ConfigError(f"--controller-config {path}: no such file") from exc

@@ -1,7 +1,7 @@
 """Every Zenoh key expression zencomp uses, and which message type travels on it.
 
 Robot data lives under ``robot/<id>/``; presence (liveliness tokens) under
-``zencomp/alive/``; campaign coordination under ``zencomp/campaign/<name>/``; a
+``zencomp/alive/``; a campaign's progress and results under ``trials/<name>/``; a
 mirrored lock-step trial under ``trials/<campaign>/<trial>/``. This module is the
 only place that spells a key: it is the public contract that clients in any
 language subscribe to.
@@ -95,14 +95,15 @@ def status_topic(service: str) -> Topic:
                  service, "the service's health, once a second")
 
 
-CAMPAIGN_LEAVES = {"lease": "queryable: LeaseRequest -> TrialLease",
-                   "report": "queryable: TrialReport -> TrialAck",
-                   "runners/<runner>": "liveliness token: held by each live runner"}
+CAMPAIGN_LEAVES = {"progress": "put: CampaignProgress, after each recorded trial",
+                   "result": "put: TrialOutcome, each recorded trial's result"}
 
 
 def campaign_key(campaign: str, leaf: str) -> str:
-    """A key of the distributed campaign protocol, e.g. ``zencomp/campaign/a1/lease``."""
-    return f"zencomp/campaign/{check_name(campaign, 'campaign name')}/{leaf}"
+    """A key a campaign mirrors onto Zenoh, e.g. ``trials/a1/progress``."""
+    if leaf not in CAMPAIGN_LEAVES:
+        raise ValueError(f"no campaign key {leaf!r}; one of {', '.join(CAMPAIGN_LEAVES)}")
+    return f"trials/{check_name(campaign, 'campaign name')}/{leaf}"
 
 
 ALL_ROBOT_KEYS = "robot/**"  # every robot's keys: what `zencomp record` takes by default
@@ -120,11 +121,6 @@ GIVEN_UP_ROOT = "zencomp/given-up"
 def given_up_key(robot_id: str, service: str) -> str:
     """Liveliness token ``zencomp up`` holds for a service it stopped restarting."""
     return f"{GIVEN_UP_ROOT}/{robot_id}/{service}"
-
-
-def runner_alive_key(runner_id: str) -> str:
-    """Liveliness token a campaign runner holds for health checks (``*`` patterns allowed)."""
-    return f"{ALIVE_ROOT}/runners/{runner_id}"
 
 
 def trial_prefix(campaign: str, trial_id: str) -> str:
@@ -185,9 +181,7 @@ def key_table_markdown() -> str:
               f"| `{alive_key('<id>', '<service>')}` | liveliness token | held by each running "
               "service (sim, lidar, controller, coverage, ...) |",
               f"| `{given_up_key('<id>', '<service>')}` | liveliness token | held by `zencomp "
-              "up` for a service past its restart limit that it gave up on (the rest runs on) |",
-              f"| `{runner_alive_key('<runner>')}` | liveliness token | held by each campaign "
-              "runner (health checks) |"]
+              "up` for a service past its restart limit that it gave up on (the rest runs on) |"]
     lines += [f"| `{campaign_key('<name>', leaf)}` | {what.split(':')[0]} | "
               f"{what.split(': ', 1)[-1]} |" for leaf, what in CAMPAIGN_LEAVES.items()]
     lines += [f"| `{trial_prefix('<campaign>', '<trial>')}robot/<id>/...` | mirror | the "

@@ -16,7 +16,7 @@ PACKAGES = ("shared", "services")
 BUS_MODULES = {"shared.bus", "shared.inbox", "shared.service", "services.__main__",
                "services.cli",
           "services.tools", "services.launcher", "services.trials.mirror",
-          "services.trials.commands", "services.trials.coordinator", "services.trials.runner",
+          "services.trials.commands",
           "services.health", "services.mains", "services.teleop", "services.viewer.server",
           "services.trials.sync", "services.doctor", "services.record.bus",
           "services.record.commands", "services.foxglove.bridge", "services.preflight",
@@ -108,9 +108,11 @@ def test_no_sensor_reaches_the_simulator_package() -> None:
     assert not offenders, f"sensors reaching the simulator: {offenders}"
 
 
-def test_campaign_coordination_loads_no_physics_and_no_images() -> None:
-    code = ("import sys; import services.trials.coordinator, services.trials.leases; "
-            "print(sorted({'pybullet', 'cv2'} & set(sys.modules)))")
+def test_submitting_a_campaign_loads_no_physics_and_no_dask() -> None:
+    """The process that submits and records trials never loads PyBullet (the trials run in
+    workers), and the local path does not need Dask."""
+    code = ("import sys; import services.trials.campaign, services.trials.executors; "
+            "print(sorted({'pybullet', 'distributed'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
                          text=True, check=True).stdout.strip()
     assert out == "[]"

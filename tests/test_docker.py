@@ -197,25 +197,40 @@ def kill_the_sim_inside_its_container(stack: Stack, port: int, results) -> None:
         listen.sub.undeclare()
 
 
-def test_scaled_runners_match_a_local_campaign(image, tmp_path) -> None:
-    port = free_port()
-    results = tmp_path / "results"
-    stack = Stack(f"zc{port}", port, results, ZENCOMP_CAMPAIGN="e2e", ZENCOMP_ZENOH_PROFILE="acl",
-                  ZENCOMP_CAMPAIGN_WORLDS="simple,box1", ZENCOMP_CAMPAIGN_TRIALS="3",
-                  ZENCOMP_CAMPAIGN_SEED="3", ZENCOMP_DURATION="30")
+def test_the_cluster_profile_runs_a_campaign_that_survives_a_killed_worker(
+        image, tmp_path) -> None:
+    """A Dask scheduler and two worker containers; a campaign submitted from this host,
+    one worker killed while it runs a trial: every trial once, equal to a local campaign."""
+    port, scheduler = free_port(), free_port()
+    stack = Stack(f"zc{port}", port, tmp_path / "unused", ZENCOMP_SCHEDULER_PORT=str(scheduler),
+                  ZENCOMP_DASHBOARD_PORT=str(free_port()))
+    spec = CampaignSpec(worlds=("simple", "box1"), trials=3, seed=3, duration_s=60.0)
+    out, done = tmp_path / "cluster", {}
     try:
-        stack.run("--profile", "trials", "up", "--scale", "runner=2", "--exit-code-from",
-                  "campaign", "router", "runner", "campaign", timeout_s=600)
+        stack.run("--profile", "cluster", "up", "-d", "--scale", "worker=2", "scheduler",
+                  "worker", timeout_s=300)
+        address = f"tcp://127.0.0.1:{scheduler}"
+        campaign = threading.Thread(target=lambda: done.update(results=run_campaign(
+            spec, out, cluster=address, stream=io.StringIO())))
+        campaign.start()
+        journal = out / "trials.jsonl"
+        deadline = time.monotonic() + 240
+        while not (journal.exists() and journal.read_text().count("\n") >= 1):
+            assert time.monotonic() < deadline and campaign.is_alive(), "no trial finished"
+            time.sleep(0.1)
+        workers = stack.run("ps", "-q", "worker").stdout.split()
+        assert len(workers) == 2
+        subprocess.run(["docker", "kill", workers[0]], check=True, capture_output=True)
+        campaign.join(timeout=400)
+        assert not campaign.is_alive()
     finally:
-        stack.run("--profile", "trials", "down", "-t", "3", check=False)
-    recorded = [json.loads(x) for x in (results / "e2e" / "trials.jsonl").read_text().splitlines()]
+        stack.run("--profile", "cluster", "down", "-t", "3", check=False)
+    recorded = [json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines()]
     assert len({r["trial_id"] for r in recorded}) == len(recorded) == 6
-    local = run_campaign(CampaignSpec(worlds=("simple", "box1"), trials=3, seed=3,
-                                      duration_s=30.0), tmp_path / "local", workers=2,
-                         stream=io.StringIO())
+    local = run_campaign(spec, tmp_path / "local", workers=2, stream=io.StringIO())
     assert {r["trial_id"]: deterministic_part(r) for r in recorded} == \
         {r["trial_id"]: deterministic_part(json.loads(json.dumps(r))) for r in local}
-    assert (results / "e2e" / "summary.md").exists()
+    assert len(list((out / "maps").glob("*.png"))) == 6 and (out / "summary.md").exists()
 
 
 def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(

@@ -20,8 +20,7 @@ from shared.wire import TIME_MAX_S, FieldSpec
 TIMES = st.floats(0.0, TIME_MAX_S)
 INTS = st.integers(min_value=0, max_value=2**63 - 1)
 SIMPLE_TYPES = [m.Clock, m.Pose, m.Odometry, m.Contact, m.VelocityCommand,
-                m.ControllerState, m.CoverageStats, cm.LeaseRequest, cm.TrialLease,
-                cm.TrialReport, cm.TrialAck]
+                m.ControllerState, m.CoverageStats, cm.CampaignProgress, cm.TrialOutcome]
 
 
 def in_range(spec: FieldSpec) -> st.SearchStrategy:

@@ -70,7 +70,7 @@ OWN = {  # what each user may put, as the profile documents it
     "localiser": ["robot/*/localiser/**"],
     "evaluator": ["robot/*/coverage/**", "robot/*/accuracy/**", "robot/*/crossing/**"],
     "operator": ["robot/*/cmd/teleop", "robot/*/cmd/estop"],
-    "trials": ["zencomp/campaign/**", "trials/**", "robot/*/sync/**"],
+    "trials": ["trials/**", "robot/*/sync/**"],
     "viewer": [],
 }
 KEYS = ["robot/r0/sim/pose", "robot/r0/sim/clock", "robot/r0/sim/contact", "robot/r0/sim/status",
@@ -81,7 +81,7 @@ KEYS = ["robot/r0/sim/pose", "robot/r0/sim/clock", "robot/r0/sim/contact", "robo
         "robot/r0/accuracy/status", "robot/r0/crossing/status", "robot/r0/cmd/teleop",
         "robot/r0/cmd/estop", "robot/r0/sync/trial", "robot/r1/odom", "robot/r0/viewer/status",
         "robot/r0/record/status", "robot/r0/foxglove/status", "robot/r0/anything/else",
-        "zencomp/campaign/c/result", "trials/c/t/robot/r0/sim/pose", "somewhere/else"]
+        "trials/c/progress", "trials/c/t/robot/r0/sim/pose", "somewhere/else"]
 
 
 def allowed(user: str, key: str) -> bool:

@@ -13,7 +13,7 @@ from services.stack import BY_NAME, COMMON, STACK, task_services
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
-CAMPAIGN_ONLY = {"runner", "campaign"}  # the trials profile: campaigns, not the robot stack
+CAMPAIGN_ONLY = {"scheduler", "worker"}  # the cluster profile: campaigns, not the robot stack
 
 
 def test_compose_runs_every_service_of_the_stack_and_nothing_else() -> None:

@@ -1,51 +1,61 @@
-"""Campaigns: many randomized lock-step trials across worker processes, resumable.
+"""Campaigns: many randomized lock-step trials on any executor, exactly once, resumable.
 
 Each trial's seed derives from the campaign seed, its world and its index, so the
-results do not depend on how many workers ran them or in which order. Finished
-trials are appended to ``trials.jsonl`` as they end (one line each, flushed); a
-rerun skips them, so a killed campaign resumes without losing or duplicating any.
+results do not depend on where, how many at a time or in which order the trials ran.
+Trials go to a :mod:`~services.trials.executors` executor (this process, a local
+spawn pool or a Dask cluster) with the plug-in files they need; each returns its
+result and its map. Only this process writes: the map first, then the result as one
+flushed, synced line of ``trials.jsonl`` (the commit). A rerun skips what is there, so
+a killed campaign resumes without losing or duplicating any trial.
 """
 
 from __future__ import annotations
 
 import logging
-import multiprocessing
-import signal
 import sys
 from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Executor, as_completed
 from pathlib import Path
 from typing import TextIO
 
+from services.trials.executors import executor as make_executor
 from services.trials.progress import Progress
 from services.trials.scoreboard import write_summaries
 from services.trials.spec import CampaignSpec, TrialSpec
-from shared.results import JsonLines
+from shared.results import JsonLines, write_bytes_atomic
 
 log = logging.getLogger("zencomp.campaign")
+Outcome = tuple[dict, dict[str, bytes]]  # a trial's result and its files (maps/ID.png)
+Job = tuple[TrialSpec, dict[str, bytes]]  # a trial and the plug-in files it needs
 
 
-def _run_one(job: tuple[TrialSpec, str]) -> dict:
+def run_job(job: Job) -> Outcome:
+    """One trial, wherever it runs: the plug-in files are put in place first."""
+    from services.plugins import receive_files
     from services.trials.lockstep import run_trial  # physics and sensors: in workers only
 
-    spec, out = job
-    return run_trial(spec, Path(out))
+    spec, files = job
+    receive_files(files)
+    made: dict[str, bytes] = {}
+    return run_trial(spec, artefacts=made), made
 
 
-def _leave_ctrl_c_to_the_coordinator() -> None:
-    """Workers ignore SIGINT: Ctrl-C reaches the whole process group, and the coordinator
-    alone decides (it stops the pool and says what was kept)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+def plugin_files(spec: CampaignSpec) -> dict[str, bytes]:
+    """The plug-in files and settings the campaign's trials name, by path, to ship along."""
+    paths = [c.rpartition(":")[0] for c, _ in spec.controllers if ".py:" in c]
+    paths += [spec.controller_config] if spec.controller_config else []
+    return {p: Path(p).read_bytes() for p in dict.fromkeys(paths)}
 
 
-def run_jobs(jobs: list[tuple[TrialSpec, str]], workers: int) -> Iterator[dict]:
-    """Results as trials finish; several workers run in ``spawn``-started processes."""
-    if workers <= 1:
-        yield from map(_run_one, jobs)
-        return
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(processes=workers, maxtasksperchild=20,
-                  initializer=_leave_ctrl_c_to_the_coordinator) as pool:
-        yield from pool.imap_unordered(_run_one, jobs)
+def run_jobs(jobs: list[Job], pool: Executor) -> Iterator[Outcome]:
+    """Outcomes as trials finish."""
+    futures = [pool.submit(run_job, job) for job in jobs]
+    try:
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        for future in futures:
+            future.cancel()
 
 
 def kept_trials(spec: CampaignSpec, out: Path) -> int:
@@ -55,40 +65,52 @@ def kept_trials(spec: CampaignSpec, out: Path) -> int:
         return len({r["trial_id"] for r in journal.records()} & wanted)
 
 
-def record_results(journal: JsonLines, results: Iterable[dict], seen: set[str],
-                   progress: Progress) -> int:
-    """Append each new result once; returns how many were written."""
+def record_results(journal: JsonLines, outcomes: Iterable[Outcome], seen: set[str],
+                   progress: Progress, out: Path,
+                   on_result: Callable[[dict], None] | None = None) -> int:
+    """Write each new outcome once (its files, then its journal line); returns how many."""
     written = 0
-    for result in results:
+    for result, files in outcomes:
         if result["trial_id"] in seen:  # a late duplicate: keep the first
             continue
+        for name, data in files.items():
+            write_bytes_atomic(out / name, data)
         journal.append(result)
         seen.add(result["trial_id"])
         written += 1
         progress.step()
+        if on_result is not None:
+            on_result(result)
     return written
 
 
 def run_campaign(spec: CampaignSpec, out: Path, workers: int = 1,
                  stream: TextIO = sys.stderr,
-                 run_one: Callable[[TrialSpec], dict] | None = None) -> list[dict]:
+                 run_one: Callable[[TrialSpec], dict] | None = None, cluster: str = "",
+                 on_result: Callable[[dict], None] | None = None) -> list[dict]:
     """Run what is missing from ``out/trials.jsonl``, then rewrite the summaries.
 
+    Trials run on ``workers`` local processes, or on the Dask scheduler at ``cluster``.
     ``run_one`` replaces the lock-step run of a trial (sync trials): then trials run
-    one at a time in this process.
+    one at a time in this process. ``on_result`` sees each newly recorded result.
     """
     specs = spec.trial_specs()
     wanted = {s.trial_id for s in specs}
     with JsonLines(out / "trials.jsonl") as journal:
         seen = {r["trial_id"] for r in journal.records()} & wanted
-        jobs = [(s, str(out)) for s in specs if s.trial_id not in seen]
-        log.info("%d trials, %d already done, %d to run on %d worker(s)", len(specs),
-                 len(seen), len(jobs), workers)
+        todo = [s for s in specs if s.trial_id not in seen]
+        log.info("%d trials, %d already done, %d to run %s", len(specs), len(seen),
+                 len(todo), f"on {cluster}" if cluster else f"on {workers} worker(s)")
         progress = Progress(len(specs), len(seen), stream)
         progress.draw()
-        runs = (map(run_one, (s for s, _ in jobs)) if run_one is not None
-                else run_jobs(jobs, workers))
-        record_results(journal, runs, seen, progress)
+        if run_one is not None:
+            record_results(journal, ((run_one(s), {}) for s in todo), seen, progress, out,
+                           on_result)
+        elif todo:
+            files = plugin_files(spec)
+            with make_executor(workers, cluster) as pool:
+                record_results(journal, run_jobs([(s, files) for s in todo], pool), seen,
+                               progress, out, on_result)
         by_id = {r["trial_id"]: r for r in journal.records() if r["trial_id"] in wanted}
     results = [by_id[s.trial_id] for s in specs]
     write_summaries(results, spec, out)

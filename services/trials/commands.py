@@ -1,4 +1,4 @@
-"""``zencomp trial`` and ``zencomp campaign``: argument parsing and running."""
+"""``zencomp trial``, ``zencomp campaign`` and ``zencomp worker``: arguments and running."""
 
 from __future__ import annotations
 
@@ -12,13 +12,7 @@ from pathlib import Path
 
 from services.registry import CONTROLLERS, ESTIMATORS, TASKS
 from services.trials.engine import DEFAULT_ENGINE, ENGINES
-from shared.bus import (
-    SessionAbortedError,
-    StopFlag,
-    add_zenoh_args,
-    open_session,
-    options_from_args,
-)
+from shared.bus import add_zenoh_args, open_session, options_from_args
 from shared.roles.plugin import ControllerError
 from shared.schedule import TRIAL_DURATION_S
 from shared.world_loader import DEFAULT_WORLD
@@ -75,25 +69,25 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp.add_argument("--engine", choices=ENGINES, default=DEFAULT_ENGINE,
                       help="physics step and LiDAR ray caster (reference: 240 Hz, PyBullet rays)")
     camp.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/campaign"))
-    camp.add_argument("--distributed", action="store_true",
-                      help="coordinate runners over Zenoh instead of local workers")
+    camp.add_argument("--cluster", default=env.get("ZENCOMP_CLUSTER", ""),
+                      metavar="tcp://HOST:8786",
+                      help="run the trials on this Dask scheduler instead of local workers "
+                           "(env ZENCOMP_CLUSTER; needs the cluster extra)")
+    camp.add_argument("--publish", action="store_true",
+                      help="mirror progress and results onto Zenoh under trials/<name>/")
     camp.add_argument("--name", default=env.get("ZENCOMP_CAMPAIGN", "default"),
-                      help="campaign name shared with the runners (env ZENCOMP_CAMPAIGN)")
-    camp.add_argument("--lease-s", type=float, default=float(env.get("ZENCOMP_LEASE_S", "60")),
-                      help="wall seconds before an unfinished trial is handed out again")
+                      help="campaign name in the mirrored keys (env ZENCOMP_CAMPAIGN)")
     add_zenoh_args(camp)
 
-    runner = sub.add_parser("runner", help="work on a distributed campaign",
+    worker = sub.add_parser("worker", help="start Dask worker processes for campaigns",
                             formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    runner.add_argument("--name", default=env.get("ZENCOMP_CAMPAIGN", "default"),
-                        help="campaign name (env ZENCOMP_CAMPAIGN)")
-    runner.add_argument("--id", default=None, help="runner id (default host-pid)")
-    runner.add_argument("--stay", action="store_true",
-                        help="keep waiting for work after the campaign is done")
-    add_zenoh_args(runner)
+    worker.add_argument("scheduler", nargs="?", default=env.get("ZENCOMP_CLUSTER", ""),
+                        metavar="tcp://HOST:8786", help="the Dask scheduler (env ZENCOMP_CLUSTER)")
+    worker.add_argument("--processes", type=int, default=os.cpu_count() or 1,
+                        help="worker processes (one trial at a time each)")
     trial.set_defaults(run=run_trial_command)
     camp.set_defaults(run=run_campaign_command)
-    runner.set_defaults(run=run_runner_command)
+    worker.set_defaults(run=run_worker_command)
 
 
 def add_sync_args(parser: argparse.ArgumentParser) -> None:
@@ -215,12 +209,14 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     try:
         if args.sync:
             return _run_sync_campaign(args, spec, out)
-        if args.distributed:
-            results = _run_distributed(args, spec, out)
-            if results is None:
-                return 1
+        if args.publish:
+            from services.trials.mirror import CampaignMirror
+            with open_session(options_from_args(args)) as session:
+                mirror = CampaignMirror(session, args.name, len(spec.trial_specs()))
+                results = run_campaign(spec, out, workers=args.workers, cluster=args.cluster,
+                                       on_result=mirror)
         else:
-            results = run_campaign(spec, out, workers=args.workers)
+            results = run_campaign(spec, out, workers=args.workers, cluster=args.cluster)
     except KeyboardInterrupt:
         kept = kept_trials(spec, out) if (out / "trials.jsonl").exists() else 0
         print(f"\ninterrupted: {kept} of {len(spec.trial_specs())} trials are kept in "
@@ -253,30 +249,20 @@ def _run_sync_campaign(args: argparse.Namespace, spec, out: Path) -> int:
     return 0
 
 
-def _run_distributed(args: argparse.Namespace, spec, out: Path) -> list[dict] | None:
-    from services.trials.coordinator import Coordinator
-    stop = StopFlag().install()
+def run_worker_command(args: argparse.Namespace) -> int:
+    """``dask worker`` with the settings trials need: one thread per process (a trial
+    owns its physics client), processes spawned, not forked."""
+    if not args.scheduler:
+        print("zencomp worker: name the scheduler (tcp://HOST:8786) or set ZENCOMP_CLUSTER",
+              file=sys.stderr)
+        return 2
     try:
-        with open_session(options_from_args(args), stop) as session:
-            coordinator = Coordinator(session, args.name, spec, out, args.lease_s, sys.stderr)
-            finished = coordinator.serve(stop)
-    except SessionAbortedError:
-        return None
-    results = coordinator.results()
-    from services.trials.scoreboard import write_summaries
-    write_summaries(results, spec, out)
-    return results if finished else None
-
-
-def run_runner_command(args: argparse.Namespace) -> int:
-    from services.trials.runner import Runner, default_runner_id
-    logging.basicConfig(level=logging.INFO, stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    stop = StopFlag().install()
-    try:
-        with open_session(options_from_args(args), stop) as session:
-            Runner(session, args.name, args.id or default_runner_id()).run(
-                stop, exit_when_done=not args.stay)
-    except SessionAbortedError:
-        pass
-    return 0
+        import distributed  # noqa: F401
+    except ImportError:
+        print("zencomp worker: needs Dask: pip install -e '.[cluster]'", file=sys.stderr)
+        return 2
+    cmd = [sys.executable, "-m", "distributed.cli.dask_worker", args.scheduler,
+           "--nthreads", "1", "--nworkers", str(max(1, args.processes))]
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__MULTIPROCESSING_METHOD": "spawn"}
+    os.execvpe(cmd[0], cmd, env)
+    return 0  # not reached

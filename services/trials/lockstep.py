@@ -112,10 +112,10 @@ def trial_parts(spec: TrialSpec) -> tuple[Task, ControllerKind, str]:
     return task, kind, task.controller_preset or kind.default_preset
 
 
-def run_trial(spec: TrialSpec, out_dir: Path | None = None, sinks: Sequence[Sink] = ()
-              ) -> dict:
+def run_trial(spec: TrialSpec, out_dir: Path | None = None, sinks: Sequence[Sink] = (),
+              artefacts: dict[str, bytes] | None = None) -> dict:
     """Run the trial with its task's default controller; the JSON-ready result."""
-    return run_task(TASKS.get(spec.task), spec, out_dir, sinks)
+    return run_task(TASKS.get(spec.task), spec, out_dir, sinks, artefacts=artefacts)
 
 
 def _demand(controller: Controller, topic: Topic, on: bool) -> Callable[[], bool] | None:
@@ -146,12 +146,13 @@ def spec_fields(spec: TrialSpec) -> dict:
 
 def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
              sinks: Sequence[Sink] = (), controller: Controller | None = None,
-             on_demand: bool = True) -> dict:
+             on_demand: bool = True, artefacts: dict[str, bytes] | None = None) -> dict:
     """Run ``task`` (with the spec's controller, or the task's own, unless one is given).
 
     With ``on_demand``, a sensor whose controller says it does not want its messages
     right now (``wants(topic)``) skips its work; controllers that say so must not
-    depend on what they said they did not want. Writes artefacts to ``out_dir/maps``.
+    depend on what they said they did not want. Writes artefacts to ``out_dir/maps``,
+    or puts them in ``artefacts`` (by name, ``maps/ID.png``) for the caller to write.
     A controller that raises or commands nonsense ends the trial as failed: the
     result says so, with the message and the traceback, instead of raising.
     """
@@ -192,9 +193,13 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
             log.warning("%s takes %.1f ms per step, more than its %.0f ms period: live, it "
                         "would fall behind", controller.name, timing["ms_per_step_mean"],
                         controller.period_s * 1e3)
-    if out_dir is not None:
+    if out_dir is not None or artefacts is not None:
         for suffix, data in evaluator.artefacts(spec.trial_id).items():
-            write_bytes_atomic(out_dir / "maps" / f"{spec.trial_id}{suffix}", data)
+            name = f"maps/{spec.trial_id}{suffix}"
+            if artefacts is not None:
+                artefacts[name] = data
+            else:
+                write_bytes_atomic(out_dir / name, data)
     return result
 
 
