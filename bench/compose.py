@@ -1,5 +1,6 @@
 """The Docker deployment: image size, compose up -> first scan on the host, controller kill
--> robot stopped, compose down, and campaign wall time with 1 and 2 scaled runners.
+-> robot stopped, compose down, and the wall time of a campaign submitted from the host to
+the ``cluster`` profile with 1 and 2 worker containers.
 
 Needs a Docker engine; builds the image with .ci/base-image.sh (no registry needed).
 """
@@ -7,6 +8,7 @@ Needs a Docker engine; builds the image with .ci/base-image.sh (no registry need
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import subprocess
 import sys
@@ -73,35 +75,34 @@ def live_figures(tmp: Path) -> dict:
             "down_s": round(down_s, 2)}
 
 
-def campaign_seconds(tmp: Path, runners: int, trials: int, attached: bool) -> float:
-    port = free_port()
-    stack = Stack(f"zcc{port}", port, tmp / f"camp{runners}", ZENCOMP_CAMPAIGN="bench",
-                  ZENCOMP_CAMPAIGN_WORLDS="simple,box1,box2",
-                  ZENCOMP_CAMPAIGN_TRIALS=str(trials // 3), ZENCOMP_DURATION="180")
-    stack.run("--profile", "trials", "up", "--no-start", "--scale", f"runner={runners}",
-              "router", "runner", "campaign")
-    t0 = time.monotonic()
+def campaign_seconds(tmp: Path, workers: int, trials: int) -> float:
+    """A campaign of ``trials`` 180 s trials submitted from this host to the ``cluster``
+    profile with ``workers`` worker containers (started and registered beforehand)."""
+    from distributed import Client
+
+    from services.trials.campaign import run_campaign
+    from services.trials.spec import CampaignSpec
+    port, scheduler = free_port(), free_port()
+    stack = Stack(f"zcc{port}", port, tmp / f"camp{workers}",
+                  ZENCOMP_SCHEDULER_PORT=str(scheduler), ZENCOMP_DASHBOARD_PORT=str(free_port()))
+    address = f"tcp://127.0.0.1:{scheduler}"
+    spec = CampaignSpec(worlds=("simple", "box1", "box2"), presets=("final",),
+                        trials=trials // 3, seed=1)
     try:
-        if attached:
-            stack.run("--profile", "trials", "up", "--scale", f"runner={runners}",
-                      "--exit-code-from", "campaign", "router", "runner", "campaign",
-                      timeout_s=1800)
-        else:  # detached: no compose process relaying logs while the trials run
-            stack.run("--profile", "trials", "up", "-d", "--scale", f"runner={runners}",
-                      "router", "runner", "campaign")
-            container = stack.run("--profile", "trials", "ps", "-q", "campaign").stdout.strip()
-            subprocess.run(["docker", "wait", container], check=True, capture_output=True,
-                           timeout=1800)
+        stack.run("--profile", "cluster", "up", "-d", "--scale", f"worker={workers}",
+                  "scheduler", "worker", timeout_s=300)
+        with Client(address, timeout=60) as client:
+            client.wait_for_workers(workers, timeout=120)
+        t0 = time.monotonic()
+        run_campaign(spec, tmp / f"results{workers}", cluster=address, stream=io.StringIO())
         return round(time.monotonic() - t0, 1)
     finally:
-        stack.run("--profile", "trials", "down", "-t", "3", check=False)
+        stack.run("--profile", "cluster", "down", "-t", "3", check=False)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=12, help="campaign size (multiple of 3)")
-    parser.add_argument("--detached", action="store_true",
-                        help="time `up -d` + `docker wait` instead of an attached `up`")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     image = build_image()
@@ -109,13 +110,12 @@ def main() -> None:
                                      capture_output=True, text=True).stdout)[0]["Size"]
     with tempfile.TemporaryDirectory() as tmp:
         results = {"image": image, "image_size_mb": round(size / 1e6),
-                   "campaign_mode": "detached" if args.detached else "attached",
                    **live_figures(Path(tmp))}
-        for runners in (1, 2):
-            results[f"campaign_{args.trials}_trials_{runners}_runner_s"] = \
-                campaign_seconds(Path(tmp), runners, args.trials, not args.detached)
-    results["speedup_2_vs_1"] = round(results[f"campaign_{args.trials}_trials_1_runner_s"]
-                                      / results[f"campaign_{args.trials}_trials_2_runner_s"], 2)
+        for workers in (1, 2):
+            results[f"campaign_{args.trials}_trials_{workers}_worker_s"] = \
+                campaign_seconds(Path(tmp), workers, args.trials)
+    results["speedup_2_vs_1"] = round(results[f"campaign_{args.trials}_trials_1_worker_s"]
+                                      / results[f"campaign_{args.trials}_trials_2_worker_s"], 2)
     emit("compose", results, args.out)
 
 

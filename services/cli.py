@@ -20,6 +20,7 @@ COMMANDS = (  # in the order of ``zencomp --help``
     "services.health",            # health
     "services.scaffold",          # new
     "services.trials.commands",   # trial, campaign, worker
+    "services.worlds",            # world list, world generate
     "services.record.commands",   # record, replay, info
     "services.foxglove.__main__",  # foxglove
 )

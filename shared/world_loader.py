@@ -12,6 +12,7 @@ import tomllib
 from pathlib import Path
 
 from shared.world import World, WorldError
+from shared.world_gen import generate, parse_name
 from shared.world_schema import parse_world
 
 REPO_WORLDS = Path(__file__).resolve().parent.parent / "worlds"
@@ -31,7 +32,10 @@ def available_worlds() -> list[str]:
 
 
 def resolve_world(name_or_path: str | Path) -> Path:
-    """Path of a world given as a file path or a bare name such as ``box1``."""
+    """Path of a world given as a file path or a bare name such as ``box1`` (a generated
+    world's name, ``gen:42``, stands for itself)."""
+    if parse_name(str(name_or_path)) is not None:
+        return Path(str(name_or_path))
     path = Path(name_or_path)
     if path.suffix == ".toml" or path.is_file():
         if not path.is_file():
@@ -45,12 +49,15 @@ def resolve_world(name_or_path: str | Path) -> Path:
     hint = difflib.get_close_matches(str(name_or_path), known, n=1)
     raise WorldError(f"no world named {name_or_path!r}"
                      + (f"; did you mean {hint[0]!r}?" if hint else "")
-                     + f" (known: {', '.join(known) or 'none'}; "
-                       "set ZENCOMP_WORLDS to add a folder)")
+                     + f" (known: {', '.join(known) or 'none'}, and generated ones such as "
+                       "gen:42 or gen-doors:42; set ZENCOMP_WORLDS to add a folder)")
 
 
 def load_world(name_or_path: str | Path) -> World:
-    """Load and validate a world by name or path."""
+    """Load and validate a world by name or path, or generate one (``gen:42``)."""
+    generated = parse_name(str(name_or_path))
+    if generated is not None:
+        return parse_world(generate(generated), Path(str(name_or_path)))
     path = resolve_world(name_or_path)
     try:
         with path.open("rb") as fh:

@@ -125,6 +125,23 @@ def test_activity1_trials_match_the_stored_results_bit_for_bit(line: str) -> Non
         == json.dumps(stored, sort_keys=True)
 
 
+def live_in_group(pgid: int, wait_s: float = 5.0) -> list[int]:
+    """Processes of group ``pgid`` still running (not zombies) after up to ``wait_s``."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        live = []
+        for stat in Path("/proc").glob("[0-9]*/stat"):
+            try:
+                fields = stat.read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid and fields[0] != "Z":
+                live.append(int(stat.parent.name))
+        if not live or time.monotonic() > deadline:
+            return live
+        time.sleep(0.1)
+
+
 @pytest.mark.integration
 def test_ctrl_c_during_a_campaign_says_what_was_kept_and_the_rerun_finishes(tmp_path) -> None:
     out = tmp_path / "c"
@@ -141,6 +158,7 @@ def test_ctrl_c_during_a_campaign_says_what_was_kept_and_the_rerun_finishes(tmp_
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130
+    assert live_in_group(proc.pid) == []  # no worker of the pool outlives the campaign
     kept = journal.read_text().count("\n")
     assert 2 <= kept < 16
     assert "Traceback" not in stdout + stderr

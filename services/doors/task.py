@@ -93,6 +93,12 @@ class DoorTrial:
         elif "back_in_A" in self.times and math.dist(a, (pose.x, pose.y)) < REACH_M:
             self.times["reached_A"] = elapsed
 
+    def progress(self) -> dict:
+        """The running figures (for a learning environment's reward and info)."""
+        return {"milestones": len(self.times), "contacts": len(self.contacts),
+                "success": len(self.times) == len(MILESTONES) and not self.contacts,
+                "elapsed_s": (self.t or 0.0) - (self.t0 or 0.0)}
+
     def result(self) -> dict:
         success = len(self.times) == len(MILESTONES) and not self.contacts
         if success:

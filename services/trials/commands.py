@@ -15,6 +15,7 @@ from services.trials.engine import DEFAULT_ENGINE, ENGINES
 from shared.bus import add_zenoh_args, open_session, options_from_args
 from shared.roles.plugin import ControllerError
 from shared.schedule import TRIAL_DURATION_S
+from shared.world_gen import expand_names
 from shared.world_loader import DEFAULT_WORLD
 
 
@@ -50,7 +51,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     camp = sub.add_parser("campaign", help="run many randomized trials on worker processes",
                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     camp.add_argument("--task", choices=TASKS.names(), default="coverage")
-    camp.add_argument("--worlds", default=env.get("ZENCOMP_WORLDS_LIST", "simple,box1,box2"))
+    camp.add_argument("--worlds", default=env.get("ZENCOMP_WORLDS_LIST", "simple,box1,box2"),
+                      help="comma-separated worlds: names, files, generated ones (gen:42) "
+                           "and ranges of them (gen:1-50, gen-doors:1-20)")
     camp.add_argument("--presets", "--preset", default=None,
                       help="comma-separated presets, e.g. paper,final (default: the "
                            "controller's own)")
@@ -195,7 +198,8 @@ def run_campaign_command(args: argparse.Namespace) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     preset, duration_s = _defaults(args)
     controllers = tuple(controller_field(c, args.task) for c in _split(args.controllers))
-    spec = CampaignSpec(worlds=_split(args.worlds), presets=_split(args.presets or preset),
+    spec = CampaignSpec(worlds=expand_names(_split(args.worlds)),
+                        presets=_split(args.presets or preset),
                         trials=args.trials, seed=args.seed,
                         duration_s=args.duration or duration_s, task=args.task,
                         controllers=controllers,

@@ -21,7 +21,6 @@ from shared.config import ConfigError
 
 log = logging.getLogger("zencomp.campaign")
 CONNECT_TIMEOUT_S = 30.0
-TRIALS_PER_PROCESS = 20  # local pool workers are replaced after this many (memory)
 
 
 class InProcess(Executor):
@@ -48,13 +47,17 @@ def local_pool(workers: int) -> Iterator[Executor]:
     if workers <= 1:
         yield InProcess()
         return
+    # no max_tasks_per_child: on Python 3.11 a pool whose worker retires that way can hang
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_ignore_ctrl_c,
-                               max_tasks_per_child=TRIALS_PER_PROCESS)
+                               initializer=_ignore_ctrl_c)
     try:
         yield pool
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+    except BaseException:  # Ctrl-C or a failed trial: no worker may outlive this process
+        for process in list((getattr(pool, "_processes", None) or {}).values()):
+            process.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 @contextmanager

@@ -50,9 +50,10 @@ class TrialSpec:
         tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
         if self.engine != DEFAULT_ENGINE:
             tail = f"{tail}-{self.engine}"
+        world = self.world.replace(":", "-")  # a generated world's name, gen:42
         if not self.controller:
-            return f"{self.task}-{self.world}-{self.preset}-{tail}"
-        return f"{self.task}-{self.world}-{self.controller_label.replace(':', '-')}-{tail}"
+            return f"{self.task}-{world}-{self.preset}-{tail}"
+        return f"{self.task}-{world}-{self.controller_label.replace(':', '-')}-{tail}"
 
 
 def controller_label(task: str, preset: str, controller: str = "") -> str:

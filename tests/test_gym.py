@@ -1,0 +1,137 @@
+"""The Gymnasium environments: the API checker, determinism, equality with a lock-step
+trial driven by the same commands, and vector environments in spawned workers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+import services  # noqa: E402,F401  (registers the environments)
+from services.trials.lockstep import run_trial  # noqa: E402
+from services.trials.spec import TrialSpec  # noqa: E402
+
+STEPS = 60
+
+
+def actions(n: int, seed: int = 0) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1, 1, (n, 3)).astype(np.float32)
+
+
+def rollout(env, seed: int, acts: np.ndarray) -> tuple[list, list, dict]:
+    obs, info = env.reset(seed=seed)
+    seen, rewards = [obs], []
+    for a in acts:
+        obs, reward, terminated, truncated, info = env.step(a)
+        seen.append(obs)
+        rewards.append(reward)
+        if terminated or truncated:
+            break
+    return seen, rewards, info
+
+
+@pytest.mark.parametrize("env_id, kwargs", [("zencomp/Coverage-v0", {"duration_s": 3.0}),
+                                            ("zencomp/Doors-v0", {"duration_s": 3.0,
+                                                                  "with_camera": True}),
+                                            ("zencomp/Coverage-v0", {"duration_s": 3.0,
+                                                                     "with_pose": True})])
+def test_each_environment_passes_gymnasiums_checker(env_id, kwargs) -> None:
+    from gymnasium.utils.env_checker import check_env
+    env = gym.make(env_id, **kwargs)
+    try:
+        check_env(env.unwrapped, skip_render_check=True)
+    finally:
+        env.close()
+
+
+def test_same_seed_and_actions_give_the_same_observations_bit_for_bit() -> None:
+    acts = actions(STEPS)
+    runs = []
+    for _ in range(2):
+        env = gym.make("zencomp/Coverage-v0", world="box2", duration_s=10.0)
+        runs.append(rollout(env, 7, acts))
+        env.close()
+    (obs_a, rew_a, _), (obs_b, rew_b, _) = runs
+    assert rew_a == rew_b
+    for a, b in zip(obs_a, obs_b, strict=True):
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+    env = gym.make("zencomp/Coverage-v0", world="box2", duration_s=10.0)
+    other, _, _ = rollout(env, 8, acts)
+    env.close()
+    assert not np.array_equal(other[0]["ranges"], obs_a[0]["ranges"])  # another start
+
+
+REPLAY = """
+import numpy as np
+
+
+class Replay:
+    needs = ("lidar", "odom")
+
+    def __init__(self, config, rng):
+        self.acts, self.k = np.load(config["file"]), 0
+
+    def step(self, obs):
+        a = self.acts[min(self.k, len(self.acts) - 1)] * np.array([1.5, 1.5, 4.0])
+        self.k += 1
+        return tuple(float(v) for v in a)
+"""
+
+
+def test_the_rewards_sum_to_the_swept_floor_of_the_same_lockstep_trial(tmp_path) -> None:
+    """The environment and ``zencomp trial`` with a controller sending the same commands
+    reach the same swept floor and contacts, and the rewards (no contact penalty) add up
+    to the swept area."""
+    seed, duration_s = 3, 20.0
+    acts = np.tile(np.array([[0.6, 0.0, 0.0]] * 20 + [[0.0, 0.5, 0.3]] * 10, np.float32),
+                   (8, 1))[: int(duration_s * 10)]
+    env = gym.make("zencomp/Coverage-v0", world="box1", duration_s=duration_s,
+                   contact_penalty=0.0)
+    _, rewards, info = rollout(env, seed, acts)
+    env.close()
+    np.save(tmp_path / "acts.npy", acts)
+    (tmp_path / "replay.py").write_text(REPLAY)
+    (tmp_path / "replay.toml").write_text(f'file = "{tmp_path / "acts.npy"}"\n')
+    result = run_trial(TrialSpec(world="box1", seed=seed, duration_s=duration_s,
+                                 controller=f"{tmp_path / 'replay.py'}:Replay",
+                                 controller_config=str(tmp_path / "replay.toml")))
+    assert result["contacts"] == info["contacts"]
+    assert result["swept_pct"] == round(info["swept_pct"], 4)   # the result's rounding
+    assert result["tiles_pct"] == round(info["tiles_pct"], 4)
+    swept_m2 = info["swept_pct"] / 100 * result["reachable_floor_m2"]
+    assert sum(rewards) == pytest.approx(info["swept_m2"], rel=1e-9)
+    assert info["swept_m2"] == pytest.approx(swept_m2, rel=1e-6) and swept_m2 > 3.0
+
+
+def test_a_vector_of_spawned_environments_equals_the_single_ones() -> None:
+    from functools import partial
+    make = partial(gym.make, "services:zencomp/Coverage-v0", world="simple", duration_s=5.0)
+    vec = gym.vector.AsyncVectorEnv([make, make], context="spawn")
+    try:
+        obs, _ = vec.reset(seed=[11, 12])
+        acts = actions(20, 1)
+        total = np.zeros(2)
+        for a in acts:
+            obs, reward, _, _, _ = vec.step(np.stack([a, -a]))
+            total += reward
+    finally:
+        vec.close()
+    for i, (seed, sign) in enumerate(((11, 1.0), (12, -1.0))):
+        env = make()
+        _, rewards, _ = rollout(env, seed, sign * acts)
+        env.close()
+        assert sum(rewards) == pytest.approx(total[i], rel=1e-9)
+
+
+def test_a_generated_world_is_drawn_from_the_reset_seed_and_renders() -> None:
+    env = gym.make("zencomp/Coverage-v0", world="gen", duration_s=2.0, render_mode="rgb_array")
+    try:
+        _, info = env.reset(seed=5)
+        assert info["world"] == "gen:5"
+        frame = env.render()
+        assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+        _, info = env.reset(seed=6)
+        assert info["world"] == "gen:6"
+    finally:
+        env.close()
