@@ -52,6 +52,14 @@ CAMPAIGNS = [
       "scoreboard.png": "scoreboard.png", "coverage_over_time.png": "coverage_over_time.png",
       "trials.jsonl": "trials.jsonl", "maps/coverage-box2-plan-default-000.png":
       "coverage-box2-plan-default-000.png"}),
+    ("generated", ["--task", "coverage", "--worlds", "gen:1-50", "--controllers",
+                   "sweep:paper,sweep:final,plan,plan:odometry,waypoints,"
+                   "docs/examples/wall_bouncer.py:WallBouncer", "--trials", "1", "--seed", "1"],
+     {"summary.md": "summary.md", "scoreboard.md": "scoreboard.md",
+      "trials.jsonl": "trials.jsonl"}),
+    ("generated", ["--task", "doors", "--worlds", "gen-doors:1-20", "--presets", "paper,final",
+                   "--trials", "1", "--seed", "1"],
+     {"summary.md": "doors-summary.md", "trials.jsonl": "doors-trials.jsonl"}),
     ("activity3", ["--task", "doors", "--worlds", "two_rooms", "--presets", "paper,final",
                    "--trials", "50", "--seed", "1"],
      {"summary.md": "summary.md", "summary.csv": "summary.csv",

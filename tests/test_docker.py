@@ -41,7 +41,7 @@ def image() -> str:
 
 def test_the_image_is_no_larger_than_documented(image) -> None:
     size = image_size_mb(image)
-    assert size <= 500.0, f"the image is {size:.0f} MB; docs/performance.md says 493 (target 500)"
+    assert size <= 500.0, f"the image is {size:.0f} MB; docs/performance.md says 496 (target 500)"
     assert size >= 400.0, f"the image is {size:.0f} MB: update the figure in docs/performance.md"
     # the offline build leaves no untagged build stage behind (1.3 GB each time otherwise)
     left = subprocess.run(["docker", "images", "-q", "-f", "dangling=true", "-f",

@@ -135,3 +135,18 @@ def test_a_generated_world_is_drawn_from_the_reset_seed_and_renders() -> None:
         assert info["world"] == "gen:6"
     finally:
         env.close()
+
+
+def test_the_learning_example_runs_in_a_shortened_form() -> None:
+    import importlib.util
+
+    from tests.conftest import ROOT
+    spec = importlib.util.spec_from_file_location(
+        "learn_coverage", ROOT / "docs" / "examples" / "learn_coverage.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    report = module.main(["--generations", "2", "--population", "2", "--elite", "1",
+                          "--train-seeds", "1", "--test-seeds", "2", "--duration", "2"])
+    assert [c["generation"] for c in report["curve"]] == [0, 1]
+    assert np.isfinite(report["learnt_m2"]) and report["random_m2"] > 0
+    assert report["held_out_seeds"] == [5000, 5001]

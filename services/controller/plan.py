@@ -169,19 +169,22 @@ class PlannedSweep:
 
     def _corner_speed(self, into: np.ndarray, out: np.ndarray | None) -> float:
         """The speed at which a turn from ``into`` to ``out`` swings at most
-        ``corner_slack_m`` wide: turning a velocity v through an angle a at the base's
-        acceleration drifts about v^2 sin(a/2) / accel off the path."""
+        ``corner_slack_m`` wide. Turning a velocity v through an angle a drifts about
+        v^2 h / accel off the path (h = sin(a/2)) while the velocity turns, plus v h L
+        while the command is on its way (L: two periods); the speed solves
+        v^2 h / accel + v h L = slack."""
         if out is None:
             return STOP_SPEED
         norms = float(np.linalg.norm(into) * np.linalg.norm(out))
         if norms < 1e-12:
             return self.p.max_speed_mps
         cos = float(np.clip(np.dot(into, out) / norms, -1.0, 1.0))
-        half_sin = math.sqrt(max(0.0, (1.0 - cos) / 2.0))
-        if half_sin < 1e-6:
+        h = math.sqrt(max(0.0, (1.0 - cos) / 2.0))
+        if h < 1e-6:
             return self.p.max_speed_mps
-        return max(STOP_SPEED, min(self.p.max_speed_mps, math.sqrt(
-            self.p.accel_mps2 * self.p.corner_slack_m / half_sin)))
+        a, b = h / self.p.accel_mps2, h * 2 * CONTROL_PERIOD_S
+        v = (-b + math.sqrt(b * b + 4 * a * self.p.corner_slack_m)) / (2 * a)
+        return max(STOP_SPEED, min(self.p.max_speed_mps, v))
 
     def _speed_limit(self, to_target_m: float) -> float:
         """The fastest speed from which every corner of the next few metres of path can

@@ -88,6 +88,7 @@ class CoverageEvaluator:
         self._last_t = -np.inf
         self._prev_t = 0.0
         self._reach_cells = int(self.reach.floor.sum())
+        self.reachable_m2 = self.reach.floor_area_m2(self.grid)
         self.invalid_reason: str | None = None  # set by an impossible jump
         self.best_tiles_pct = self._best_tiles_pct()
 

@@ -87,9 +87,9 @@ class CoverageTrial:
         if ev is None:
             return {"swept_m2": 0.0, "swept_pct": 0.0, "tiles_pct": 0.0, "contacts": 0,
                     "elapsed_s": 0.0}
-        swept_m2 = ev.swept_pct / 100.0 * ev.reach.floor_area_m2(ev.grid)
-        return {"swept_m2": swept_m2, "swept_pct": ev.swept_pct, "tiles_pct": ev.tiles_pct,
-                "contacts": ev.contacts, "elapsed_s": ev.elapsed_s}
+        swept_pct = ev.swept_pct
+        return {"swept_m2": swept_pct / 100.0 * ev.reachable_m2, "swept_pct": swept_pct,
+                "tiles_pct": ev.tiles_pct, "contacts": ev.contacts, "elapsed_s": ev.elapsed_s}
 
     def result(self) -> dict:
         if self.ev is None:
