@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-import services  # noqa: E402,F401
+import services.gym  # noqa: E402,F401
 from bench.report import emit  # noqa: E402
 from services.trials.lockstep import run_trial  # noqa: E402
 from services.trials.spec import TrialSpec  # noqa: E402
@@ -76,7 +76,7 @@ def own_controller_period_ms(world: str, duration_s: float, seed: int) -> float:
 
 
 def vector_steps_per_s(envs: int, steps: int) -> float:
-    make = partial(gym.make, "services:zencomp/Coverage-v0", world="box1", duration_s=1e4)
+    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", world="box1", duration_s=1e4)
     vec = gym.vector.AsyncVectorEnv([make] * envs, context="spawn")
     try:
         vec.reset(seed=list(range(envs)))

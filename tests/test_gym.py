@@ -8,7 +8,7 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
-import services  # noqa: E402,F401  (registers the environments)
+import services.gym  # noqa: E402,F401  (registers the environments)
 from services.trials.lockstep import run_trial  # noqa: E402
 from services.trials.spec import TrialSpec  # noqa: E402
 
@@ -106,7 +106,7 @@ def test_the_rewards_sum_to_the_swept_floor_of_the_same_lockstep_trial(tmp_path)
 
 def test_a_vector_of_spawned_environments_equals_the_single_ones() -> None:
     from functools import partial
-    make = partial(gym.make, "services:zencomp/Coverage-v0", world="simple", duration_s=5.0)
+    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", world="simple", duration_s=5.0)
     vec = gym.vector.AsyncVectorEnv([make, make], context="spawn")
     try:
         obs, _ = vec.reset(seed=[11, 12])

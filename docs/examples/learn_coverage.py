@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
-    make = partial(gym.make, "services:zencomp/Coverage-v0", world=args.world,
+    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", world=args.world,
                    duration_s=args.duration)
     envs = gym.vector.AsyncVectorEnv([make, make], context="spawn")
     steps = int(round(args.duration * 10))

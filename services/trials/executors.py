@@ -52,12 +52,8 @@ def local_pool(workers: int) -> Iterator[Executor]:
                                initializer=_ignore_ctrl_c)
     try:
         yield pool
-    except BaseException:  # Ctrl-C or a failed trial: no worker may outlive this process
-        for process in list((getattr(pool, "_processes", None) or {}).values()):
-            process.terminate()
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+    finally:  # on Ctrl-C too: queued trials are dropped, running ones end, workers exit
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 @contextmanager
