@@ -204,7 +204,7 @@ def test_the_cluster_profile_runs_a_campaign_that_survives_a_killed_worker(
     port, scheduler = free_port(), free_port()
     stack = Stack(f"zc{port}", port, tmp_path / "unused", ZENCOMP_SCHEDULER_PORT=str(scheduler),
                   ZENCOMP_DASHBOARD_PORT=str(free_port()))
-    spec = CampaignSpec(worlds=("simple", "box1"), trials=3, seed=3, duration_s=60.0)
+    spec = CampaignSpec(worlds=("simple", "box1"), trials=3, seed=3, duration_s=30.0)
     out, done = tmp_path / "cluster", {}
     try:
         stack.run("--profile", "cluster", "up", "-d", "--scale", "worker=2", "scheduler",

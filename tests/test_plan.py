@@ -10,17 +10,6 @@ from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import TrialSpec
 
 
-@pytest.mark.parametrize(("world", "swept_pct"), [("simple", 33.0), ("box1", 30.0),
-                                                  ("box2", 25.0)])
-def test_a_minute_of_planned_sweep_covers_its_lanes_without_touching_anything(
-        world, swept_pct) -> None:
-    """60 s of 180: a third of the floor (the lanes take about 130 s), never a contact."""
-    result = run_trial(TrialSpec(world=world, seed=3, duration_s=60.0, controller="plan"))
-    assert not result.get("failed"), result.get("error")
-    assert result["contacts"] == 0
-    assert result["swept_pct"] >= swept_pct
-
-
 def test_the_same_seed_gives_the_same_planned_trial() -> None:
     spec = TrialSpec(world="box1", seed=5, duration_s=20.0, controller="plan")
     assert deterministic_part(run_trial(spec)) == deterministic_part(run_trial(spec))

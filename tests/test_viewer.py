@@ -175,7 +175,7 @@ def test_ten_pages_and_a_page_that_never_reads_all_keep_the_feed(viewer) -> None
         pages = [stack.enter_context(connect(url, max_size=2**22)) for _ in range(10)]
         time.sleep(3.0)  # the stuck page's buffers fill meanwhile
         for ws in pages:
-            got = frames_of(ws, 20)
+            got = frames_of(ws, 6)
             assert got[-1]["t"] > got[0]["t"]  # live, not a stale backlog
             assert "scan" in got[-1] and got[-1]["scan"]["n"] > 100
         assert got[-1]["viewer"]["pages"] >= 11

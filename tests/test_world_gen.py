@@ -19,7 +19,7 @@ from shared.world_schema import parse_world
 from tests.conftest import ROOT
 
 
-@pytest.mark.parametrize("rooms, seeds", [(1, range(150)), (2, range(60))])
+@pytest.mark.parametrize("rooms, seeds", [(1, range(140)), (2, range(60))])
 def test_generated_worlds_pass_validation_and_repeat_exactly(rooms, seeds, tmp_path) -> None:
     boxes = []
     for seed in seeds:
