@@ -39,9 +39,9 @@ from services.trials.spec import TrialSpec
 from shared import keys
 from shared.roles.plugin import Observation
 from shared.schedule import TRIAL_DURATION_S
+from shared.world_gen import PREFIXES
 
-RANGE_MAX_M = 12.0  # the LiDAR's farthest range (services.lidar.model.LidarConfig)
-GENERATED = {"gen": "gen", "gen-doors": "gen-doors"}  # world="gen": a new room per seed
+RANGE_MAX_M = SENSORS.get("lidar").config().range_max_m  # the LiDAR's farthest range
 
 
 def range_image(points: np.ndarray, bins: int) -> np.ndarray:
@@ -91,12 +91,12 @@ class ZencompEnv(gym.Env):
         return TRIAL_DURATION_S
 
     def _camera_shape(self) -> tuple[int, int, int]:
-        config = SENSORS.get("camera").config
-        cfg = config() if isinstance(config, type) else config
+        cfg = SENSORS.get("camera").config()
         return (cfg.height_px, cfg.width_px, 3)
 
     def _spec(self, seed: int) -> TrialSpec:
-        world = f"{GENERATED[self.world]}:{seed}" if self.world in GENERATED else self.world
+        # world="gen" or "gen-doors": a new generated room for each seed
+        world = f"{self.world}:{seed}" if self.world in PREFIXES else self.world
         return TrialSpec(world=world, seed=seed, duration_s=self.duration_s, task=self.task,
                          engine=self.engine)
 
