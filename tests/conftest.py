@@ -129,7 +129,7 @@ def router(services) -> str:
     return endpoint
 
 
-def client_config(endpoint: str, user: str | None = None, timeout_ms: int = 30000):
+def client_config(endpoint: str, user: str | None = None, timeout_ms: int = 60000):
     """A Zenoh client config for test code, multicast off (plain zenoh, no project code).
 
     ``user`` logs in as that user of the ``acl`` profile (password: name + "-change-me").
@@ -178,8 +178,8 @@ class Up:
         return code
 
     def pid(self, name: str, after: int = 0) -> int:
-        """The pid of the newest start of service ``name`` (waits for it up to 30 s)."""
-        deadline = time.monotonic() + 30
+        """The pid of the newest start of service ``name`` (waits for it up to 60 s)."""
+        deadline = time.monotonic() + 60
         while time.monotonic() < deadline:
             pids = [int(m[1]) for line in self.lines[after:] if (m := re.search(
                 rf"(?:started|restarted) {name}\s+pid (\d+)", line))]

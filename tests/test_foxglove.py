@@ -165,7 +165,7 @@ def test_the_live_bridge_advertises_streams_and_takes_teleop(zencomp_up) -> None
             poses.append(msgpack.unpackb(sample.payload.to_bytes()))
 
     try:
-        deadline = time.monotonic() + 40
+        deadline = time.monotonic() + 60
         while True:
             try:
                 client = FoxgloveClient(f"ws://127.0.0.1:{port}")
@@ -175,12 +175,12 @@ def test_the_live_bridge_advertises_streams_and_takes_teleop(zencomp_up) -> None
                     raise
                 time.sleep(0.3)
         client.read_advertised({"/robot/r0/sim/pose", "/robot/r0/lidar/scan",
-                                "/robot/r0/sim/clock", "/tf", "/world"}, 40)
+                                "/robot/r0/sim/clock", "/tf", "/world"}, 60)
         assert client.channels["/robot/r0/lidar/scan"]["schemaName"] == "foxglove.PointCloud"
         # a JSON channel is named by its message type, as Foxglove shows it
         assert client.channels["/robot/r0/sim/clock"]["schemaName"] == "zencomp.Clock"
         subs = client.subscribe(["/robot/r0/sim/clock", "/robot/r0/lidar/scan"])
-        got = client.messages(40, 20)
+        got = client.messages(40, 60)
         clocks = [json.loads(p)["t"] for s, p in got if subs[s] == "/robot/r0/sim/clock"]
         assert len(clocks) > 10 and clocks == sorted(clocks)
         assert any(subs[s] == "/robot/r0/lidar/scan" and len(p) > 1000 for s, p in got)
@@ -190,10 +190,20 @@ def test_the_live_bridge_advertises_streams_and_takes_teleop(zencomp_up) -> None
             client.ws.send(json.dumps({"op": "advertise", "channels": [
                 {"id": 7, "topic": "/cmd_vel", "encoding": "json",
                  "schemaName": "geometry_msgs/Twist"}]}))
-            time.sleep(0.3)
             twist = json.dumps({"linear": {"x": 0.4, "y": 0.0, "z": 0.0},
                                 "angular": {"x": 0.0, "y": 0.0, "z": 0.0}}).encode()
-            for _ in range(15):  # a Teleop panel's 10 Hz stream
+
+            def at_speed() -> bool:
+                with lock:
+                    return any(abs(p["vx"] - 0.4) < 0.02 for p in poses)
+
+            # a Teleop panel's 10 Hz stream, until the robot drives at its speed (however
+            # long a loaded machine takes to route it), then 1 s more to see it hold there
+            deadline = time.monotonic() + 60
+            while not at_speed() and time.monotonic() < deadline:
+                client.ws.send(b"\x01" + struct.pack("<I", 7) + twist)
+                time.sleep(0.1)
+            for _ in range(10 if at_speed() else 0):
                 client.ws.send(b"\x01" + struct.pack("<I", 7) + twist)
                 time.sleep(0.1)
             client.ws.send(b"\x01" + struct.pack("<I", 7) + b"{not json")

@@ -18,11 +18,8 @@ from tests.conftest import ROOT, client_config, live_results
 pytestmark = pytest.mark.integration
 
 
-def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path,
+def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path, router: str,
                                                             zencomp_up) -> None:
-    up = zencomp_up("--world", "box1", "--behaviour", "sweep", "--preset", "final",
-                    "--duration", "12", "--speed", "2", "--results", str(tmp_path))
-    endpoint = up.endpoint
     got: dict[str, list[dict]] = {"pose": [], "stats": [], "state": []}
 
     def on_sample(sample: zenoh.Sample) -> None:
@@ -35,10 +32,17 @@ def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path,
         elif key.endswith("controller/state"):
             got["state"].append(data)
 
-    with zenoh.open(client_config(endpoint)) as session:
-        sub = session.declare_subscriber("robot/r0/**", on_sample)
-        code = up.wait(90)
-        sub.undeclare()
+    # the router is the test's, so the subscriber is there before the first service starts
+    # and hears the whole trial however slowly the stack comes up
+    with zenoh.open(client_config(router)) as session:
+        subs = [session.declare_subscriber(f"robot/r0/{leaf}", on_sample)
+                for leaf in ("sim/pose", "coverage/stats", "controller/state")]
+        up = zencomp_up("--world", "box1", "--behaviour", "sweep", "--preset", "final",
+                        "--duration", "12", "--speed", "2", "--results", str(tmp_path),
+                        "--no-router", "--zenoh-listen", router, listen=False)
+        code = up.wait(180)
+        for sub in subs:
+            sub.undeclare()
     out = up.output()
     assert code == 0, out
     poses = got["pose"]
@@ -47,8 +51,13 @@ def test_up_with_sweep_moves_the_robot_and_reports_coverage(tmp_path: Path,
     assert travelled > 3.0, out
     assert {"SPIRAL"} <= {s["state"] for s in got["state"]}
     stats = got["stats"]
-    assert len(stats) >= 8
+    assert stats, out
+    seqs = [s["seq"] for s in stats]
+    assert seqs == sorted(set(seqs)), seqs  # each one newer than the one before
     assert all(b["tiles_pct"] >= a["tiles_pct"] for a, b in zip(stats, stats[1:], strict=False))
+    # heard from the trial's start to its end, and the coverage rose in between
+    assert stats[0]["t"] <= 2.0 and stats[-1]["t"] == pytest.approx(12.0, abs=0.5), stats
+    assert stats[-1]["tiles_pct"] > stats[0]["tiles_pct"], stats
     assert stats[-1]["tiles_pct"] > 2.0 and stats[-1]["remaining"] == pytest.approx(0.0)
     assert len(live_results(tmp_path)) == 1  # one trial, in a folder of its own
     result = json.loads((tmp_path / "latest" / "coverage.json").read_text())
