@@ -31,6 +31,7 @@ class LaneConfig:
     margin_m: float = 0.04    # clearance kept between the body and every wall and box
     min_lane_m: float = 0.05  # shorter pieces of lane are dropped
     spur_m: float = 0.3       # half the width below which a strip is a spur, not a room
+    edge_gain_m2: float = 0.01  # an edge is run along if that sweeps this much more
 
     def __post_init__(self) -> None:
         check_numbers(self)
@@ -47,37 +48,104 @@ def body(robot: RobotConfig, heading: float) -> np.ndarray:
     return robot.footprint(Pose2D(0.0, 0.0, heading))
 
 
-def centre_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
-                 config: LaneConfig) -> Polygon:
-    """Where the robot centre can be at ``heading``, in the floor it can reach from
-    ``start`` (walls and boxes grown by the body and the margin)."""
+OPEN_M = 1e-3  # slivers and spikes thinner than twice this are not free space
+
+
+def polygons(geom) -> list[Polygon]:
+    """The polygons of any shapely result, made valid, with no area-less leftovers."""
+    geom = shapely.make_valid(geom)
+    return [g for g in getattr(geom, "geoms", [geom])
+            if isinstance(g, Polygon) and g.area > 1e-6]
+
+
+def opened(geom) -> list[Polygon]:
+    """``geom`` less its zero-width spikes and hair-thin slivers, as valid polygons."""
+    clean = shapely.make_valid(geom).buffer(-OPEN_M, join_style="mitre") \
+        .buffer(OPEN_M, join_style="mitre")
+    return polygons(clean)
+
+
+def floors(world: World) -> list[Polygon]:
+    """The rooms' floors; rooms that abut (an open plan) make one floor."""
+    return polygons(shapely.union_all([Polygon(room.footprint()) for room in world.rooms]))
+
+
+def centre_spaces(world: World, robot: RobotConfig, heading: float,
+                  config: LaneConfig) -> list[Polygon]:
+    """Every connected region the robot centre can be in at ``heading``: the floor
+    around the rooms less every wall and box grown by the body and the margin."""
     footprint = body(robot, heading)
     grown = [MultiPoint([tuple(o - b) for o in np.asarray(poly) for b in footprint])
              .convex_hull.buffer(config.margin_m, join_style="mitre")
              for _, poly in world.obstacles()]
-    rooms = [Polygon(room.footprint()) for room in world.rooms]
-    inside = shapely.union_all(rooms).envelope.buffer(1.0, join_style="mitre")
-    free = inside.difference(shapely.union_all(grown))
+    inside = shapely.union_all(floors(world)).envelope.buffer(1.0, join_style="mitre")
+    return opened(inside.difference(shapely.union_all(grown)))
+
+
+def reached_of(parts: list[Polygon], start: Pose2D) -> Polygon:
+    """The region ``start`` is in, or the nearest one."""
     here = Point(start.x, start.y)
-    return min(getattr(free, "geoms", [free]), key=lambda part: part.distance(here))
+    return min(parts, key=lambda part: part.distance(here))
+
+
+def centre_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
+                 config: LaneConfig) -> Polygon:
+    """Where the robot centre can be at ``heading`` in the floor reachable from
+    ``start``."""
+    return reached_of(centre_spaces(world, robot, heading, config), start)
+
+
+def minkowski(region: Polygon, footprint: np.ndarray) -> Polygon:
+    """The floor a body with corners ``footprint`` (relative to its centre, a
+    rectangle) covers with its centre anywhere in ``region``: an exact Minkowski sum,
+    ``region`` swept along the rectangle's two sides in turn."""
+    corner, sides = footprint[0], [footprint[1] - footprint[0], footprint[3] - footprint[0]]
+    shape = affinity.translate(region, *corner)
+    for side in sides:
+        rings = [shape.exterior, *shape.interiors] if isinstance(shape, Polygon) \
+            else [r for g in shape.geoms for r in (g.exterior, *g.interiors)]
+        quads = []
+        for ring in rings:
+            pts = np.asarray(ring.coords)
+            a, b = pts[:-1], pts[1:]
+            quads.append(np.stack([a, b, b + side, a + side, a], axis=1))
+        hulls = shapely.polygons(np.concatenate(quads))
+        shape = shapely.union_all([shape, affinity.translate(shape, *side),
+                                   *shapely.make_valid(hulls)])
+    return shape
+
+
+def unreachable_m2(world: World, robot: RobotConfig, heading: float, start: Pose2D,
+                   config: LaneConfig) -> float:
+    """Floor that a body with its centre in a region the start cannot reach would
+    cover, and no body from the start could: what is shut off, in m^2."""
+    parts = centre_spaces(world, robot, heading, config)
+    reached = reached_of(parts, start)
+    footprint = body(robot, heading)
+    others = [p for p in parts if p is not reached]
+    if not others:
+        return 0.0
+    floor = shapely.union_all(floors(world))
+    shut = shapely.union_all([minkowski(p, footprint) for p in others]).intersection(floor)
+    return float(shut.difference(minkowski(reached, footprint)).area)
 
 
 def free_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
                config: LaneConfig) -> list[Polygon]:
-    """:func:`centre_space` in pieces: one per room and one per doorway between rooms."""
+    """:func:`centre_space` in pieces: one per floor, one per doorway between floors,
+    and the floors' narrow spurs (into a doorway) apart, so each floor's lanes spread
+    over its own extent. Every piece is a valid polygon without spikes."""
     reached = centre_space(world, robot, heading, start, config)
-    rooms = [Polygon(room.footprint()) for room in world.rooms]
-    parts = [reached.intersection(room) for room in rooms]
-    parts.append(reached.difference(shapely.union_all(rooms)))
-    # a room's piece less its narrow spurs (into a doorway): lanes spread over the room's
-    # own extent; each spur is a piece of its own
-    cores = []
+    rooms = floors(world)
+    parts = [g for room in rooms for g in opened(reached.intersection(room))]
+    parts += opened(reached.difference(shapely.union_all(rooms)))
+    pieces = []
     for part in parts:
-        core = part.buffer(-config.spur_m, join_style="mitre").buffer(config.spur_m,
-                                                                      join_style="mitre")
-        cores += [core, part.difference(core)]
-    return [g for part in cores for g in getattr(part, "geoms", [part])
-            if isinstance(g, Polygon) and g.area > 1e-4]
+        core = opened(part.buffer(-config.spur_m, join_style="mitre")
+                      .buffer(config.spur_m, join_style="mitre").intersection(part))
+        pieces += core + opened(part.difference(shapely.union_all(core))) if core \
+            else [part]
+    return pieces
 
 
 def lanes(free: list[Polygon], heading: float, spacing_m: float,
@@ -91,11 +159,36 @@ def lanes(free: list[Polygon], heading: float, spacing_m: float,
         count = max(1, math.ceil((y1 - y0) / spacing_m) + 1)
         for y in np.linspace(y0 + 1e-6, y1 - 1e-6, count):
             cut = LineString([(x0 - 1.0, y), (x1 + 1.0, y)]).intersection(flat)
+            cut = shapely.make_valid(cut).intersection(flat)  # never past the piece
             for part in getattr(cut, "geoms", [cut]):
                 if isinstance(part, LineString) and part.length >= config.min_lane_m:
                     out.append(affinity.rotate(part, heading, origin=(0, 0),
                                                use_radians=True))
     return out
+
+
+def edge_runs(pieces: list[Polygon], laid: list[LineString], robot: RobotConfig,
+              heading: float, config: LaneConfig) -> list[LineString]:
+    """Runs along the pieces' edges where the lanes leave floor unswept: beside a box
+    turned to the heading, lanes end in steps and leave a triangle at each."""
+    footprint = body(robot, heading)
+    covered = swept(laid, robot, heading)
+    runs: list[LineString] = []
+    for piece in pieces:
+        missing = minkowski(piece, footprint).difference(covered)
+        missing = shapely.union_all(opened(missing.buffer(-0.005).buffer(0.005)))
+        if missing.area < config.edge_gain_m2:
+            continue
+        shapely.prepare(missing)
+        for ring in [piece.exterior, *piece.interiors]:
+            pts = np.asarray(ring.coords)
+            for a, b in zip(pts[:-1], pts[1:], strict=True):
+                if math.dist(a, b) < config.min_lane_m:
+                    continue
+                strip = MultiPoint([tuple(q + f) for q in (a, b) for f in footprint]).convex_hull
+                if strip.intersection(missing).area >= config.edge_gain_m2:
+                    runs.append(LineString([a, b]))
+    return runs
 
 
 def swept(segments: list[LineString], robot: RobotConfig, heading: float) -> Polygon:
@@ -112,4 +205,5 @@ def plan_lanes(world: World, start: Pose2D, robot: RobotConfig | None = None,
     robot, config = robot or RobotConfig(), config or LaneConfig()
     heading = lane_heading(world)
     free = free_space(world, robot, heading, start, config)
-    return heading, lanes(free, heading, robot.width_m - config.overlap_m, config)
+    laid = lanes(free, heading, robot.width_m - config.overlap_m, config)
+    return heading, laid + edge_runs(free, laid, robot, heading, config)

@@ -13,19 +13,32 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from itertools import pairwise
 
 import numpy as np
+import shapely
+from shapely.geometry import LineString
 
 from services.controller.lanes import (
     LaneConfig,
     body,
     centre_space,
+    edge_runs,
     free_space,
     lane_heading,
     lanes,
+    unreachable_m2,
+)
+from services.controller.path_speed import (
+    SpeedLimits,
+    accelerated,
+    robot_frame,
+    speed_limit,
+    toward_path,
 )
 from services.controller.sweep_path import detour, grown, lay
+from services.controller.transfers import Router, nearest_free
 from services.perception.walls import map_edges
 from shared import messages as m
 from shared.config import check_numbers
@@ -38,17 +51,14 @@ from shared.world import World
 
 log = logging.getLogger("zencomp.plan")
 Point2 = tuple[float, float]
-STOP_SPEED = 0.06  # m/s at the path's last point
 DETOUR_RANGE_M = 2.0  # unmapped scan points this near are laid round
-LOOK_AHEAD = 6     # waypoints looked at for the speed to meet their corners
 
 
 @dataclass(frozen=True)
 class PlanParams:
-    """Speeds, gains and the safety layer's margins."""
+    """Speeds, gains, the safety layer's margins and the progress watchdog."""
 
-    max_speed_mps: float = 1.2
-    accel_mps2: float = 1.5            # below the base's 2 m/s^2
+    speed: SpeedLimits = field(default_factory=SpeedLimits)
     lookahead_m: float = 0.2
     arrive_m: float = 0.02
     heading_gain_per_s: float = 3.0
@@ -56,12 +66,17 @@ class PlanParams:
     stop_margin_m: float = 0.06        # the body stops this far short of the unexpected
     surprise_m: float = 0.08           # an obstacle this much nearer than planned is one
     unmapped_m: float = 0.08           # a scan point this far from every mapped wall or box
-    transfer_clearance_m: float = 0.06  # transfers keep this much more room than lanes
-    corner_slack_m: float = 0.02       # how far a corner taken at speed may swing wide
+    transfer_clearance_m: float = 0.06  # transfers keep this much more room where it is cheap
+    narrow_m: float = 0.2              # free space this narrow for the centre is a passage
+    narrow_mps: float = 0.4            # ... and is driven no faster than this
     align_rad: float = 0.05            # first turn in place to the sweep's heading
     detour_after_s: float = 0.5        # stopped this long: the path goes round what stops it
-    skip_after_s: float = 3.0          # a stretch still blocked this long is left out
+    progress_m: float = 0.02           # nearer the waypoint by this much is progress
+    stall_s: float = 3.0               # this long without progress: skip and route again
     use_localiser: bool = True         # False: odometry alone after the first fix
+    finish_margin_m: float = 0.015     # the closing pass along every edge keeps this much
+    finish: SpeedLimits = field(default_factory=lambda: SpeedLimits(
+        max_speed_mps=0.5, corner_slack_m=0.005))
     lanes: LaneConfig = field(default_factory=LaneConfig)
 
     def __post_init__(self) -> None:
@@ -84,15 +99,40 @@ class PlannedSweep:
         self.blocked_since: float | None = None
         self.detoured = False            # this stop has laid the path again already
         self.lost_lane_m = 0.0           # lane length given up to unmapped obstacles
+        self.stalls, self.skipped_m2, self.unreachable_m2 = 0, 0.0, 0.0
+        self.best_m, self.progress_t, self.no_progress_max_s = math.inf, None, 0.0
+        self.limits, self.finishing = params.speed, False
 
     # ---- planning ---------------------------------------------------------------------
     def _plan(self, here: Pose2D) -> None:
-        self.free = centre_space(self.world, self.robot, self.heading, here, self.p.lanes)
-        pieces = free_space(self.world, self.robot, self.heading, here, self.p.lanes)
-        todo = lanes(pieces, self.heading, self.robot.width_m - self.p.lanes.overlap_m,
-                     self.p.lanes)
-        self.path = lay(self.free, todo, (here.x, here.y), self.p.transfer_clearance_m)
-        self.k = 1
+        cfg = self.p.lanes
+        self.free = centre_space(self.world, self.robot, self.heading, here, cfg)
+        self.unreachable_m2 = unreachable_m2(self.world, self.robot, self.heading, here, cfg)
+        pieces = free_space(self.world, self.robot, self.heading, here, cfg)
+        todo = lanes(pieces, self.heading, self.robot.width_m - cfg.overlap_m, cfg)
+        todo += edge_runs(pieces, todo, self.robot, self.heading, cfg)
+        self.path, unrouted = lay(self.free, todo, (here.x, here.y), self.p.transfer_clearance_m)
+        self._laid(unrouted)
+
+    def _finish(self, here: Pose2D) -> None:
+        """The lanes are done: run along every edge of the free space once more, slowly
+        and closer (``finish_margin_m``), for the strip the lanes' margin left."""
+        cfg = replace(self.p.lanes, margin_m=self.p.finish_margin_m)
+        self.free = centre_space(self.world, self.robot, self.heading, here, cfg)
+        runs = [LineString([a, b]) for ring in [self.free.exterior, *self.free.interiors]
+                for a, b in pairwise(ring.coords) if math.dist(a, b) >= cfg.min_lane_m]
+        self.path, unrouted = lay(self.free, runs, (here.x, here.y), 0.0)
+        self.limits, self.finishing = self.p.finish, True
+        self._laid(unrouted)
+
+    def _laid(self, lost_m: float) -> None:
+        """Start on a newly laid path."""
+        self.k, self.lost_lane_m = 1, self.lost_lane_m + lost_m
+        self.router = Router(self.free)
+        half = self.p.narrow_m / 2
+        roomy = self.free.buffer(-half, join_style="mitre").buffer(half, join_style="mitre")
+        self.narrow = self.free.difference(roomy)
+        shapely.prepare(self.narrow)
 
     def _detour(self, here: Pose2D, seen: np.ndarray) -> None:
         """Lay the path again around what the scan shows and the map does not have."""
@@ -100,9 +140,41 @@ class PlannedSweep:
         self.free, self.path, lost_m = detour(
             self.free, self.path, self.k, (here.x, here.y), obstacle,
             self.p.transfer_clearance_m, self.p.lanes.min_lane_m)
-        self.k, self.lost_lane_m = 1, self.lost_lane_m + lost_m
+        self._laid(lost_m)
         log.info("plan: %d unmapped points ahead; path laid again around them (%.1f m of "
                  "lane given up)", len(seen), lost_m)
+
+    def _stalled(self, here: np.ndarray, t: float) -> None:
+        """No progress for ``stall_s``: leave the waypoint out and route to the next."""
+        self.stalls += 1
+        if self.path[self.k][1]:
+            left = math.dist(tuple(here), self.path[self.k][0])
+            self.skipped_m2 += left * (self.robot.width_m - self.p.lanes.overlap_m)
+        self.k += 1
+        if self.k < len(self.path):
+            start = nearest_free(self.free, (float(here[0]), float(here[1])))
+            hop = self.router.route(start, self.path[self.k][0]) or [start]
+            self.path[self.k:self.k] = [(q, False) for q in hop[:-1]]
+        self.best_m, self.progress_t, self.blocked_since = math.inf, t, None
+        log.info("plan: no progress for %.1f s at (%.2f, %.2f); waypoint left out, routed to "
+                 "the next (%d stalls)", self.p.stall_s, here[0], here[1], self.stalls)
+
+    def _watch(self, here: np.ndarray, t: float) -> None:
+        """The progress watchdog: nearer the waypoint, or on to the next, is progress."""
+        gap = float(np.linalg.norm(np.asarray(self.path[self.k][0]) - here))
+        if self.progress_t is None or gap < self.best_m - self.p.progress_m:
+            self.best_m, self.progress_t = gap, t
+        idle_s = t - self.progress_t
+        self.no_progress_max_s = max(self.no_progress_max_s, idle_s)
+        if idle_s >= self.p.stall_s:
+            self._stalled(here, t)
+
+    def report(self) -> dict:
+        """What the trial's result says of the plan beyond the evaluator's figures."""
+        return {"stalls": self.stalls, "skipped_m2": round(self.skipped_m2, 4),
+                "unreachable_m2": round(self.unreachable_m2, 4),
+                "lane_given_up_m": round(self.lost_lane_m, 4),
+                "no_progress_max_s": round(self.no_progress_max_s, 3)}
 
     # ---- where the robot is -----------------------------------------------------------
     def _pose(self, obs: Observation) -> Pose2D | None:
@@ -122,7 +194,10 @@ class PlannedSweep:
         pose = self._pose(obs)
         if pose is None:
             self.v[:] = 0.0
-            return Command(state="LOST" if self.path else "WAITING")
+            self.progress_t = None  # a lost estimate is not the path's fault
+            if not self.path:
+                return Command(state="WAITING (no localiser fix yet)")
+            return Command(state="LOST (the localiser's estimate is not valid)")
         if not self.path:
             turn = wrap_angle(self.heading - pose.yaw)
             if abs(turn) > self.p.align_rad:  # turn in place first: a turning body sweeps wide
@@ -133,74 +208,41 @@ class PlannedSweep:
         here = np.array([pose.x, pose.y])
         while self.k < len(self.path) and \
                 np.linalg.norm(np.array(self.path[self.k][0]) - here) < self.p.arrive_m:
-            self.k += 1
+            self.k, self.best_m, self.progress_t = self.k + 1, math.inf, obs.t
+        if self.k < len(self.path):
+            self._watch(here, obs.t)
+        if self.k >= len(self.path) and self.p.use_localiser and not self.finishing:
+            self._finish(pose)
         if self.k >= len(self.path):
             self.v[:] = 0.0
             return Command(state="DONE", markers=self._markers(pose, None))
         target, on_lane = self.path[self.k]
         want = self._velocity(here, np.array(target))
         want = self._safe(obs, pose, want, np.linalg.norm(np.array(target) - here))
-        dv = want - self.v
-        limit = self.p.accel_mps2 * CONTROL_PERIOD_S
-        if np.linalg.norm(dv) > limit:
-            dv *= limit / np.linalg.norm(dv)
-        self.v = self.v + dv
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        vx, vy = c * self.v[0] + s * self.v[1], -s * self.v[0] + c * self.v[1]
+        self.v = accelerated(self.v, want, self.limits.accel_mps2, CONTROL_PERIOD_S)
+        vx, vy = robot_frame(self.v, pose.yaw)
         wz = float(np.clip(self.p.heading_gain_per_s * wrap_angle(self.heading - pose.yaw),
                            -self.p.max_turn_radps, self.p.max_turn_radps))
-        state = "BLOCKED" if self.blocked_since is not None else ("LANE" if on_lane
-                                                                   else "TRANSFER")
-        return Command(vx, vy, wz, state=f"{state} {self.k}/{len(self.path) - 1}",
-                       markers=self._markers(pose, target))
+        step = f"{self.k}/{len(self.path) - 1}"
+        if self.blocked_since is not None:
+            stopped_s = obs.t - self.blocked_since
+            state = f"BLOCKED {step} (an unmapped obstacle ahead for {stopped_s:.1f} s)"
+        else:
+            phase = ("EDGE" if self.finishing else "LANE") if on_lane else "TRANSFER"
+            state = f"{phase} {step}"
+        return Command(vx, vy, wz, state=state, markers=self._markers(pose, target))
 
     def _velocity(self, here: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Toward a point ``lookahead`` along the path, slowing into sharp corners."""
-        prev = np.array(self.path[self.k - 1][0])
-        seg = target - prev
-        length = float(np.linalg.norm(seg))
-        u = seg / length if length > 1e-9 else np.zeros(2)
-        along = float(np.clip(np.dot(here - prev, u), 0.0, length))
-        carrot = prev + u * min(length, along + self.p.lookahead_m)
-        speed = self._speed_limit(float(np.linalg.norm(target - here)))
-        gap = carrot - here
-        dist = float(np.linalg.norm(gap))
-        return gap / dist * min(speed, dist / CONTROL_PERIOD_S) if dist > 1e-9 else gap
-
-    def _corner_speed(self, into: np.ndarray, out: np.ndarray | None) -> float:
-        """The speed at which a turn from ``into`` to ``out`` swings at most
-        ``corner_slack_m`` wide. Turning a velocity v through an angle a drifts about
-        v^2 h / accel off the path (h = sin(a/2)) while the velocity turns, plus v h L
-        while the command is on its way (L: two periods); the speed solves
-        v^2 h / accel + v h L = slack."""
-        if out is None:
-            return STOP_SPEED
-        norms = float(np.linalg.norm(into) * np.linalg.norm(out))
-        if norms < 1e-12:
-            return self.p.max_speed_mps
-        cos = float(np.clip(np.dot(into, out) / norms, -1.0, 1.0))
-        h = math.sqrt(max(0.0, (1.0 - cos) / 2.0))
-        if h < 1e-6:
-            return self.p.max_speed_mps
-        a, b = h / self.p.accel_mps2, h * 2 * CONTROL_PERIOD_S
-        v = (-b + math.sqrt(b * b + 4 * a * self.p.corner_slack_m)) / (2 * a)
-        return max(STOP_SPEED, min(self.p.max_speed_mps, v))
-
-    def _speed_limit(self, to_target_m: float) -> float:
-        """The fastest speed from which every corner of the next few metres of path can
-        still be slowed to (see :meth:`_corner_speed`)."""
-        limit, ahead = self.p.max_speed_mps, to_target_m
-        late = float(np.linalg.norm(self.v)) * CONTROL_PERIOD_S + self.p.arrive_m
-        for j in range(self.k, min(self.k + LOOK_AHEAD, len(self.path))):
-            here = np.array(self.path[j][0])
-            nxt = np.array(self.path[j + 1][0]) - here if j + 1 < len(self.path) else None
-            corner = self._corner_speed(here - np.array(self.path[j - 1][0]), nxt)
-            limit = min(limit, math.sqrt(corner ** 2
-                                         + 2 * self.p.accel_mps2 * max(0.0, ahead - late)))
-            if nxt is None or ahead > 2.0:
-                break
-            ahead += float(np.linalg.norm(nxt))
-        return limit
+        """Toward a point ``lookahead`` along the path, slowing into sharp corners and
+        through narrow passages."""
+        points = [q for q, _ in self.path]
+        speed = speed_limit(points, self.k, float(np.linalg.norm(target - here)),
+                            float(np.linalg.norm(self.v)), self.p.arrive_m, self.limits)
+        if shapely.intersects_xy(self.narrow, *here) or shapely.intersects_xy(
+                self.narrow, *target):
+            speed = min(speed, self.p.narrow_mps)
+        return toward_path(np.array(self.path[self.k - 1][0]), target, here,
+                           self.p.lookahead_m, speed, CONTROL_PERIOD_S)
 
     def _safe(self, obs: Observation, pose: Pose2D, want: np.ndarray,
               planned_m: float) -> np.ndarray:
@@ -213,8 +255,8 @@ class PlannedSweep:
         if speed < 1e-6 or not len(pts):
             self.blocked_since, self.detoured = None, False
             return want
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        u = np.array([c * want[0] + s * want[1], -s * want[0] + c * want[1]]) / speed
+        vx, vy = robot_frame(want, pose.yaw)
+        u = np.array([vx, vy]) / speed
         n = np.array([-u[1], u[0]])
         corners = body(self.robot, 0.0)
         front, side = float(np.max(corners @ u)), corners @ n
@@ -227,18 +269,15 @@ class PlannedSweep:
             return want
         # the scan is up to a period old and the command takes a period to act
         late_m = 2 * CONTROL_PERIOD_S * float(np.linalg.norm(self.v))
-        allowed = math.sqrt(2 * self.p.accel_mps2
+        allowed = math.sqrt(2 * self.limits.accel_mps2
                             * max(0.0, free - self.p.stop_margin_m - late_m))
         if allowed < 0.05:
             self.blocked_since = self.blocked_since if self.blocked_since is not None \
                 else obs.t
-            stopped_s = obs.t - self.blocked_since
-            if stopped_s >= self.p.detour_after_s and not self.detoured:
+            if obs.t - self.blocked_since >= self.p.detour_after_s and not self.detoured:
                 near = pts[np.hypot(pts[:, 0], pts[:, 1]) < DETOUR_RANGE_M]
                 self._detour(pose, pose.transform_points(near))
                 self.detoured = True
-            elif stopped_s >= self.p.skip_after_s:
-                self.k, self.blocked_since = self.k + 1, None  # leave this stretch out
             return np.zeros(2)
         return want * min(1.0, allowed / speed)
 

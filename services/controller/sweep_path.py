@@ -1,5 +1,5 @@
-"""The ``plan`` controller's path: lanes in nearest-end order joined by routed transfers,
-and the same path laid again around obstacles the map did not have."""
+"""The ``plan`` controller's path: lanes in a short tour joined by exact routed
+transfers, and the same path laid again around obstacles the map did not have."""
 
 from __future__ import annotations
 
@@ -13,34 +13,68 @@ from services.controller.transfers import Router, nearest_free
 
 Point2 = tuple[float, float]
 Path = list[tuple[Point2, bool]]  # (waypoint, reached along a lane)
+SAME_POINT_M = 1e-6
 
 
-def transfer_router(free: Polygon, clearance_m: float) -> Router:
-    """A router in ``free`` less ``clearance_m`` (transfers cut corners, lanes do not),
-    or in ``free`` itself where so much would be lost that the router could not pass."""
-    roomy = free.buffer(-clearance_m, join_style="mitre")
-    return Router(roomy if roomy.area > 0.5 * free.area else free)
+def tour(dist: np.ndarray, count: int) -> list[tuple[int, bool]]:
+    """An order of ``count`` lanes, each ``(lane, reversed)``, with short transfers.
+
+    ``dist`` holds route lengths between the start (row 0) and the lanes' ends (lane
+    ``k`` runs from point ``1 + 2k`` to ``2 + 2k``). Nearest end first, then 2-opt:
+    reversing a run of lanes (and each lane's direction) while that shortens the tour.
+    """
+    def entry(k: int, flip: bool) -> int:
+        return 2 + 2 * k if flip else 1 + 2 * k
+
+    def leave(k: int, flip: bool) -> int:
+        return 1 + 2 * k if flip else 2 + 2 * k
+
+    left, at, order = set(range(count)), 0, []
+    while left:
+        k, flip = min(((k, f) for k in sorted(left) for f in (False, True)),
+                      key=lambda c: dist[at, entry(*c)])
+        order.append((k, flip))
+        left.discard(k)
+        at = leave(k, flip)
+    better = True
+    while better:
+        better = False
+        for i in range(len(order)):
+            before = leave(*order[i - 1]) if i else 0
+            for j in range(i, len(order)):
+                after = entry(*order[j + 1]) if j + 1 < len(order) else None
+                old = dist[before, entry(*order[i])] + \
+                    (dist[leave(*order[j]), after] if after is not None else 0.0)
+                new = dist[before, leave(*order[j])] + \
+                    (dist[entry(*order[i]), after] if after is not None else 0.0)
+                if new < old - 1e-9:
+                    order[i:j + 1] = [(k, not f) for k, f in reversed(order[i:j + 1])]
+                    better = True
+    return order
 
 
-def ordered(todo: list[tuple[Point2, ...]], at: Point2, router: Router) -> Path:
-    """Every lane, nearest end first from ``at``, with the transfer to it routed."""
-    todo = list(todo)
+def lay(free: Polygon, lanes: list[LineString], at: Point2,
+        clearance_m: float) -> tuple[Path, float]:
+    """The sweep's path from ``at`` over ``lanes`` inside ``free``, and the length of
+    lane left out because no route reaches it (m)."""
+    at = nearest_free(free, at)
+    router = Router(free, clearance_m)
+    ends = [(tuple(map(float, seg.coords[0])), tuple(map(float, seg.coords[-1])))
+            for seg in lanes]
+    dist = router.distances([at, *(q for pair in ends for q in pair)])
+    reach = [k for k in range(len(ends)) if np.isfinite(dist[0, 1 + 2 * k])]
+    lost = sum(math.dist(*ends[k]) for k in range(len(ends)) if k not in reach)
+    keep = np.concatenate([[0], *([1 + 2 * k, 2 + 2 * k] for k in reach)]).astype(int)
     path: Path = [(at, False)]
-    while todo:
-        k, flip = min(((i, f) for i in range(len(todo)) for f in (0, 1)),
-                      key=lambda c: math.dist(at, todo[c[0]][-1 if c[1] else 0]))
-        a, b = (todo[k][-1], todo[k][0]) if flip else (todo[k][0], todo[k][-1])
-        del todo[k]
-        path += [(q, False) for q in router.route(at, a)[1:]]
+    for k, flip in tour(dist[np.ix_(keep, keep)], len(reach)):
+        a, b = ends[reach[k]][::-1] if flip else ends[reach[k]]
+        hop = router.route(path[-1][0], a)
+        if hop is None:  # cannot happen inside one region; left out if it does
+            lost += math.dist(a, b)
+            continue
+        path += [(q, False) for q in hop[1:] if math.dist(q, path[-1][0]) > SAME_POINT_M]
         path.append((b, True))
-        at = b
-    return path
-
-
-def lay(free: Polygon, lanes: list[LineString], at: Point2, clearance_m: float) -> Path:
-    """The sweep's path from ``at`` over ``lanes`` inside ``free``."""
-    todo = [tuple(map(tuple, seg.coords)) for seg in lanes]
-    return ordered(todo, nearest_free(free, at), transfer_router(free, clearance_m))
+    return path, lost
 
 
 def grown(points: np.ndarray, footprint: np.ndarray, margin_m: float) -> Polygon:
@@ -76,5 +110,5 @@ def detour(free: Polygon, path: Path, k: int, here: Point2, obstacle: Polygon,
         cut = lane.intersection(smaller)
         kept += [g for g in getattr(cut, "geoms", [cut])
                  if isinstance(g, LineString) and g.length >= min_lane_m]
-    lost = before - sum(g.length for g in kept)
-    return smaller, lay(smaller, kept, here, clearance_m), lost
+    path, unrouted = lay(smaller, kept, here, clearance_m)
+    return smaller, path, before - sum(g.length for g in kept) + unrouted

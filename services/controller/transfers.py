@@ -1,98 +1,156 @@
-"""Routes between lanes through the robot centre's free space: straight where the line
-stays inside it, else A* on a grid over it, shortened by line of sight."""
+"""Routes between lanes through the robot centre's free space, exact and straight where
+they can be.
+
+The shortest path inside a polygon runs straight between its reflex corners (the
+corners that jut into the free space), so the router joins every pair of reflex
+corners that see each other (a visibility graph), adds the two ends and takes the
+shortest path with ``scipy.sparse.csgraph``. There is no grid: a passage exists
+exactly when the polygon has one. Hops are checked against the free space itself; a
+second graph over the corners of the free space shrunk by a clearance gives routes
+that keep further from walls where that costs little.
+"""
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numpy as np
 import shapely
-from shapely.geometry import LineString, Point, Polygon
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+from shapely.geometry import Point, Polygon
 from shapely.ops import nearest_points
 
 Point2 = tuple[float, float]
+SEE_M = 1e-6        # a hop may graze the free space's edge by this much
+ROOMY_RATIO = 1.2   # a route with more room is taken if at most this much longer
+
+
+def reflex_corners(free: Polygon) -> np.ndarray:
+    """The corners of ``free`` (outline and holes) where its inside angle exceeds 180
+    degrees: the only places a shortest path can bend. ``(n, 2)``."""
+    out = []
+    for k, ring in enumerate([free.exterior, *free.interiors]):
+        pts = np.asarray(ring.coords)[:-1]
+        if len(pts) < 3:
+            continue
+        a, b = pts - np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0) - pts
+        cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+        # a counter-clockwise ring has its own inside on the left; the free space is
+        # inside the outline and outside each hole
+        left = cross > 1e-12 if ring.is_ccw else cross < -1e-12
+        right = cross < -1e-12 if ring.is_ccw else cross > 1e-12
+        out.append(pts[right if k == 0 else left])
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+class VisibilityGraph:
+    """Shortest paths between any two points of one free polygon."""
+
+    def __init__(self, free: Polygon, nodes: np.ndarray) -> None:
+        self.inside = free.buffer(SEE_M, join_style="mitre")
+        shapely.prepare(self.inside)
+        self.nodes = nodes[shapely.contains_xy(self.inside, nodes[:, 0], nodes[:, 1])] \
+            if len(nodes) else nodes
+        n = len(self.nodes)
+        rows, cols = np.triu_indices(n, 1)
+        seen = self.sees(self.nodes[rows], self.nodes[cols])
+        rows, cols = rows[seen], cols[seen]
+        length = np.linalg.norm(self.nodes[rows] - self.nodes[cols], axis=1)
+        graph = csr_matrix((np.maximum(length, 1e-12), (rows, cols)), shape=(n, n))
+        self.dist, self.pred = dijkstra(graph, directed=False, return_predecessors=True) \
+            if n else (np.zeros((0, 0)), np.zeros((0, 0), int))
+
+    def sees(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Whether each straight hop ``a[i] -> b[i]`` stays inside the free space."""
+        a, b = np.atleast_2d(a), np.atleast_2d(b)
+        if not len(a):
+            return np.zeros(0, bool)
+        same = np.all(np.abs(a - b) < 1e-12, axis=1)
+        lines = shapely.linestrings(np.stack([a, b], axis=1))
+        lines[same] = shapely.points(a[same])
+        return shapely.covers(self.inside, lines)
+
+    def _ends(self, p: Point2) -> tuple[np.ndarray, np.ndarray]:
+        """The nodes ``p`` sees and how far each is."""
+        if not len(self.nodes):
+            return np.zeros(0, int), np.zeros(0)
+        near = np.flatnonzero(self.sees(np.tile(p, (len(self.nodes), 1)), self.nodes))
+        return near, np.linalg.norm(self.nodes[near] - np.asarray(p), axis=1)
+
+    def distances(self, points: list[Point2]) -> np.ndarray:
+        """Route lengths between every pair of ``points`` (``inf`` where there is none)."""
+        pts = np.asarray(points, float).reshape(-1, 2)
+        k = len(pts)
+        ii, jj = np.triu_indices(k, 1)
+        out = np.full((k, k), math.inf)
+        np.fill_diagonal(out, 0.0)
+        direct = self.sees(pts[ii], pts[jj])
+        out[ii[direct], jj[direct]] = np.linalg.norm(pts[ii[direct]] - pts[jj[direct]], axis=1)
+        if len(self.nodes):
+            seen = self.sees(np.repeat(pts, len(self.nodes), axis=0),
+                             np.tile(self.nodes, (k, 1))).reshape(k, -1)
+            hop = np.where(seen, np.linalg.norm(pts[:, None] - self.nodes[None], axis=2),
+                           math.inf)                                   # (k, n)
+            for i in range(k):
+                via = np.min(hop[i][:, None] + self.dist, axis=0)  # points[i] -> each node
+                out[i] = np.minimum(out[i], np.min(via[None] + hop, axis=1))
+        out = np.minimum(out, out.T)
+        return out
+
+    def route(self, a: Point2, b: Point2) -> tuple[list[Point2], float] | None:
+        """The shortest route from ``a`` to ``b`` and its length, or ``None``."""
+        if self.sees(np.asarray([a]), np.asarray([b]))[0]:
+            return [a, b], math.dist(a, b)
+        sa, da = self._ends(a)
+        sb, db = self._ends(b)
+        if not len(sa) or not len(sb):
+            return None
+        total = da[:, None] + self.dist[np.ix_(sa, sb)] + db[None, :]
+        i, j = np.unravel_index(int(np.argmin(total)), total.shape)
+        if not math.isfinite(total[i, j]):
+            return None
+        chain, node = [int(sb[j])], int(sb[j])
+        while node != int(sa[i]):
+            node = int(self.pred[int(sa[i]), node])
+            chain.append(node)
+        middle = [tuple(map(float, self.nodes[c])) for c in reversed(chain)]
+        return [a, *middle, b], float(total[i, j])
 
 
 class Router:
-    """Shortest routes inside one free region (the robot centre's, at one heading)."""
+    """Routes inside one free region: the exact shortest path, or one that keeps
+    ``clearance_m`` more room at its corners when that is at most 20 % longer."""
 
-    def __init__(self, free: Polygon, cell_m: float = 0.1) -> None:
-        self.free, self.cell_m = free, cell_m
-        self.inside = free.buffer(1e-6)
-        shapely.prepare(self.inside)
-        x0, y0, x1, y1 = free.bounds
-        self.x0, self.y0 = x0, y0
-        self.cols, self.rows = int(math.ceil((x1 - x0) / cell_m)) + 1, \
-            int(math.ceil((y1 - y0) / cell_m)) + 1
-        xs = x0 + np.arange(self.cols) * cell_m
-        ys = y0 + np.arange(self.rows) * cell_m
-        gx, gy = np.meshgrid(xs, ys)
-        self.ok = shapely.contains_xy(free, gx, gy)  # (rows, cols)
+    def __init__(self, free: Polygon, clearance_m: float = 0.0) -> None:
+        self.free = free
+        self.exact = VisibilityGraph(free, reflex_corners(free))
+        roomy = free.buffer(-clearance_m, join_style="mitre") if clearance_m > 0 else None
+        corners = [reflex_corners(g) for g in getattr(roomy, "geoms", [roomy])
+                   if isinstance(g, Polygon) and not g.is_empty] if roomy is not None else []
+        self.roomy = VisibilityGraph(free, np.concatenate(corners)) if corners else None
 
     def clear(self, a: Point2, b: Point2) -> bool:
-        return self.inside.contains(LineString([a, b])) if a != b else True
+        return bool(self.exact.sees(np.asarray([a]), np.asarray([b]))[0])
 
-    def _cell(self, p: Point2) -> tuple[int, int]:
-        """The free cell nearest ``p``."""
-        r = min(max(int(round((p[1] - self.y0) / self.cell_m)), 0), self.rows - 1)
-        c = min(max(int(round((p[0] - self.x0) / self.cell_m)), 0), self.cols - 1)
-        if self.ok[r, c]:
-            return r, c
-        rr, cc = np.nonzero(self.ok)
-        k = int(np.argmin((rr - r) ** 2 + (cc - c) ** 2))
-        return int(rr[k]), int(cc[k])
+    def route(self, a: Point2, b: Point2) -> list[Point2] | None:
+        """Waypoints from ``a`` to ``b`` (both included), every hop inside the free
+        space, or ``None`` where ``b`` cannot be reached from ``a``."""
+        exact = self.exact.route(a, b)
+        if exact is None or self.roomy is None or len(exact[0]) == 2:
+            return None if exact is None else exact[0]
+        roomy = self.roomy.route(a, b)
+        return roomy[0] if roomy is not None and roomy[1] <= ROOMY_RATIO * exact[1] \
+            else exact[0]
 
-    def _xy(self, cell: tuple[int, int]) -> Point2:
-        return (self.x0 + cell[1] * self.cell_m, self.y0 + cell[0] * self.cell_m)
-
-    def route(self, a: Point2, b: Point2) -> list[Point2]:
-        """Waypoints from ``a`` to ``b`` (both included)."""
-        if self.clear(a, b):
-            return [a, b]
-        start, goal = self._cell(a), self._cell(b)
-        came: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
-        cost = {start: 0.0}
-        todo = [(0.0, start)]
-        steps = [(dr, dc, math.hypot(dr, dc)) for dr in (-1, 0, 1) for dc in (-1, 0, 1)
-                 if dr or dc]
-        while todo:
-            _, cell = heapq.heappop(todo)
-            if cell == goal:
-                break
-            for dr, dc, length in steps:
-                nxt = (cell[0] + dr, cell[1] + dc)
-                if not (0 <= nxt[0] < self.rows and 0 <= nxt[1] < self.cols) \
-                        or not self.ok[nxt]:
-                    continue
-                new = cost[cell] + length
-                if new < cost.get(nxt, math.inf):
-                    cost[nxt], came[nxt] = new, cell
-                    heapq.heappush(todo, (new + math.hypot(goal[0] - nxt[0],
-                                                           goal[1] - nxt[1]), nxt))
-        if goal not in came:
-            return [a, b]  # no way round: the safety layer will stop short
-        cells = [goal]
-        while came[cells[-1]] is not None:
-            cells.append(came[cells[-1]])
-        path = [a, *(self._xy(c) for c in reversed(cells)), b]
-        return self._shorten(path)
-
-    def _shorten(self, path: list[Point2]) -> list[Point2]:
-        """Drop every waypoint the previous kept one can see past."""
-        out, i = [path[0]], 0
-        while i < len(path) - 1:
-            j = len(path) - 1
-            while j > i + 1 and not self.clear(path[i], path[j]):
-                j -= 1
-            out.append(path[j])
-            i = j
-        return out
+    def distances(self, points: list[Point2]) -> np.ndarray:
+        """Exact route lengths between every pair of ``points``."""
+        return self.exact.distances(points)
 
 
 def nearest_free(free: Polygon, p: Point2) -> Point2:
     """``p`` if inside ``free``, else the closest point of it."""
-    if free.contains(Point(p)):
+    if free.covers(Point(p)):
         return p
     q = nearest_points(free, Point(p))[0]
     return (q.x, q.y)

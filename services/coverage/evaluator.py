@@ -10,6 +10,10 @@ Two metrics:
 * ``swept_pct`` - the physical one: floor swept by the robot's rotated footprint
   (5 cm cells), percent of the reachable free floor (see :mod:`floor`).
 
+``limit_pct`` is what the trial's time allows at best: the share of the reachable floor
+a body of the robot's width sweeps at the base's top speed in that time, so a large
+room's ``swept_pct`` can be read against it.
+
 ``overlap_pct`` says how much of the swept floor was swept again: the share of it
 the footprint entered in two or more separate passes (a pass is a run of samples in
 which a cell stays under the swept hull).
@@ -23,6 +27,7 @@ import cv2
 import numpy as np
 
 from services.coverage.floor import FloorGrid, Reachability, reachability
+from services.sim.omni_base import BaseLimits
 from shared.config import ConfigError, check_numbers, doc
 from shared.geometry import Pose2D
 from shared.robot import RobotConfig
@@ -175,6 +180,14 @@ class CoverageEvaluator:
         self.contacts += count
 
     @property
+    def limit_pct(self) -> float:
+        """Percent of the reachable floor a body of this width at the base's top speed
+        sweeps in the trial's time (100 at most)."""
+        reach_m2 = self.reach.floor_area_m2(self.grid)
+        best_m2 = self.robot.width_m * BaseLimits().max_linear_mps * self.config.duration_s
+        return 100.0 * min(1.0, best_m2 / max(reach_m2, 1e-9))
+
+    @property
     def tiles_pct(self) -> float:
         return 100.0 * sum(int(v.sum()) for v in self.visited) / self.total_tiles
 
@@ -198,6 +211,7 @@ class CoverageEvaluator:
             "unswept_m2": round(self.reach.floor_area_m2(self.grid)
                                 * (1.0 - self.swept_pct / 100.0), 4),
             "overlap_pct": round(self.overlap_pct, 4),
+            "limit_pct": round(self.limit_pct, 4),
             "distance_m": round(self.distance_m, 4),
             "contacts": self.contacts,
             "sim_duration_s": round(self.elapsed_s, 6),

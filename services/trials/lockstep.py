@@ -188,6 +188,8 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
     if isinstance(controller, PluginController):
         states = {k: round(v, 6) for k, v in sorted(controller.state_s.items())}
         result["controller_states_s"], result["lost_s"] = states, states.get("LOST", 0.0)
+        result["transfer_pct"] = round(100.0 * states.get("TRANSFER", 0.0) / max(t, 1e-9), 3)
+        result |= {k: v for k, v in controller.report().items() if k not in result}
         result["controller_timing"] = timing = controller.timing()
         if timing["slower_than_period"]:
             log.warning("%s takes %.1f ms per step, more than its %.0f ms period: live, it "

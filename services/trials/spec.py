@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import zlib
 from dataclasses import dataclass
+from pathlib import PurePath
 
 import numpy as np
 
@@ -50,10 +51,18 @@ class TrialSpec:
         tail = f"{self.index:03d}" if self.index is not None else f"s{self.seed}"
         if self.engine != DEFAULT_ENGINE:
             tail = f"{tail}-{self.engine}"
-        world = self.world.replace(":", "-")  # a generated world's name, gen:42
+        world = world_label(self.world)
         if not self.controller:
             return f"{self.task}-{world}-{self.preset}-{tail}"
         return f"{self.task}-{world}-{self.controller_label.replace(':', '-')}-{tail}"
+
+
+def world_label(world: str) -> str:
+    """A world as a trial id names it: a file's name without folders or suffix
+    (``rooms/office.toml`` is ``office``), a generated world's with ``-`` for ``:``."""
+    if world.endswith(".toml") or "/" in world or "\\" in world:
+        world = PurePath(world.replace("\\", "/")).stem
+    return world.replace(":", "-")
 
 
 def controller_label(task: str, preset: str, controller: str = "") -> str:

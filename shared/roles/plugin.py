@@ -162,6 +162,13 @@ class PluginController:
                 "ms_per_step_max": round(self.slowest_s * 1e3, 3),
                 "slower_than_period": mean > self.period_s}
 
+    def report(self) -> dict:
+        """What the plug-in says of its trial (its ``report()``, if it has one), for
+        the result."""
+        report = getattr(self.plugin, "report", None)
+        out = report() if report is not None else {}
+        return dict(out) if isinstance(out, dict) else {}
+
     def close(self) -> None:
         close = getattr(self.plugin, "close", None)
         if close is not None:
