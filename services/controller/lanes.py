@@ -78,8 +78,10 @@ def centre_spaces(world: World, robot: RobotConfig, heading: float,
     grown = [MultiPoint([tuple(o - b) for o in np.asarray(poly) for b in footprint])
              .convex_hull.buffer(config.margin_m, join_style="mitre")
              for _, poly in world.obstacles()]
-    inside = shapely.union_all(floors(world)).envelope.buffer(1.0, join_style="mitre")
-    return opened(inside.difference(shapely.union_all(grown)))
+    floor = shapely.union_all(floors(world))
+    inside = floor.envelope.buffer(1.0, join_style="mitre")
+    return [p for p in opened(inside.difference(shapely.union_all(grown)))
+            if p.intersects(floor)]  # not the outside of the outer walls
 
 
 def reached_of(parts: list[Polygon], start: Pose2D) -> Polygon:
@@ -128,6 +130,14 @@ def unreachable_m2(world: World, robot: RobotConfig, heading: float, start: Pose
     floor = shapely.union_all(floors(world))
     shut = shapely.union_all([minkowski(p, footprint) for p in others]).intersection(floor)
     return float(shut.difference(minkowski(reached, footprint)).area)
+
+
+def narrow_parts(free: Polygon, narrow_m: float) -> Polygon:
+    """The parts of ``free`` less than ``narrow_m`` across: passages just wide enough
+    for the body, and the free space's sharpest corners."""
+    half = narrow_m / 2
+    return free.difference(free.buffer(-half, join_style="mitre")
+                           .buffer(half, join_style="mitre"))
 
 
 def free_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,

@@ -28,6 +28,7 @@ from services.controller.lanes import (
     free_space,
     lane_heading,
     lanes,
+    narrow_parts,
     unreachable_m2,
 )
 from services.controller.path_speed import (
@@ -37,10 +38,9 @@ from services.controller.path_speed import (
     speed_limit,
     toward_path,
 )
-from services.controller.sweep_path import detour, grown, lay
+from services.controller.sweep_path import detour, grown, lay, path_markers
 from services.controller.transfers import Router, nearest_free
 from services.perception.walls import map_edges
-from shared import messages as m
 from shared.config import check_numbers
 from shared.geometry import Pose2D, wrap_angle
 from shared.robot import RobotConfig
@@ -111,7 +111,9 @@ class PlannedSweep:
         pieces = free_space(self.world, self.robot, self.heading, here, cfg)
         todo = lanes(pieces, self.heading, self.robot.width_m - cfg.overlap_m, cfg)
         todo += edge_runs(pieces, todo, self.robot, self.heading, cfg)
-        self.path, unrouted = lay(self.free, todo, (here.x, here.y), self.p.transfer_clearance_m)
+        self.path, unrouted = lay(self.free, todo, (here.x, here.y),
+                                  self.p.transfer_clearance_m,
+                                  narrow_parts(self.free, self.p.narrow_m))
         self._laid(unrouted)
 
     def _finish(self, here: Pose2D) -> None:
@@ -121,17 +123,16 @@ class PlannedSweep:
         self.free = centre_space(self.world, self.robot, self.heading, here, cfg)
         runs = [LineString([a, b]) for ring in [self.free.exterior, *self.free.interiors]
                 for a, b in pairwise(ring.coords) if math.dist(a, b) >= cfg.min_lane_m]
-        self.path, unrouted = lay(self.free, runs, (here.x, here.y), 0.0)
+        self.path, unrouted = lay(self.free, runs, (here.x, here.y), 0.0,
+                                  narrow_parts(self.free, self.p.narrow_m))
         self.limits, self.finishing = self.p.finish, True
         self._laid(unrouted)
 
     def _laid(self, lost_m: float) -> None:
         """Start on a newly laid path."""
         self.k, self.lost_lane_m = 1, self.lost_lane_m + lost_m
-        self.router = Router(self.free)
-        half = self.p.narrow_m / 2
-        roomy = self.free.buffer(-half, join_style="mitre").buffer(half, join_style="mitre")
-        self.narrow = self.free.difference(roomy)
+        self.narrow = narrow_parts(self.free, self.p.narrow_m)
+        self.router = Router(self.free, 0.0, self.narrow)
         shapely.prepare(self.narrow)
 
     def _detour(self, here: Pose2D, seen: np.ndarray) -> None:
@@ -139,7 +140,7 @@ class PlannedSweep:
         obstacle = grown(seen, body(self.robot, self.heading), self.p.lanes.margin_m)
         self.free, self.path, lost_m = detour(
             self.free, self.path, self.k, (here.x, here.y), obstacle,
-            self.p.transfer_clearance_m, self.p.lanes.min_lane_m)
+            self.p.transfer_clearance_m, self.p.lanes.min_lane_m, self.p.narrow_m)
         self._laid(lost_m)
         log.info("plan: %d unmapped points ahead; path laid again around them (%.1f m of "
                  "lane given up)", len(seen), lost_m)
@@ -215,7 +216,7 @@ class PlannedSweep:
             self._finish(pose)
         if self.k >= len(self.path):
             self.v[:] = 0.0
-            return Command(state="DONE", markers=self._markers(pose, None))
+            return Command(state="DONE", markers=path_markers(self.path, self.k, pose, None))
         target, on_lane = self.path[self.k]
         want = self._velocity(here, np.array(target))
         want = self._safe(obs, pose, want, np.linalg.norm(np.array(target) - here))
@@ -230,7 +231,8 @@ class PlannedSweep:
         else:
             phase = ("EDGE" if self.finishing else "LANE") if on_lane else "TRANSFER"
             state = f"{phase} {step}"
-        return Command(vx, vy, wz, state=state, markers=self._markers(pose, target))
+        return Command(vx, vy, wz, state=state,
+                       markers=path_markers(self.path, self.k, pose, target))
 
     def _velocity(self, here: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Toward a point ``lookahead`` along the path, slowing into sharp corners and
@@ -280,22 +282,6 @@ class PlannedSweep:
                 self.detoured = True
             return np.zeros(2)
         return want * min(1.0, allowed / speed)
-
-    def _markers(self, pose: Pose2D, target: Point2 | None) -> m.ControllerMarkers:
-        """The lanes still to sweep (up to 40) and the current target, robot frame."""
-        ends = [(self.path[i - 1][0], self.path[i][0])
-                for i in range(max(self.k, 1), len(self.path)) if self.path[i][1]][:40]
-        to_robot = pose.inverse()
-        flat = np.array([q for pair in ends for q in pair], float).reshape(-1, 2)
-        local = to_robot.transform_points(flat) if len(flat) else np.zeros((0, 2))
-        segs = np.column_stack([local, np.zeros(len(local))]).astype(np.float32)
-        if target is None:
-            return m.ControllerMarkers(t=0.0, points=np.zeros((0, 3), np.float32), labels="",
-                                       segments=segs, image_boxes=np.zeros((0, 3), np.float32))
-        aim = to_robot.transform_points(np.array([target], float))[0]
-        return m.ControllerMarkers(t=0.0, points=np.array([[aim[0], aim[1], 0.0]], np.float32),
-                                   labels="target", segments=segs,
-                                   image_boxes=np.zeros((0, 3), np.float32))
 
 
 PRESETS = {"default": PlanParams(), "odometry": PlanParams(use_localiser=False)}

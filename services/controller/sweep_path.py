@@ -9,7 +9,10 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPoint, Polygon
 
+from services.controller.lanes import narrow_parts
 from services.controller.transfers import Router, nearest_free
+from shared import messages as m
+from shared.geometry import Pose2D
 
 Point2 = tuple[float, float]
 Path = list[tuple[Point2, bool]]  # (waypoint, reached along a lane)
@@ -53,12 +56,12 @@ def tour(dist: np.ndarray, count: int) -> list[tuple[int, bool]]:
     return order
 
 
-def lay(free: Polygon, lanes: list[LineString], at: Point2,
-        clearance_m: float) -> tuple[Path, float]:
-    """The sweep's path from ``at`` over ``lanes`` inside ``free``, and the length of
-    lane left out because no route reaches it (m)."""
+def lay(free: Polygon, lanes: list[LineString], at: Point2, clearance_m: float,
+        narrow: Polygon | None = None) -> tuple[Path, float]:
+    """The sweep's path from ``at`` over ``lanes`` inside ``free`` (transfers along the
+    middle of ``narrow`` passages), and the length of lane no route reaches (m)."""
     at = nearest_free(free, at)
-    router = Router(free, clearance_m)
+    router = Router(free, clearance_m, narrow)
     ends = [(tuple(map(float, seg.coords[0])), tuple(map(float, seg.coords[-1])))
             for seg in lanes]
     dist = router.distances([at, *(q for pair in ends for q in pair)])
@@ -97,7 +100,8 @@ def lanes_left(path: Path, k: int, here: Point2) -> list[LineString]:
 
 
 def detour(free: Polygon, path: Path, k: int, here: Point2, obstacle: Polygon,
-           clearance_m: float, min_lane_m: float) -> tuple[Polygon, Path, float]:
+           clearance_m: float, min_lane_m: float,
+           narrow_m: float) -> tuple[Polygon, Path, float]:
     """The free space less ``obstacle``, the path over what is left of the lanes, and
     the lane length given up (m)."""
     smaller = free.difference(obstacle)
@@ -110,5 +114,22 @@ def detour(free: Polygon, path: Path, k: int, here: Point2, obstacle: Polygon,
         cut = lane.intersection(smaller)
         kept += [g for g in getattr(cut, "geoms", [cut])
                  if isinstance(g, LineString) and g.length >= min_lane_m]
-    path, unrouted = lay(smaller, kept, here, clearance_m)
+    path, unrouted = lay(smaller, kept, here, clearance_m, narrow_parts(smaller, narrow_m))
     return smaller, path, before - sum(g.length for g in kept) + unrouted
+
+
+def path_markers(path: Path, k: int, pose: Pose2D, target: Point2 | None) -> m.ControllerMarkers:
+    """The lanes still to sweep from waypoint ``k`` (up to 40) and the current target,
+    in the frame of the robot at ``pose``."""
+    ends = [(path[i - 1][0], path[i][0]) for i in range(max(k, 1), len(path)) if path[i][1]][:40]
+    to_robot = pose.inverse()
+    flat = np.array([q for pair in ends for q in pair], float).reshape(-1, 2)
+    local = to_robot.transform_points(flat) if len(flat) else np.zeros((0, 2))
+    segs = np.column_stack([local, np.zeros(len(local))]).astype(np.float32)
+    none = np.zeros((0, 3), np.float32)
+    if target is None:
+        return m.ControllerMarkers(t=0.0, points=none, labels="", segments=segs,
+                                   image_boxes=none)
+    aim = to_robot.transform_points(np.array([target], float))[0]
+    return m.ControllerMarkers(t=0.0, points=np.array([[aim[0], aim[1], 0.0]], np.float32),
+                               labels="target", segments=segs, image_boxes=none)

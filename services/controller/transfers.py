@@ -18,7 +18,7 @@ import numpy as np
 import shapely
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
-from shapely.geometry import Point, Polygon
+from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.ops import nearest_points
 
 Point2 = tuple[float, float]
@@ -26,11 +26,13 @@ SEE_M = 1e-6        # a hop may graze the free space's edge by this much
 ROOMY_RATIO = 1.2   # a route with more room is taken if at most this much longer
 
 
-def reflex_corners(free: Polygon) -> np.ndarray:
-    """The corners of ``free`` (outline and holes) where its inside angle exceeds 180
+def reflex_corners(free: Polygon | MultiPolygon) -> np.ndarray:
+    """The corners of ``free`` (outlines and holes) where its inside angle exceeds 180
     degrees: the only places a shortest path can bend. ``(n, 2)``."""
     out = []
-    for k, ring in enumerate([free.exterior, *free.interiors]):
+    rings = [(k, ring) for g in getattr(free, "geoms", [free])
+             for k, ring in enumerate([g.exterior, *g.interiors])]
+    for k, ring in rings:
         pts = np.asarray(ring.coords)[:-1]
         if len(pts) < 3:
             continue
@@ -118,12 +120,33 @@ class VisibilityGraph:
         return [a, *middle, b], float(total[i, j])
 
 
+def centre_line(part: Polygon) -> tuple[Point2, Point2] | None:
+    """The middle line of a long, narrow ``part`` (along its least rotated
+    rectangle's long side), or ``None`` if it is not at least twice as long as wide."""
+    rect = np.asarray(shapely.oriented_envelope(part).exterior.coords)[:4]
+    if len(rect) < 4:
+        return None
+    sides = [np.linalg.norm(rect[1] - rect[0]), np.linalg.norm(rect[2] - rect[1])]
+    if max(sides) < 2 * min(sides):
+        return None
+    if sides[0] >= sides[1]:   # long side 0-1: the middle line joins the short sides' mids
+        a, b = (rect[0] + rect[3]) / 2, (rect[1] + rect[2]) / 2
+    else:
+        a, b = (rect[0] + rect[1]) / 2, (rect[2] + rect[3]) / 2
+    return (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
+
+
 class Router:
     """Routes inside one free region: the exact shortest path, or one that keeps
-    ``clearance_m`` more room at its corners when that is at most 20 % longer."""
+    ``clearance_m`` more room at its corners when that is at most 20 % longer. With
+    ``narrow`` (the passages too narrow to pass off-centre), a hop through one of them
+    runs along its middle where that stays free."""
 
-    def __init__(self, free: Polygon, clearance_m: float = 0.0) -> None:
+    def __init__(self, free: Polygon, clearance_m: float = 0.0,
+                 narrow: Polygon | MultiPolygon | None = None) -> None:
         self.free = free
+        self.lines = [line for g in getattr(narrow, "geoms", [narrow] if narrow else [])
+                      if isinstance(g, Polygon) and (line := centre_line(g)) is not None]
         self.exact = VisibilityGraph(free, reflex_corners(free))
         roomy = free.buffer(-clearance_m, join_style="mitre") if clearance_m > 0 else None
         corners = [reflex_corners(g) for g in getattr(roomy, "geoms", [roomy])
@@ -138,10 +161,30 @@ class Router:
         space, or ``None`` where ``b`` cannot be reached from ``a``."""
         exact = self.exact.route(a, b)
         if exact is None or self.roomy is None or len(exact[0]) == 2:
-            return None if exact is None else exact[0]
+            return None if exact is None else self._centred(exact[0])
         roomy = self.roomy.route(a, b)
-        return roomy[0] if roomy is not None and roomy[1] <= ROOMY_RATIO * exact[1] \
-            else exact[0]
+        return self._centred(roomy[0] if roomy is not None and roomy[1] <= ROOMY_RATIO
+                             * exact[1] else exact[0])
+
+    def _centred(self, route: list[Point2]) -> list[Point2]:
+        """``route`` with each hop that crosses a narrow passage's middle line taken
+        along that line instead, where every new hop is free."""
+        if not self.lines:
+            return route
+        out = [route[0]]
+        for q in route[1:]:
+            p = out[-1]
+            hop = shapely.LineString([p, q]) if p != q else None
+            for line in self.lines:
+                if hop is None or not hop.intersects(shapely.LineString(line)):
+                    continue
+                u = np.subtract(q, p)
+                c1, c2 = sorted(line, key=lambda c: float(np.dot(np.subtract(c, p), u)))
+                if self.exact.sees(np.asarray([p, c1, c2]), np.asarray([c1, c2, q])).all():
+                    out += [c1, c2]
+                    break
+            out.append(q)
+        return out
 
     def distances(self, points: list[Point2]) -> np.ndarray:
         """Exact route lengths between every pair of ``points``."""

@@ -44,7 +44,9 @@ COVERAGE_SUMMARY = Summary(
           "original's metric). swept_pct: floor swept by the footprint, of the reachable "
           "free floor. Paper: best run reported by the original paper. s to 90 / 95 % swept: "
           "mean over the trials that got there. Swept twice: share of the swept floor "
-          "swept in two or more passes. Lost s: time the controller stood lost.",
+          "swept in two or more passes. Lost s: time the controller stood lost. Limit %: "
+          "the most a body this wide at the base's top speed sweeps in the time. Transfer "
+          "%, stalls, longest s without progress: what the controller reports (plan).",
     group_by=("world", "preset"),
     columns=(Column("trials", "trials", len),
              *spread("tiles_pct"),
@@ -55,6 +57,11 @@ COVERAGE_SUMMARY = Summary(
              Column("overlap_pct_mean", "swept twice %", stat("overlap_pct")),
              Column("distance_m_mean", "distance m", stat("distance_m"), ".0f"),
              Column("lost_s_mean", "lost s", stat("lost_s")),
+             Column("limit_pct_mean", "limit %", stat("limit_pct")),
+             Column("transfer_pct_mean", "transfer %", stat("transfer_pct")),
+             Column("stalls_sum", "stalls", stat("stalls", "sum"), ".0f"),
+             Column("no_progress_max_s", "longest s without progress",
+                    stat("no_progress_max_s", "max")),
              Column("contacts_mean", "contacts", stat("contacts"))),
     curve=Curve("coverage_over_time.png", "tiles_pct over sim time (mean, band = min..max)",
                 tiles_over_time, tuple((float(p), f"{p}%") for p in range(0, 101, 20)),
