@@ -11,8 +11,8 @@ from the seed's ``world`` stream:
 * boxes: 0-3 unless given; sides 0.3-1.0 m, height 0.4-1.0 m, heading 0 or
   (half the time) 0-90 degrees; placed uniformly where the box keeps ``passage_m``
   from the walls and the other boxes (and, with two rooms, 1.5 m from the door and
-  the patches), so the whole floor stays reachable; a box that finds no room in
-  200 draws is left out;
+  the patches and ``passage_m`` from each room's centre), so the whole floor stays
+  reachable; a box that finds no room in 200 draws is left out;
 * door (two rooms): 0.9-1.3 m wide, anywhere along the shared wall 1 m from its
   ends; a red patch on room A's far wall and a green one on room B's, in line with
   the door, as the door task expects.
@@ -138,6 +138,9 @@ def _two_rooms(spec: GenSpec, rng: np.random.Generator) -> dict:
     clear = [rectangle_corners((door_x, -gap / 2), (door_w + 3.0, 3.0), 0.0),
              rectangle_corners((door_x, a[1]), (2.5, 2.5), 0.0),
              rectangle_corners((door_x, b[3]), (2.5, 2.5), 0.0)]
+    # the room centres, where the door task's robot must arrive (and turns on the spot)
+    clear += [rectangle_corners(((x0 + x1) / 2, (y0 + y1) / 2), (0.01, 0.01), 0.0)
+              for x0, y0, x1, y1 in (a, b)]
     boxes = _place_boxes(rng, count, [a, b], clear, spec.passage_m)
     return {"name": spec.name, "description": f"generated: rooms {w} x {da} and {w} x {db} m, "
                                                f"a {door_w} m door, {len(boxes)} boxes",
