@@ -71,6 +71,7 @@ CONTROLLERS = Registry("controller", {
     "waypoints": "services.controller.waypoints:WAYPOINTS",
     "doors": "services.controller.doors:DOORS",
     "plan": "services.controller.plan:PLAN",
+    "crossing": "services.controller.crossing:CROSSING",
 })
 ESTIMATORS = Registry("estimator", {
     "localiser": "services.localiser.node:LOCALISER",

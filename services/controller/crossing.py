@@ -1,0 +1,273 @@
+"""``crossing``: the door task on the map, A -> door -> B's centre -> door -> A's centre.
+
+From its first localised pose the robot turns to the nearest of the door's four axis
+headings and keeps it: the omnidirectional base then drives each leg sideways or backwards
+as the route goes, so it never turns near a wall. A leg is a route through the robot
+centre's free space at that heading (:func:`lanes.centre_space`, :class:`transfers.Router`)
+to a point before the door, a straight line along the door's normal through its middle,
+and a route on to the next room's centre. Speeds stay within the base's limits and slow
+into corners; scan points the map does not explain stop the robot short of them (and the
+leg is routed round them). The door task's states (ORIENT_TO_DOOR, GOTO_DOOR, CROSS_DOOR,
+GOTO_ROOM_CENTER) are reported so the crossing evaluator scores it like the state machine.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Point, Polygon
+
+from services.controller.lanes import LaneConfig, body, centre_space
+from services.controller.sweep_path import grown
+from services.controller.transfers import Router, nearest_free
+from services.perception.walls import map_edges
+from shared import messages as m
+from shared.config import check_numbers
+from shared.geometry import Pose2D, wrap_angle
+from shared.robot import RobotConfig
+from shared.roles.controller import ControllerKind
+from shared.roles.plugin import Command, Observation, built_in
+from shared.schedule import CONTROL_PERIOD_S
+from shared.world import Door, World
+
+Point2 = tuple[float, float]
+Stop = tuple[Point2, str, bool]  # (where, the state driving there, straight from the last)
+STOP_MPS = 0.06                  # the speed at a leg's last point
+
+
+@dataclass(frozen=True)
+class CrossingParams:
+    """Speeds (within the base's 1.5 m/s and 2 m/s^2), the route's geometry and the stop."""
+
+    max_speed_mps: float = 1.2
+    accel_mps2: float = 1.5
+    corner_slack_m: float = 0.02     # a corner taken at speed swings about this wide
+    lookahead_m: float = 0.2
+    arrive_m: float = 0.03
+    heading_gain_per_s: float = 3.0
+    max_turn_radps: float = 2.0
+    align_rad: float = 0.05          # the first turn, in place, ends this near the heading
+    approach_m: float = 0.7          # the straight crossing starts and ends this far out
+    route_clearance_m: float = 0.06  # routes keep this much more room than the free space
+    unmapped_m: float = 0.08         # a scan point this far from the map is unexpected
+    stop_margin_m: float = 0.06      # the body stops this far short of the unexpected
+    detour_after_s: float = 0.5      # stopped this long: the leg is routed round it
+    lanes: LaneConfig = field(default_factory=LaneConfig)
+
+    def __post_init__(self) -> None:
+        check_numbers(self)
+
+
+def connecting_door(world: World) -> Door | None:
+    """The door between the first two rooms: the one nearest both of them."""
+    if len(world.rooms) < 2 or not world.doors:
+        return None
+    rooms = [Polygon(r.footprint()) for r in world.rooms[:2]]
+    return min(world.doors, key=lambda d: sum(r.distance(Point(d.center)) for r in rooms))
+
+
+def door_normal(door: Door, toward: Point2) -> np.ndarray:
+    """The door's unit normal pointing to the side of ``toward``."""
+    n = np.array([-math.sin(door.yaw_rad), math.cos(door.yaw_rad)])
+    return n if float(n @ (np.asarray(toward) - np.asarray(door.center))) >= 0 else -n
+
+
+def axis_heading(door: Door | None, yaw: float) -> float:
+    """Of the headings along and across the door, the one nearest ``yaw``."""
+    if door is None:
+        return yaw
+    base = door.yaw_rad + math.pi / 2
+    return min((wrap_angle(base + k * math.pi / 2) for k in range(4)),
+               key=lambda h: abs(wrap_angle(h - yaw)))
+
+
+def roomy(free: Polygon, clearance_m: float) -> Polygon:
+    """``free`` less ``clearance_m`` all round, or ``free`` where that would split it."""
+    less = free.buffer(-clearance_m, join_style="mitre")
+    return less if isinstance(less, Polygon) and less.area > 0.5 * free.area else free
+
+
+def corner_speeds(points: np.ndarray, accel_mps2: float, slack_m: float,
+                  top_mps: float) -> np.ndarray:
+    """Per waypoint, the speed at which the turn there swings about ``slack_m`` wide
+    (v^2 sin(a/2) / accel = slack); the last one is stopped at."""
+    out = np.full(len(points), top_mps)
+    for j in range(1, len(points) - 1):
+        a, b = points[j] - points[j - 1], points[j + 1] - points[j]
+        cos = float(a @ b) / max(float(np.linalg.norm(a) * np.linalg.norm(b)), 1e-12)
+        half = math.sqrt(max(0.0, (1.0 - cos) / 2.0))
+        out[j] = min(top_mps, math.sqrt(slack_m * accel_mps2 / max(half, 1e-6)))
+    out[-1] = STOP_MPS
+    return np.maximum(out, STOP_MPS)
+
+
+class MapCrossing:
+    """The ``crossing`` controller (see the module doc)."""
+
+    needs = ("localiser", "lidar")
+
+    def __init__(self, params: CrossingParams, rng: np.random.Generator, world: World) -> None:
+        self.p, self.world, self.robot = params, world, RobotConfig()
+        self.edges, self.door = map_edges(world), connecting_door(world)
+        self.heading: float | None = None  # fixed by the first pose
+        self.leg = 0                        # 0: A -> B, 1: B -> A, 2: done
+        self.free: Polygon | None = None
+        self.path = np.zeros((0, 2))
+        self.labels: list[str] = []         # the state of the stretch ending at each waypoint
+        self.stops: list[tuple[Stop, int]] = []  # this leg's stops and their waypoints
+        self.k = 0
+        self.v = np.zeros(2)                # commanded world velocity
+        self.blocked_since: float | None = None
+        self.detoured = False
+
+    # ---- the legs ---------------------------------------------------------------------
+    def _leg_stops(self) -> list[Stop]:
+        """Before the door, through it, the far room's centre (nothing once done)."""
+        if self.leg >= 2:
+            return []
+        there = tuple(self.world.rooms[1 - self.leg].center)
+        goal = (there, f"GOTO_ROOM_CENTER {self.leg + 1}", False)
+        if self.door is None:
+            return [goal]
+        n = door_normal(self.door, there)
+        mid = np.asarray(self.door.center) - np.mean(body(self.robot, self.heading), axis=0)
+        before, after = mid - self.p.approach_m * n, mid + self.p.approach_m * n
+        return [(tuple(before), f"GOTO_DOOR {self.leg}", False),
+                (tuple(after), f"CROSS_DOOR {self.leg}", True), goal]
+
+    def _space(self, free: Polygon) -> None:
+        self.free = free
+        self.routable = roomy(free, self.p.route_clearance_m)
+        self.router = Router(self.routable)
+
+    def _lay(self, here: Point2, stops: list[Stop]) -> None:
+        """The path from ``here`` through ``stops``: straight where asked and clear."""
+        path, self.labels, self.stops, at = [here], [""], [], here
+        for where, label, straight in stops:
+            q = nearest_free(self.routable, where)
+            if straight and self.free.contains(LineString([at, q])):
+                hops = [at, q]
+            else:
+                hops = self.router.route(at, q)
+            path += hops[1:]
+            self.labels += [label] * (len(hops) - 1)
+            self.stops.append(((where, label, straight), len(path) - 1))
+            at = q
+        self.path, self.k = np.array(path, float), 1
+        self.corner_mps = corner_speeds(self.path, self.p.accel_mps2, self.p.corner_slack_m,
+                                        self.p.max_speed_mps)
+        gaps = np.linalg.norm(np.diff(self.path, axis=0), axis=1)
+        self.arc_m = np.concatenate([[0.0], np.cumsum(gaps)])
+
+    def _detour(self, here: Pose2D, seen: np.ndarray) -> None:
+        """The leg's remaining stops routed again round what the scan shows."""
+        obstacle = grown(seen, body(self.robot, self.heading), self.p.lanes.margin_m)
+        smaller = self.free.difference(obstacle)
+        parts = [g for g in getattr(smaller, "geoms", [smaller]) if isinstance(g, Polygon)]
+        if parts:
+            self._space(min(parts, key=lambda g: g.distance(shapely.Point(here.x, here.y))))
+            self._lay((here.x, here.y), [s for s, i in self.stops if i >= self.k])
+
+    # ---- driving ----------------------------------------------------------------------
+    def step(self, obs: Observation) -> Command:
+        est = obs.localiser
+        if est is None or not est.valid:
+            self.v[:] = 0.0
+            return Command(state=f"{'IDLE' if self.heading is None else 'LOST'} {self.leg}")
+        pose = Pose2D(est.x, est.y, est.yaw)
+        if self.heading is None:
+            self.heading = axis_heading(self.door, pose.yaw)
+        if not len(self.path):
+            turn = wrap_angle(self.heading - pose.yaw)
+            if abs(turn) > self.p.align_rad:  # in place: a turning body sweeps wide
+                return Command(0.0, 0.0, self._turn(turn), state=f"ORIENT_TO_DOOR {self.leg}")
+            if self.free is None:
+                self._space(centre_space(self.world, self.robot, self.heading, pose,
+                                         self.p.lanes))
+            self._lay((pose.x, pose.y), self._leg_stops())
+        here = np.array([pose.x, pose.y])
+        while self.k < len(self.path) and \
+                np.linalg.norm(self.path[self.k] - here) < self.p.arrive_m:
+            self.k += 1
+        if self.k >= len(self.path):          # the leg is done: the next one next period
+            self.v[:] = 0.0
+            state = self.labels[-1] if self.leg < 2 and len(self.labels) > 1 else "DONE 2"
+            self.leg, self.path = min(self.leg + 1, 2), np.zeros((0, 2))
+            return Command(state=state)
+        want = self._safe(obs, pose, self._toward(here))
+        dv = want - self.v
+        step = self.p.accel_mps2 * CONTROL_PERIOD_S
+        self.v = self.v + (dv * step / np.linalg.norm(dv) if np.linalg.norm(dv) > step else dv)
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        vx, vy = c * self.v[0] + s * self.v[1], -s * self.v[0] + c * self.v[1]
+        state = self.labels[self.k] + (" blocked" if self.blocked_since is not None else "")
+        return Command(float(vx), float(vy), self._turn(wrap_angle(self.heading - pose.yaw)),
+                       state=state, markers=self._markers(pose))
+
+    def _turn(self, error_rad: float) -> float:
+        return float(np.clip(self.p.heading_gain_per_s * error_rad, -self.p.max_turn_radps,
+                             self.p.max_turn_radps))
+
+    def _toward(self, here: np.ndarray) -> np.ndarray:
+        """The world velocity toward a point ``lookahead_m`` along the path, at the speed
+        from which every waypoint ahead can still be taken at its corner speed."""
+        prev, target = self.path[self.k - 1], self.path[self.k]
+        to_go = float(np.linalg.norm(target - here))
+        ahead = self.arc_m[self.k:] - self.arc_m[self.k] + to_go
+        late = float(np.linalg.norm(self.v)) * CONTROL_PERIOD_S + self.p.arrive_m
+        reach = 2 * self.p.accel_mps2 * np.maximum(0.0, ahead - late)
+        speed = float(np.min(np.sqrt(self.corner_mps[self.k:] ** 2 + reach)))
+        seg = target - prev
+        length = float(np.linalg.norm(seg))
+        u = seg / length if length > 1e-9 else np.zeros(2)
+        along = float(np.clip((here - prev) @ u, 0.0, length))
+        gap = prev + u * min(length, along + self.p.lookahead_m) - here
+        dist = float(np.linalg.norm(gap))
+        return gap / dist * min(speed, dist / CONTROL_PERIOD_S) if dist > 1e-9 else gap
+
+    def _safe(self, obs: Observation, pose: Pose2D, want: np.ndarray) -> np.ndarray:
+        """``want`` slowed (or stopped) so the body stops short of scan points the map
+        does not explain, allowing for the scan's and the command's latency."""
+        speed = float(np.linalg.norm(want))
+        pts = obs.points[:, :2] if obs.scan is not None else np.zeros((0, 2))
+        if len(pts):
+            pts = pts[self.edges.distance(pose.transform_points(pts)) > self.p.unmapped_m]
+        if speed < 1e-6 or not len(pts):
+            self.blocked_since, self.detoured = None, False
+            return want
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        u = np.array([c * want[0] + s * want[1], -s * want[0] + c * want[1]]) / speed
+        side = np.array([-u[1], u[0]])
+        corners = body(self.robot, 0.0)
+        across, along = pts @ side, pts @ u - float(np.max(corners @ u))
+        hit = (along > -0.05) & (across > (corners @ side).min() - 0.01) \
+            & (across < (corners @ side).max() + 0.01)
+        gap = float(along[hit].min()) if hit.any() else math.inf
+        late = 2 * CONTROL_PERIOD_S * float(np.linalg.norm(self.v))
+        allowed = math.sqrt(2 * self.p.accel_mps2
+                            * max(0.0, gap - self.p.stop_margin_m - late))
+        if allowed >= 0.05:
+            self.blocked_since = None
+            return want * min(1.0, allowed / speed)
+        self.blocked_since = obs.t if self.blocked_since is None else self.blocked_since
+        if obs.t - self.blocked_since >= self.p.detour_after_s and not self.detoured:
+            near = pts[np.hypot(pts[:, 0], pts[:, 1]) < 2.0]
+            self._detour(pose, pose.transform_points(near))
+            self.detoured = True
+        return np.zeros(2)
+
+    def _markers(self, pose: Pose2D) -> m.ControllerMarkers:
+        """The target and the rest of the leg, robot frame."""
+        local = pose.inverse().transform_points(self.path[self.k - 1:])
+        flat = np.column_stack([local, np.zeros(len(local))]).astype(np.float32)
+        segments = np.repeat(flat, 2, axis=0)[1:-1]
+        return m.ControllerMarkers(t=0.0, points=flat[1:2], labels="target",
+                                   segments=segments, image_boxes=np.zeros((0, 3), np.float32))
+
+
+PRESETS = {"default": CrossingParams()}
+CROSSING = ControllerKind("crossing", PRESETS, built_in(MapCrossing), default_preset="default",
+                          summary="the door task on the map: routed legs through the door")
