@@ -72,6 +72,22 @@ def speed_limit(points: list[tuple[float, float]], k: int, to_target_m: float,
     return limit
 
 
+def passed(prev: np.ndarray, target: np.ndarray, here: np.ndarray, arrive_m: float,
+           beside_m: float = 0.1) -> bool:
+    """Whether ``here`` has reached ``target`` on the way from ``prev``: within
+    ``arrive_m`` of it, or past the line through it across the segment and within
+    ``beside_m`` of the path (a period's travel at speed is longer than ``arrive_m``)."""
+    gap = here - target
+    if float(np.linalg.norm(gap)) < arrive_m:
+        return True
+    seg = target - prev
+    length = float(np.linalg.norm(seg))
+    if length < 1e-9:
+        return False
+    u = seg / length
+    return float(np.dot(gap, u)) >= 0.0 and abs(float(u[0] * gap[1] - u[1] * gap[0])) < beside_m
+
+
 def toward_path(prev: np.ndarray, target: np.ndarray, here: np.ndarray, lookahead_m: float,
                 speed_mps: float, period_s: float) -> np.ndarray:
     """The world velocity toward the point ``lookahead_m`` past ``here``'s projection

@@ -34,6 +34,7 @@ from services.controller.lanes import (
 from services.controller.path_speed import (
     SpeedLimits,
     accelerated,
+    passed,
     robot_frame,
     speed_limit,
     toward_path,
@@ -207,8 +208,9 @@ class PlannedSweep:
                 return Command(0.0, 0.0, wz, state="ALIGN")
             self._plan(pose)
         here = np.array([pose.x, pose.y])
-        while self.k < len(self.path) and \
-                np.linalg.norm(np.array(self.path[self.k][0]) - here) < self.p.arrive_m:
+        while self.k < len(self.path) and passed(
+                np.array(self.path[self.k - 1][0]), np.array(self.path[self.k][0]), here,
+                self.p.arrive_m):
             self.k, self.best_m, self.progress_t = self.k + 1, math.inf, obs.t
         if self.k < len(self.path):
             self._watch(here, obs.t)
