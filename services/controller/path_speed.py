@@ -19,6 +19,7 @@ from shared.schedule import CONTROL_PERIOD_S
 
 STOP_SPEED_MPS = 0.06  # at the path's last point
 LOOK_AHEAD = 6         # waypoints looked at for the speed to meet their corners
+SAME_M = 0.01          # waypoints this close are one corner
 
 
 @dataclass(frozen=True)
@@ -58,13 +59,22 @@ def corner_speed(into: np.ndarray, out: np.ndarray | None, lim: SpeedLimits) -> 
 def speed_limit(points: list[tuple[float, float]], k: int, to_target_m: float,
                 speed_now_mps: float, arrive_m: float, lim: SpeedLimits) -> float:
     """The fastest speed toward ``points[k]`` from which every corner of the next few
-    metres of path can still be slowed to."""
+    metres of path can still be slowed to. Waypoints closer than ``SAME_M`` to the one
+    before count as one: a corner split over two nearly equal points is still a corner."""
+    ahead_pts = [np.asarray(points[k - 1], float)]
+    for q in points[k:k + 4 * LOOK_AHEAD]:
+        q = np.asarray(q, float)
+        if np.linalg.norm(q - ahead_pts[-1]) >= SAME_M or len(ahead_pts) == 1:
+            ahead_pts.append(q)
     limit, ahead = lim.max_speed_mps, to_target_m
     late = speed_now_mps * lim.period_s + arrive_m
-    for j in range(k, min(k + LOOK_AHEAD, len(points))):
-        here = np.asarray(points[j])
-        nxt = np.asarray(points[j + 1]) - here if j + 1 < len(points) else None
-        corner = corner_speed(here - np.asarray(points[j - 1]), nxt, lim)
+    last = len(ahead_pts) - 1 if k + 4 * LOOK_AHEAD >= len(points) else None
+    for j in range(1, min(1 + LOOK_AHEAD, len(ahead_pts))):
+        here = ahead_pts[j]
+        nxt = ahead_pts[j + 1] - here if j + 1 < len(ahead_pts) else None
+        if nxt is None and last is None:
+            break  # beyond what was looked at: no stop assumed
+        corner = corner_speed(here - ahead_pts[j - 1], nxt, lim)
         limit = min(limit, math.sqrt(corner ** 2 + 2 * lim.accel_mps2 * max(0.0, ahead - late)))
         if nxt is None or ahead > 2.0:
             break
