@@ -101,3 +101,14 @@ def test_the_watchdog_skips_a_waypoint_the_robot_makes_no_progress_to(tmp_path):
     assert result["contacts"] == 0
     k_after = plan.k
     assert k_after > 5 and result["swept_pct"] > 40.0  # the trial went on
+
+
+def test_a_large_room_seen_from_near_a_wall_is_localised_from_its_walls() -> None:
+    """gen:29's start (seed 1) is near a wall and a box of a 10 x 6.7 m room: one corner
+    in sight, too few to solve. The localiser's first fix comes from the walls instead,
+    and the planner starts at once (it had waited the whole trial)."""
+    from services.trials.lockstep import run_trial
+    from services.trials.spec import TrialSpec
+    result = run_trial(TrialSpec(world="gen:29", seed=1, duration_s=10.0, controller="plan"))
+    assert result["controller_states_s"].get("WAITING", 0.0) < 0.5
+    assert result["distance_m"] > 3.0 and result["contacts"] == 0

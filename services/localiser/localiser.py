@@ -54,6 +54,10 @@ class LocaliserConfig:
     recover_after: int = 0               # invalid scans in a row before a global search (0: never)
     track_walls: bool = False            # track on the map's edges; corners only when that fails
     walls: WallTrackConfig = field(default_factory=WallTrackConfig)
+    # before the first valid estimate, too few corners in sight: try the walls from the
+    # initial pose with wider gates (a large room seen from near one wall shows one corner)
+    bootstrap_walls: WallTrackConfig = field(default_factory=lambda: WallTrackConfig(
+        rounds=6, gate_first_m=1.0, min_points=120))
 
     def __post_init__(self) -> None:
         check_numbers(self, unchecked=("max_match_error_m",), nonnegative=("recover_after",))
@@ -143,6 +147,7 @@ class Localiser:
         self.invalid_run = 0  # scans in a row without a valid solve
         self.confirmed = False  # the last scan gave a valid estimate: the prior is good
         self.recoveries = 0   # global searches that found the robot again
+        self.started = False  # a valid estimate has been given
 
     def predict(self, odom: Pose2D) -> None:
         """Carry the estimate by the odometry motion since the last call."""
@@ -199,9 +204,14 @@ class Localiser:
             if delta is None or worst >= cfg.max_match_error_m:
                 break
             self.pose, valid = self.pose.compose(_scaled(delta, cfg.gain)), True
+        if not valid and not self.started and cfg.track_walls and self.edges is not None:
+            first = track(pts, self.pose, self.edges, cfg.bootstrap_walls)
+            if first.ok:
+                self.pose, valid = first.pose, True
         self.invalid_run = 0 if valid else self.invalid_run + 1
         if cfg.recover_after and self.invalid_run >= cfg.recover_after:
             valid = self._recover(corners)
+        self.started = self.started or valid
         model, rows, cols = self._match(corners, self.pose, cfg.gate_m)
         err = np.linalg.norm(corners[rows] - model[cols], axis=1)
         self.confirmed = valid
