@@ -43,6 +43,8 @@ class RobotConfig:
         return math.hypot(abs(self.body_offset_x_m) + self.length_m / 2, self.width_m / 2)
 
 
+TOP_SPEED_MPS = 1.5  # the base's fastest planar speed (the simulated base clamps to it)
+
 # hand-driving speeds (linear m/s, yaw rad/s) shared by every teleop front end
 TELEOP_SLOW = (0.3, 0.8)
 TELEOP_FAST = (0.8, 2.0)

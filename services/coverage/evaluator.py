@@ -27,10 +27,9 @@ import cv2
 import numpy as np
 
 from services.coverage.floor import FloorGrid, Reachability, reachability
-from services.sim.omni_base import BaseLimits
 from shared.config import ConfigError, check_numbers, doc
 from shared.geometry import Pose2D
-from shared.robot import RobotConfig
+from shared.robot import TOP_SPEED_MPS, RobotConfig
 from shared.schedule import CONTROL_PERIOD_S, TRIAL_DURATION_S
 from shared.tiles import TILE_M, TileGrid
 from shared.world import World
@@ -184,7 +183,7 @@ class CoverageEvaluator:
         """Percent of the reachable floor a body of this width at the base's top speed
         sweeps in the trial's time (100 at most)."""
         reach_m2 = self.reach.floor_area_m2(self.grid)
-        best_m2 = self.robot.width_m * BaseLimits().max_linear_mps * self.config.duration_s
+        best_m2 = self.robot.width_m * TOP_SPEED_MPS * self.config.duration_s
         return 100.0 * min(1.0, best_m2 / max(reach_m2, 1e-9))
 
     @property

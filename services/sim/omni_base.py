@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 from shared.config import check_numbers
-from shared.robot import Twist
+from shared.robot import TOP_SPEED_MPS, Twist
 from shared.schedule import CONTROL_PERIOD_S
 
 SOURCES = ("teleop", "auto")  # highest priority first
@@ -22,7 +22,7 @@ STILL = Twist()
 class BaseLimits:
     """Speed, acceleration and watchdog settings of the base (robot frame)."""
 
-    max_linear_mps: float = 1.5
+    max_linear_mps: float = TOP_SPEED_MPS
     max_angular_radps: float = 4.0
     accel_linear_mps2: float = 2.0
     accel_angular_radps2: float = 8.0
