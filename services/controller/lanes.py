@@ -60,9 +60,11 @@ def polygons(geom) -> list[Polygon]:
 
 def opened(geom) -> list[Polygon]:
     """``geom`` less its zero-width spikes and hair-thin slivers, as valid polygons."""
-    clean = shapely.make_valid(geom).buffer(-OPEN_M, join_style="mitre") \
-        .buffer(OPEN_M, join_style="mitre")
-    return polygons(clean)
+    geom = shapely.make_valid(geom)
+    clean = geom.buffer(-OPEN_M, join_style="mitre").buffer(OPEN_M, join_style="mitre")
+    # a mitred corner may stand out a hair past the original: never more than it
+    return [shapely.remove_repeated_points(p, 1e-7)
+            for p in polygons(clean.intersection(geom))]
 
 
 def floors(world: World) -> list[Polygon]:
@@ -102,19 +104,18 @@ def minkowski(region: Polygon, footprint: np.ndarray) -> Polygon:
     rectangle) covers with its centre anywhere in ``region``: an exact Minkowski sum,
     ``region`` swept along the rectangle's two sides in turn."""
     corner, sides = footprint[0], [footprint[1] - footprint[0], footprint[3] - footprint[0]]
-    shape = affinity.translate(region, *corner)
+    parts = polygons(affinity.translate(region, *corner))
     for side in sides:
-        rings = [shape.exterior, *shape.interiors] if isinstance(shape, Polygon) \
-            else [r for g in shape.geoms for r in (g.exterior, *g.interiors)]
         quads = []
-        for ring in rings:
+        for ring in (r for g in parts for r in (g.exterior, *g.interiors)):
             pts = np.asarray(ring.coords)
             a, b = pts[:-1], pts[1:]
             quads.append(np.stack([a, b, b + side, a + side, a], axis=1))
         hulls = shapely.polygons(np.concatenate(quads))
-        shape = shapely.union_all([shape, affinity.translate(shape, *side),
-                                   *shapely.make_valid(hulls)])
-    return shape
+        hulls = hulls[shapely.area(hulls) > 1e-12]  # an edge along the side sweeps nothing
+        parts = polygons(shapely.union_all([*parts, *(affinity.translate(g, *side)
+                                                      for g in parts), *hulls]))
+    return shapely.union_all(parts)
 
 
 def unreachable_m2(world: World, robot: RobotConfig, heading: float, start: Pose2D,

@@ -33,15 +33,17 @@ def reflex_corners(free: Polygon | MultiPolygon) -> np.ndarray:
     rings = [(k, ring) for g in getattr(free, "geoms", [free])
              for k, ring in enumerate([g.exterior, *g.interiors])]
     for k, ring in rings:
-        pts = np.asarray(ring.coords)[:-1]
+        # a corner repeated (as buffers leave them) has no turn at any of its copies
+        pts = np.asarray(shapely.remove_repeated_points(ring, 1e-7).coords)[:-1]
         if len(pts) < 3:
             continue
         a, b = pts - np.roll(pts, 1, axis=0), np.roll(pts, -1, axis=0) - pts
         cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
         # a counter-clockwise ring has its own inside on the left; the free space is
         # inside the outline and outside each hole
-        left = cross > 1e-12 if ring.is_ccw else cross < -1e-12
-        right = cross < -1e-12 if ring.is_ccw else cross > 1e-12
+        ccw = shapely.LinearRing(pts).is_ccw
+        left = cross > 1e-12 if ccw else cross < -1e-12
+        right = cross < -1e-12 if ccw else cross > 1e-12
         out.append(pts[right if k == 0 else left])
     return np.concatenate(out) if out else np.zeros((0, 2))
 
