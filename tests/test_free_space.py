@@ -25,6 +25,7 @@ from services.controller.lanes import (
     lane_heading,
     lanes,
     minkowski,
+    narrow_parts,
     reached_of,
     swept,
     unreachable_m2,
@@ -61,7 +62,7 @@ def test_lanes_and_routes_stay_in_the_free_space_and_cover_what_it_reaches(prefi
     floor = minkowski(reached, body(ROBOT, heading))
     covered = swept(laid, ROBOT, heading).intersection(floor).area
     assert covered >= 0.98 * floor.area
-    path, unrouted = lay(reached, laid, (start.x, start.y), 0.06)
+    path, unrouted = lay(reached, laid, (start.x, start.y), 0.06, narrow_parts(reached, 0.2))
     assert unrouted == 0.0
     hops = [LineString([a, b]) for (a, _), (b, _) in zip(path, path[1:], strict=False)
             if math.dist(a, b) > 1e-9]

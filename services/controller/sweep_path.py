@@ -75,7 +75,9 @@ def lay(free: Polygon, lanes: list[LineString], at: Point2, clearance_m: float,
         if hop is None:  # cannot happen inside one region; left out if it does
             lost += math.dist(a, b)
             continue
-        path += [(q, False) for q in hop[1:] if math.dist(q, path[-1][0]) > SAME_POINT_M]
+        for q in hop[1:]:
+            if math.dist(q, path[-1][0]) > SAME_POINT_M:
+                path.append((q, False))
         path.append((b, True))
     return path, lost
 

@@ -147,7 +147,7 @@ class Router:
     def __init__(self, free: Polygon, clearance_m: float = 0.0,
                  narrow: Polygon | MultiPolygon | None = None) -> None:
         self.free = free
-        self.lines = [line for g in getattr(narrow, "geoms", [narrow] if narrow else [])
+        self.lines = [(line, g) for g in getattr(narrow, "geoms", [narrow] if narrow else [])
                       if isinstance(g, Polygon) and (line := centre_line(g)) is not None]
         self.exact = VisibilityGraph(free, reflex_corners(free))
         roomy = free.buffer(-clearance_m, join_style="mitre") if clearance_m > 0 else None
@@ -169,19 +169,18 @@ class Router:
                              * exact[1] else exact[0])
 
     def _centred(self, route: list[Point2]) -> list[Point2]:
-        """``route`` with each hop that crosses a narrow passage's middle line taken
-        along that line instead, where every new hop is free."""
-        if not self.lines:
-            return route
+        """``route`` with each hop that runs through a narrow passage (for at least half
+        its middle line's length) taken along that line instead, where every new hop is
+        free."""
         out = [route[0]]
         for q in route[1:]:
             p = out[-1]
-            hop = shapely.LineString([p, q]) if p != q else None
-            for line in self.lines:
-                if hop is None or not hop.intersects(shapely.LineString(line)):
+            hop = shapely.LineString([p, q]) if math.dist(p, q) > 1e-9 else None
+            for (c1, c2), part in self.lines:
+                if hop is None or hop.intersection(part).length < 0.5 * math.dist(c1, c2):
                     continue
                 u = np.subtract(q, p)
-                c1, c2 = sorted(line, key=lambda c: float(np.dot(np.subtract(c, p), u)))
+                c1, c2 = sorted((c1, c2), key=lambda c: float(np.dot(np.subtract(c, p), u)))
                 if self.exact.sees(np.asarray([p, c1, c2]), np.asarray([c1, c2, q])).all():
                     out += [c1, c2]
                     break
