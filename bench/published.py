@@ -57,9 +57,13 @@ CAMPAIGNS = [
                    "docs/examples/wall_bouncer.py:WallBouncer", "--trials", "1", "--seed", "1"],
      {"summary.md": "summary.md", "scoreboard.md": "scoreboard.md",
       "trials.jsonl": "trials.jsonl"}),
-    ("generated", ["--task", "doors", "--worlds", "gen-doors:1-20", "--presets", "paper,final",
-                   "--trials", "1", "--seed", "1"],
-     {"summary.md": "doors-summary.md", "trials.jsonl": "doors-trials.jsonl"}),
+    ("activity3/generated", ["--task", "doors", "--worlds", "gen-doors:1-40", "--controllers",
+                             "doors:paper,doors:final,crossing", "--trials", "1", "--seed", "1"],
+     {"summary.md": "summary.md", "scoreboard.md": "scoreboard.md",
+      "trials.jsonl": "trials.jsonl"}),
+    ("activity3/generated", ["--task", "doors", "--worlds", "two_rooms,two_rooms_b",
+                             "--controllers", "crossing", "--trials", "5", "--seed", "1"],
+     {"summary.md": "crossing-summary.md", "trials.jsonl": "crossing-trials.jsonl"}),
     ("activity3", ["--task", "doors", "--worlds", "two_rooms", "--presets", "paper,final",
                    "--trials", "50", "--seed", "1"],
      {"summary.md": "summary.md", "summary.csv": "summary.csv",
@@ -78,6 +82,9 @@ def rewrite_summary(folder: str, campaign: list[str], files: dict[str, str]) -> 
     task = TASKS.get(campaign[campaign.index("--task") + 1])
     trials = DOCS / folder / files["trials.jsonl"]
     results = [json.loads(line) for line in trials.read_text().splitlines() if line.strip()]
+    if "--controllers" in campaign:  # each controller is an entrant, as the campaign wrote it
+        from services.trials.scoreboard import entrant
+        results = [{**r, "preset": entrant(r)} for r in results]
     with tempfile.TemporaryDirectory(prefix="zencomp-published-") as tmp:
         task.summary.write(results, Path(tmp))
         for source, name in files.items():
