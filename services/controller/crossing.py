@@ -5,10 +5,11 @@ headings and keeps it: the omnidirectional base then drives each leg sideways or
 as the route goes, so it never turns near a wall. A leg is a route through the robot
 centre's free space at that heading (:func:`lanes.centre_space`, :class:`transfers.Router`)
 to a point before the door, a straight line along the door's normal through its middle,
-and a route on to the next room's centre. Speeds stay within the base's limits and slow
-into corners; scan points the map does not explain stop the robot short of them (and the
-leg is routed round them). The door task's states (ORIENT_TO_DOOR, GOTO_DOOR, CROSS_DOOR,
-GOTO_ROOM_CENTER) are reported so the crossing evaluator scores it like the state machine.
+and a route on to the next room's centre. Speeds, corners and arrival are ``plan``'s
+(:mod:`path_speed`); scan points the map does not explain stop the robot short of them
+(and the leg is routed round them). The door task's states (ORIENT_TO_DOOR, GOTO_DOOR,
+CROSS_DOOR, GOTO_ROOM_CENTER) are reported so the crossing evaluator scores it like the
+state machine.
 """
 
 from __future__ import annotations
@@ -21,6 +22,14 @@ import shapely
 from shapely.geometry import LineString, Point, Polygon
 
 from services.controller.lanes import LaneConfig, body, centre_space
+from services.controller.path_speed import (
+    SpeedLimits,
+    accelerated,
+    passed,
+    robot_frame,
+    speed_limit,
+    toward_path,
+)
 from services.controller.sweep_path import grown
 from services.controller.transfers import Router, nearest_free
 from services.perception.walls import map_edges
@@ -35,16 +44,13 @@ from shared.world import Door, World
 
 Point2 = tuple[float, float]
 Stop = tuple[Point2, str, bool]  # (where, the state driving there, straight from the last)
-STOP_MPS = 0.06                  # the speed at a leg's last point
 
 
 @dataclass(frozen=True)
 class CrossingParams:
-    """Speeds (within the base's 1.5 m/s and 2 m/s^2), the route's geometry and the stop."""
+    """Speeds (``path_speed``'s, within the base's limits), the route and the stop."""
 
-    max_speed_mps: float = 1.2
-    accel_mps2: float = 1.5
-    corner_slack_m: float = 0.02     # a corner taken at speed swings about this wide
+    speed: SpeedLimits = field(default_factory=SpeedLimits)
     lookahead_m: float = 0.2
     arrive_m: float = 0.03
     heading_gain_per_s: float = 3.0
@@ -88,20 +94,6 @@ def roomy(free: Polygon, clearance_m: float) -> Polygon:
     """``free`` less ``clearance_m`` all round, or ``free`` where that would split it."""
     less = free.buffer(-clearance_m, join_style="mitre")
     return less if isinstance(less, Polygon) and less.area > 0.5 * free.area else free
-
-
-def corner_speeds(points: np.ndarray, accel_mps2: float, slack_m: float,
-                  top_mps: float) -> np.ndarray:
-    """Per waypoint, the speed at which the turn there swings about ``slack_m`` wide
-    (v^2 sin(a/2) / accel = slack); the last one is stopped at."""
-    out = np.full(len(points), top_mps)
-    for j in range(1, len(points) - 1):
-        a, b = points[j] - points[j - 1], points[j + 1] - points[j]
-        cos = float(a @ b) / max(float(np.linalg.norm(a) * np.linalg.norm(b)), 1e-12)
-        half = math.sqrt(max(0.0, (1.0 - cos) / 2.0))
-        out[j] = min(top_mps, math.sqrt(slack_m * accel_mps2 / max(half, 1e-6)))
-    out[-1] = STOP_MPS
-    return np.maximum(out, STOP_MPS)
 
 
 class MapCrossing:
@@ -157,10 +149,6 @@ class MapCrossing:
             self.stops.append(((where, label, straight), len(path) - 1))
             at = q
         self.path, self.k = np.array(path, float), 1
-        self.corner_mps = corner_speeds(self.path, self.p.accel_mps2, self.p.corner_slack_m,
-                                        self.p.max_speed_mps)
-        gaps = np.linalg.norm(np.diff(self.path, axis=0), axis=1)
-        self.arc_m = np.concatenate([[0.0], np.cumsum(gaps)])
 
     def _detour(self, here: Pose2D, seen: np.ndarray) -> None:
         """The leg's remaining stops routed again round what the scan shows."""
@@ -189,44 +177,30 @@ class MapCrossing:
                                          self.p.lanes))
             self._lay((pose.x, pose.y), self._leg_stops())
         here = np.array([pose.x, pose.y])
-        while self.k < len(self.path) and \
-                np.linalg.norm(self.path[self.k] - here) < self.p.arrive_m:
+        while self.k < len(self.path) and passed(self.path[self.k - 1], self.path[self.k],
+                                                 here, self.p.arrive_m):
             self.k += 1
         if self.k >= len(self.path):          # the leg is done: the next one next period
             self.v[:] = 0.0
             state = self.labels[-1] if self.leg < 2 and len(self.labels) > 1 else "DONE 2"
             self.leg, self.path = min(self.leg + 1, 2), np.zeros((0, 2))
             return Command(state=state)
-        want = self._safe(obs, pose, self._toward(here))
-        dv = want - self.v
-        step = self.p.accel_mps2 * CONTROL_PERIOD_S
-        self.v = self.v + (dv * step / np.linalg.norm(dv) if np.linalg.norm(dv) > step else dv)
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        vx, vy = c * self.v[0] + s * self.v[1], -s * self.v[0] + c * self.v[1]
+        lim, target = self.p.speed, self.path[self.k]
+        speed = speed_limit(list(map(tuple, self.path)), self.k,
+                            float(np.linalg.norm(target - here)), float(np.linalg.norm(self.v)),
+                            self.p.arrive_m, lim)
+        want = toward_path(self.path[self.k - 1], target, here, self.p.lookahead_m, speed,
+                           CONTROL_PERIOD_S)
+        self.v = accelerated(self.v, self._safe(obs, pose, want), lim.accel_mps2,
+                             CONTROL_PERIOD_S)
+        vx, vy = robot_frame(self.v, pose.yaw)
         state = self.labels[self.k] + (" blocked" if self.blocked_since is not None else "")
-        return Command(float(vx), float(vy), self._turn(wrap_angle(self.heading - pose.yaw)),
+        return Command(vx, vy, self._turn(wrap_angle(self.heading - pose.yaw)),
                        state=state, markers=self._markers(pose))
 
     def _turn(self, error_rad: float) -> float:
         return float(np.clip(self.p.heading_gain_per_s * error_rad, -self.p.max_turn_radps,
                              self.p.max_turn_radps))
-
-    def _toward(self, here: np.ndarray) -> np.ndarray:
-        """The world velocity toward a point ``lookahead_m`` along the path, at the speed
-        from which every waypoint ahead can still be taken at its corner speed."""
-        prev, target = self.path[self.k - 1], self.path[self.k]
-        to_go = float(np.linalg.norm(target - here))
-        ahead = self.arc_m[self.k:] - self.arc_m[self.k] + to_go
-        late = float(np.linalg.norm(self.v)) * CONTROL_PERIOD_S + self.p.arrive_m
-        reach = 2 * self.p.accel_mps2 * np.maximum(0.0, ahead - late)
-        speed = float(np.min(np.sqrt(self.corner_mps[self.k:] ** 2 + reach)))
-        seg = target - prev
-        length = float(np.linalg.norm(seg))
-        u = seg / length if length > 1e-9 else np.zeros(2)
-        along = float(np.clip((here - prev) @ u, 0.0, length))
-        gap = prev + u * min(length, along + self.p.lookahead_m) - here
-        dist = float(np.linalg.norm(gap))
-        return gap / dist * min(speed, dist / CONTROL_PERIOD_S) if dist > 1e-9 else gap
 
     def _safe(self, obs: Observation, pose: Pose2D, want: np.ndarray) -> np.ndarray:
         """``want`` slowed (or stopped) so the body stops short of scan points the map
@@ -238,8 +212,7 @@ class MapCrossing:
         if speed < 1e-6 or not len(pts):
             self.blocked_since, self.detoured = None, False
             return want
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        u = np.array([c * want[0] + s * want[1], -s * want[0] + c * want[1]]) / speed
+        u = np.array(robot_frame(want, pose.yaw)) / speed
         side = np.array([-u[1], u[0]])
         corners = body(self.robot, 0.0)
         across, along = pts @ side, pts @ u - float(np.max(corners @ u))
@@ -247,7 +220,7 @@ class MapCrossing:
             & (across < (corners @ side).max() + 0.01)
         gap = float(along[hit].min()) if hit.any() else math.inf
         late = 2 * CONTROL_PERIOD_S * float(np.linalg.norm(self.v))
-        allowed = math.sqrt(2 * self.p.accel_mps2
+        allowed = math.sqrt(2 * self.p.speed.accel_mps2
                             * max(0.0, gap - self.p.stop_margin_m - late))
         if allowed >= 0.05:
             self.blocked_since = None
