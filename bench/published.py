@@ -21,6 +21,9 @@ ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
 COVERAGE = ["--task", "coverage", "--worlds", "simple,box1,box2", "--presets", "paper,final",
             "--trials", "10", "--seed", "1"]
+# every generated-world regime, the same 15 seeds of each
+GENERATED = ",".join(f"{prefix}:1-15" for prefix in (
+    "gen", "gen-clutter", "gen-narrow", "gen-l", "gen-u", "gen-doors", "gen-doors3"))
 COVERAGE_FILES = {"summary.md": "summary.md", "summary.csv": "summary.csv",
                   "trials.jsonl": "trials.jsonl"}
 
@@ -52,9 +55,8 @@ CAMPAIGNS = [
       "scoreboard.png": "scoreboard.png", "coverage_over_time.png": "coverage_over_time.png",
       "trials.jsonl": "trials.jsonl", "maps/coverage-box2-plan-default-000.png":
       "coverage-box2-plan-default-000.png"}),
-    ("generated", ["--task", "coverage", "--worlds", "gen:1-50", "--controllers",
-                   "sweep:paper,sweep:final,plan,plan:odometry,waypoints,"
-                   "docs/examples/wall_bouncer.py:WallBouncer", "--trials", "1", "--seed", "1"],
+    ("generated", ["--task", "coverage", "--worlds", GENERATED, "--controllers",
+                   "plan,plan:odometry,sweep:final,sweep:paper", "--trials", "1", "--seed", "1"],
      {"summary.md": "summary.md", "scoreboard.md": "scoreboard.md",
       "trials.jsonl": "trials.jsonl"}),
     ("activity3/generated", ["--task", "doors", "--worlds", "gen-doors:1-40", "--controllers",
@@ -93,6 +95,14 @@ def rewrite_summary(folder: str, campaign: list[str], files: dict[str, str]) -> 
     print(f"docs/{folder}: summary of {len(results)} stored trials")
 
 
+def write_regimes() -> None:
+    """docs/generated/regimes.md: the coverage scoreboard per regime (bench/regimes.py)."""
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "regimes.py"),
+                          "docs/generated/trials.jsonl"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    (DOCS / "generated" / "regimes.md").write_text(out)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -117,6 +127,8 @@ def main() -> int:
             for source, name in files.items():
                 shutil.copyfile(Path(tmp) / source, target / name)
             print(f"docs/{folder}: {' '.join(campaign)} in {time.monotonic() - t0:.0f} s")
+        if folder == "generated" and "coverage" in campaign:
+            write_regimes()
     return 0
 
 

@@ -30,6 +30,7 @@ from services.controller.path_speed import (
     speed_limit,
     toward_path,
 )
+from services.controller.scan_safety import braking_speed, clear_ahead_m, unmapped
 from services.controller.sweep_path import grown
 from services.controller.transfers import Router, nearest_free
 from services.perception.walls import map_edges
@@ -207,21 +208,14 @@ class MapCrossing:
         does not explain, allowing for the scan's and the command's latency."""
         speed = float(np.linalg.norm(want))
         pts = obs.points[:, :2] if obs.scan is not None else np.zeros((0, 2))
-        if len(pts):
-            pts = pts[self.edges.distance(pose.transform_points(pts)) > self.p.unmapped_m]
+        pts = unmapped(pts, pose, self.edges, self.p.unmapped_m)
         if speed < 1e-6 or not len(pts):
             self.blocked_since, self.detoured = None, False
             return want
         u = np.array(robot_frame(want, pose.yaw)) / speed
-        side = np.array([-u[1], u[0]])
-        corners = body(self.robot, 0.0)
-        across, along = pts @ side, pts @ u - float(np.max(corners @ u))
-        hit = (along > -0.05) & (across > (corners @ side).min() - 0.01) \
-            & (across < (corners @ side).max() + 0.01)
-        gap = float(along[hit].min()) if hit.any() else math.inf
-        late = 2 * CONTROL_PERIOD_S * float(np.linalg.norm(self.v))
-        allowed = math.sqrt(2 * self.p.speed.accel_mps2
-                            * max(0.0, gap - self.p.stop_margin_m - late))
+        gap = clear_ahead_m(pts, u, body(self.robot, 0.0), 0.01, 0.05)
+        allowed = braking_speed(gap, self.p.stop_margin_m, float(np.linalg.norm(self.v)),
+                                self.p.speed.accel_mps2)
         if allowed >= 0.05:
             self.blocked_since = None
             return want * min(1.0, allowed / speed)

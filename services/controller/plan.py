@@ -39,6 +39,7 @@ from services.controller.path_speed import (
     speed_limit,
     toward_path,
 )
+from services.controller.scan_safety import braking_speed, clear_ahead_m, unmapped
 from services.controller.sweep_path import detour, grown, lay, path_markers
 from services.controller.transfers import Router, nearest_free
 from services.perception.walls import map_edges
@@ -253,28 +254,19 @@ class PlannedSweep:
         """Slower (or stopped) before anything the scan shows nearer than the plan."""
         speed = float(np.linalg.norm(want))
         pts = obs.points[:, :2] if obs.scan is not None else np.zeros((0, 2))
-        if len(pts):  # what the map explains was planned around: only the rest can surprise
-            seen = self.edges.distance(pose.transform_points(pts))
-            pts = pts[seen > self.p.unmapped_m]
+        # what the map explains was planned around: only the rest can surprise
+        pts = unmapped(pts, pose, self.edges, self.p.unmapped_m)
         if speed < 1e-6 or not len(pts):
             self.blocked_since, self.detoured = None, False
             return want
-        vx, vy = robot_frame(want, pose.yaw)
-        u = np.array([vx, vy]) / speed
-        n = np.array([-u[1], u[0]])
+        u = np.array(robot_frame(want, pose.yaw)) / speed
         corners = body(self.robot, 0.0)
-        front, side = float(np.max(corners @ u)), corners @ n
-        along, across = pts @ u, pts @ n
-        beside = (across > side.min() - 0.005) & (across < side.max() + 0.005)
-        ahead = along[(along > 0) & beside] - front
-        free = float(ahead.min()) if len(ahead) else math.inf
+        free = clear_ahead_m(pts, u, corners, 0.005, float(np.max(corners @ u)))
         if free >= planned_m - self.p.surprise_m:
             self.blocked_since, self.detoured = None, False
             return want
-        # the scan is up to a period old and the command takes a period to act
-        late_m = 2 * CONTROL_PERIOD_S * float(np.linalg.norm(self.v))
-        allowed = math.sqrt(2 * self.limits.accel_mps2
-                            * max(0.0, free - self.p.stop_margin_m - late_m))
+        allowed = braking_speed(free, self.p.stop_margin_m, float(np.linalg.norm(self.v)),
+                                self.limits.accel_mps2)
         if allowed < 0.05:
             self.blocked_since = self.blocked_since if self.blocked_since is not None \
                 else obs.t
