@@ -1,8 +1,8 @@
 """The planner's geometry cannot leave the free space, in any generated room: lanes and
 every route hop lie inside the robot centre's free space, the lanes cover the floor it
 can reach, routes join any two points of one region, and regions the start cannot
-reach are reported. Exact shapely geometry only (no simulator): 20 worlds per regime and
-60 two-room worlds by default, ``ZENCOMP_GEOMETRY_EXAMPLES=150`` for 150 per regime."""
+reach are reported. Exact shapely geometry only (no simulator): 20 worlds per regime
+(and 6 more for routes) by default, ``ZENCOMP_GEOMETRY_EXAMPLES=150`` for 150 per regime."""
 
 from __future__ import annotations
 
@@ -70,10 +70,11 @@ def test_lanes_and_routes_stay_in_the_free_space_and_cover_what_it_reaches(prefi
     assert sum(on for _, on in path) == len(laid)  # every lane driven, once
 
 
-@settings(max_examples=60, deadline=None)
+@pytest.mark.parametrize("prefix", sorted(PREFIXES))
+@settings(max_examples=6, deadline=None)
 @given(seed=st.integers(0, 100_000))
-def test_a_route_joins_any_two_points_of_one_region_inside_it(seed):
-    world = load_world(f"gen-doors:{seed}")
+def test_a_route_joins_any_two_points_of_one_region_inside_it(prefix, seed):
+    world = load_world(f"{prefix}:{seed}")
     heading = lane_heading(world)
     reached = reached_of(centre_spaces(world, ROBOT, heading, CONFIG),
                          world.sample_start(stream(seed, "start")))
@@ -122,3 +123,10 @@ def test_a_room_shut_off_by_a_wall_is_reported_and_never_laid_lanes_in(tmp_path)
     # the far half is 2.9 x 4 m; the body keeps its margin from the walls
     assert 10.0 < unreachable_m2(world, ROBOT, heading, start, CONFIG) < 11.6
     assert shapely.union_all(pieces).area == pytest.approx(reached.area, rel=1e-3)
+
+
+def test_a_world_given_by_path_names_its_trials_by_its_file_name() -> None:
+    from services.trials.spec import TrialSpec
+    spec = TrialSpec(world="rooms/office.toml", seed=3, controller="plan")
+    assert spec.trial_id == "coverage-office-plan-s3"
+    assert TrialSpec(world="gen-clutter:7", seed=3).trial_id == "coverage-gen-clutter-7-paper-s3"
