@@ -3,8 +3,10 @@
 The omnidirectional base keeps one heading (the first room's long axis) and moves
 sideways between lanes, so the body is the same rectangle everywhere. Where its centre
 may be is the rooms minus every wall and box grown by that rectangle (an exact Minkowski
-sum of convex shapes) and a small margin; lanes are lines one body width apart, less an
-overlap, cut by that free space. Pure geometry on ``shapely``: no simulator, no bus.
+sum of convex shapes) and a small margin, as valid polygons without spikes; lanes are
+lines one body width apart, less an overlap, each clipped to its own piece of that free
+space, and edge runs fill what the lanes leave beside slanted edges. Regions the start
+cannot reach are measured, never laid. Pure geometry on ``shapely``: no simulator, no bus.
 """
 
 from __future__ import annotations

@@ -1,12 +1,14 @@
 """``plan``: a localised systematic sweep of the reachable floor.
 
-From its first pose it lays lanes over the reachable floor (:mod:`lanes`), visits them
-nearest end first, routes each transfer around walls and boxes (:mod:`transfers`) and
-follows the path at one heading, sideways where the path goes sideways, within the
-base's speed and acceleration. It knows where it is from the localiser (preset
-``default``) or from odometry after the localiser's first fix (``odometry``). A lost
-localiser stops it until the estimate is valid again; the live scan stops it before
-anything nearer than the plan expects, and a stretch blocked for a while is skipped.
+From its first pose it lays lanes and edge runs over the reachable floor (:mod:`lanes`),
+orders them into a short tour and joins them by exact routes (:mod:`sweep_path`,
+:mod:`transfers`), and follows the path at one heading, sideways where the path goes
+sideways, within the base's speed and acceleration (:mod:`path_speed`); with the lanes
+done, it runs once more along every edge, closer. It knows where it is from the
+localiser (preset ``default``) or from odometry after the localiser's first fix
+(``odometry``). A lost localiser stops it until the estimate is valid again; the live scan
+stops it before anything the map does not explain (:mod:`scan_safety`) and the path is
+laid again round it; a progress watchdog leaves out a waypoint it cannot get nearer to.
 """
 
 from __future__ import annotations
