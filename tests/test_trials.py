@@ -73,7 +73,8 @@ def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) ->
     cmd = [sys.executable, "-m", "services", "campaign", "--worlds", "simple,box1",
            "--presets", "paper", "--trials", "3", "--seed", "9", "--duration", "10",
            "--workers", "2", "--out", str(out)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
     journal = out / "trials.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -82,6 +83,8 @@ def test_a_killed_campaign_resumes_without_loss_or_duplicates(tmp_path: Path) ->
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
+    # its pool workers and the resource tracker notice and exit: nothing runs on
+    assert live_in_group(proc.pid, wait_s=30.0) == []
     done_before = journal.read_text().count("\n")
     assert 2 <= done_before < 6
     before = journal.read_text().splitlines()[:done_before]
@@ -155,12 +158,14 @@ def test_ctrl_c_during_a_campaign_says_what_was_kept_and_the_rerun_finishes(tmp_
     while not (journal.exists() and journal.read_text().count("\n") >= 2):
         assert time.monotonic() < deadline and proc.poll() is None
         time.sleep(0.05)
+    at_interrupt = journal.read_text().count("\n")
     os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert live_in_group(proc.pid) == []  # no worker of the pool outlives the campaign
     kept = journal.read_text().count("\n")
-    assert 2 <= kept < 16
+    # both workers were running a trial: they end, and are kept
+    assert at_interrupt < kept < 16
     assert "Traceback" not in stdout + stderr
     assert f"interrupted: {kept} of 16 trials are kept in {journal}; run the same command " \
         "again to resume" in stderr

@@ -14,17 +14,17 @@ import time
 from collections import defaultdict, deque
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import ExitStack
-from dataclasses import asdict
 from pathlib import Path
 
 from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import STATE_TOPICS, CommandIntake, state_messages
 from services.trials.engine import engine
-from services.trials.spec import TrialSpec
+from services.trials.spec import TrialSpec, spec_fields
 from shared import keys
 from shared.keys import Topic
 from shared.messages import Message
+from shared.provenance import made_with
 from shared.results import write_bytes_atomic
 from shared.robot import RobotState
 from shared.roles.controller import Controller, ControllerKind, ControllerNode
@@ -41,7 +41,7 @@ from shared.world_loader import load_world
 log = logging.getLogger("zencomp.trial")
 Sink = Callable[[Topic, Message], None]
 WALL_CLOCK_FIELDS = ("wall_s", "real_time_factor", "cost_ms_per_tick", "timing",
-                     "controller_timing", "sync")
+                     "controller_timing", "sync", "made_with")
 
 
 class Dispatcher:
@@ -136,14 +136,6 @@ def build_controller(spec: TrialSpec, world: World) -> Controller:
     return kind.make(preset, rng, world)
 
 
-def spec_fields(spec: TrialSpec) -> dict:
-    """The spec as result fields (the controller fields only when a controller is named)."""
-    fields = asdict(spec)
-    if not spec.controller:
-        del fields["controller"], fields["controller_config"]
-    return fields
-
-
 def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
              sinks: Sequence[Sink] = (), controller: Controller | None = None,
              on_demand: bool = True, artefacts: dict[str, bytes] | None = None) -> dict:
@@ -177,11 +169,12 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
                 t = tick_t  # kept for a failure's report
         except ControllerError as exc:
             log.warning("trial %s failed: %s", spec.trial_id, exc)
-            return {**head, "failed": True, "error": str(exc), "traceback": exc.details,
+            return {**head, "made_with": made_with(), "failed": True, "error": str(exc),
+                    "traceback": exc.details,
                     "failed_at_s": round(t, 6), "wall_s": round(time.perf_counter() - wall0, 3)}
     wall_s = time.perf_counter() - wall0
     periods = max(1.0, round(t / CONTROL_PERIOD_S))
-    result = {**head, **evaluator.result(),
+    result = {**head, **evaluator.result(), "made_with": made_with(),
               "wall_s": round(wall_s, 3), "real_time_factor": round(t / wall_s, 2),
               "cost_ms_per_tick": {k: round(v * 1e3 / periods, 4)
                                    for k, v in sorted(dispatcher.cost_s.items())}}

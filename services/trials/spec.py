@@ -7,7 +7,7 @@ neither PyBullet nor OpenCV.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import PurePath
 
 import numpy as np
@@ -55,6 +55,14 @@ class TrialSpec:
         if not self.controller:
             return f"{self.task}-{world}-{self.preset}-{tail}"
         return f"{self.task}-{world}-{self.controller_label.replace(':', '-')}-{tail}"
+
+
+def spec_fields(spec: TrialSpec) -> dict:
+    """The spec as result fields (the controller fields only when a controller is named)."""
+    fields = asdict(spec)
+    if not spec.controller:
+        del fields["controller"], fields["controller_config"]
+    return fields
 
 
 def world_label(world: str) -> str:
