@@ -17,9 +17,10 @@ COPY . /src
 # numpy's SIMD test module); a library that two packages bundle byte for byte is kept once
 RUN python3 -m venv /opt/zencomp \
  && if ls /src/wheelhouse/zencomp-*.whl >/dev/null 2>&1; then \
-        /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse 'zencomp[cluster]'; \
+        /opt/zencomp/bin/pip install --no-cache-dir --no-index --find-links /src/wheelhouse \
+            -c /src/constraints.txt 'zencomp[cluster]'; \
     else \
-        /opt/zencomp/bin/pip install --no-cache-dir '/src[cluster]'; \
+        /opt/zencomp/bin/pip install --no-cache-dir -c /src/constraints.txt '/src[cluster]'; \
     fi \
  && cp -r /src/worlds /opt/zencomp/worlds \
  && site=$(/opt/zencomp/bin/python -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \

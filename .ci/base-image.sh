@@ -108,7 +108,7 @@ fi
 # the image installs from wheelhouse/ with no index: this project's wheel (always rebuilt)
 # and every dependency's (pip reuses its cache for those)
 rm -f wheelhouse/zencomp-*.whl
-python3 -m pip wheel --quiet -w wheelhouse '.[cluster]' >&2
+python3 -m pip wheel --quiet -c constraints.txt -w wheelhouse '.[cluster]' >&2
 previous=$(docker image inspect --format '{{.Id}}' "$image_tag" 2>/dev/null || true)
 docker build --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \
     -t "$image_tag" . >&2

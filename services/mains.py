@@ -16,6 +16,7 @@ from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from shared.bus import StopFlag
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
+from shared.provenance import made_with
 from shared.results import point_latest, run_folder, write_bytes_atomic, write_json_atomic
 from shared.roles.controller import ControllerNode
 from shared.roles.evaluator import EvaluatorNode
@@ -154,7 +155,7 @@ def evaluator_main(doc: str, argv: list[str] | None = None) -> int:
     service = task.service
     add_world_args(parser, "unused; accepted for a uniform command line")
     parser.add_argument("--duration", type=float,
-                        default=float(env.get("ZENCOMP_DURATION", str(task.duration_s))),
+                        default=env.get("ZENCOMP_DURATION", str(task.duration_s)),
                         help="trial length in sim seconds (env ZENCOMP_DURATION; default "
                              "%(default)s)")
     parser.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/live"),
@@ -205,7 +206,7 @@ def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, 
     folder = run_folder(parent, run, time.time())
     for suffix, data in artefacts.items():
         write_bytes_atomic(folder / f"{args.name}{suffix}", data)
-    write_json_atomic(folder / f"{args.name}.json", result)
+    write_json_atomic(folder / f"{args.name}.json", {**result, "made_with": made_with()})
     point_latest(parent, folder)
     scalars = [f"{k} {v}" for k, v in result.items()
                if isinstance(v, bool | float) and k not in ("wall_s", "complete")]

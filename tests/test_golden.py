@@ -13,6 +13,7 @@ import pytest
 
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import TrialSpec
+from shared.provenance import made_with, rerun_verdict
 from tests.conftest import ROOT
 
 DOCS = ROOT / "docs"
@@ -40,12 +41,27 @@ def stored(path: str, trial_id: str) -> dict:
 
 @pytest.mark.parametrize("path, trial_id", GOLDEN, ids=[t for _, t in GOLDEN])
 def test_a_published_trial_reruns_bit_for_bit(path: str, trial_id: str) -> None:
-    line = deterministic_part(stored(path, trial_id))
+    whole = stored(path, trial_id)
+    line = deterministic_part(whole)
     spec = TrialSpec(**{k: line[k] for k in SPEC_FIELDS if k in line})
     fresh = json.loads(json.dumps(deterministic_part(run_trial(spec))))
+    verdict = rerun_verdict({**line, "made_with": whole.get("made_with")}, fresh)
+    if verdict.startswith("other versions"):
+        pytest.skip(f"{trial_id} was made under {verdict}: not comparable bit for bit")
     # fields added to results since the line was stored are new, not different
     assert json.dumps({k: fresh.get(k) for k in line}, sort_keys=True) \
         == json.dumps(line, sort_keys=True)
+
+
+def test_a_result_made_under_other_versions_is_reported_as_such_not_as_a_regression():
+    now = made_with()
+    line = {"swept_pct": 96.0, "made_with": now}
+    assert rerun_verdict(line, {"swept_pct": 96.0}) == "same"
+    assert rerun_verdict(line, {"swept_pct": 95.0}) == "regression"
+    older = {**now, "packages": {**now["packages"], "numpy": "1.26.4"}}
+    verdict = rerun_verdict({**line, "made_with": older}, {"swept_pct": 95.0})
+    assert verdict == f"other versions: numpy 1.26.4 -> {now['packages']['numpy']}"
+    assert rerun_verdict({"swept_pct": 96.0}, {"swept_pct": 95.0}) == "regression"
 
 
 def test_the_published_summaries_hold_every_trial_of_their_campaign_once() -> None:
