@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+import os
 import sys
 import tempfile
 import tomllib
@@ -31,15 +32,23 @@ SHIPPED: dict[str, str] = {}  # a plug-in file's path where it was written -> it
 
 def receive_files(files: dict[str, bytes]) -> None:
     """Put plug-in files shipped from another machine in place, under a folder of this
-    one's, so that references to their original paths load the copies."""
+    one's that only this user can write, so that references to their original paths load
+    the copies. A copy already there is used only if it holds the same bytes; each write
+    goes through a temporary file of its own (workers may write the same file at once)."""
+    root = Path(tempfile.gettempdir()) / f"zencomp-plugins-{os.getuid()}"
+    root.mkdir(mode=0o700, exist_ok=True)
+    if root.is_symlink() or root.stat().st_uid != os.getuid():
+        raise ConfigError(f"{root} is not this user's own folder: plug-in files are not "
+                          "put there")
     for path, data in files.items():
-        digest = hashlib.sha1(path.encode() + b"\0" + data).hexdigest()[:16]
-        copy = Path(tempfile.gettempdir()) / "zencomp-plugins" / digest / Path(path).name
-        if not copy.is_file():
-            copy.parent.mkdir(parents=True, exist_ok=True)
-            tmp = copy.with_suffix(copy.suffix + ".part")
-            tmp.write_bytes(data)
-            tmp.replace(copy)
+        digest = hashlib.sha256(path.encode() + b"\0" + data).hexdigest()[:24]
+        copy = root / digest / Path(path).name
+        if not (copy.is_file() and copy.read_bytes() == data):
+            copy.parent.mkdir(mode=0o700, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(dir=copy.parent, suffix=".part")
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+            os.replace(tmp, copy)
         SHIPPED[path] = str(copy)
 
 

@@ -23,8 +23,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     up.add_argument("--world", default=env.get("ZENCOMP_WORLD", DEFAULT_WORLD),
                     help=f"world name or .toml path ({', '.join(available_worlds())})")
-    up.add_argument("--seed", type=int, default=int(env.get("ZENCOMP_SEED", "0")))
-    up.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),
+    up.add_argument("--seed", type=int, default=env.get("ZENCOMP_SEED", "0"))
+    up.add_argument("--speed", type=float, default=env.get("ZENCOMP_SPEED", "1"),
                     help="sim seconds per wall second, 0 = as fast as possible")
     up.add_argument("--duration", type=float, default=0.0,
                     help="stop after this many sim seconds (0: a trial's own length, then "
@@ -66,7 +66,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--viewer-bind", default=env.get("ZENCOMP_VIEWER_BIND", "127.0.0.1"),
                     help="address the web view is served on")
     up.add_argument("--viewer-port", type=int,
-                    default=int(env.get("ZENCOMP_VIEWER_PORT", "8080")))
+                    default=env.get("ZENCOMP_VIEWER_PORT", "8080"))
     up.set_defaults(run=run)
 
 

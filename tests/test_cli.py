@@ -151,3 +151,14 @@ def test_a_trial_prints_no_pybullet_banner_and_its_starter_commands_work(tmp_pat
     assert scored.returncode == 0, scored.stderr
     result = json.loads(scored.stdout)
     assert result["task"] == "coverage" and "Bouncy" in result["preset"] + str(result)
+
+
+def test_a_bad_setting_in_the_environment_fails_only_the_command_that_reads_it() -> None:
+    env = {**os.environ, "ZENCOMP_SEED": "x", "ZENCOMP_SPEED": "fast"}
+    listing = subprocess.run([sys.executable, "-m", "services", "keys"], cwd=ROOT, env=env,
+                             capture_output=True, text=True, timeout=60)
+    assert listing.returncode == 0 and "Traceback" not in listing.stderr
+    up = subprocess.run([sys.executable, "-m", "services", "up", "--duration", "1"], cwd=ROOT,
+                        env=env, capture_output=True, text=True, timeout=60)
+    assert up.returncode == 2 and "Traceback" not in up.stderr
+    assert "invalid" in up.stderr and ("--seed" in up.stderr or "--speed" in up.stderr)

@@ -130,3 +130,12 @@ def test_a_world_given_by_path_names_its_trials_by_its_file_name() -> None:
     spec = TrialSpec(world="rooms/office.toml", seed=3, controller="plan")
     assert spec.trial_id == "coverage-office-plan-s3"
     assert TrialSpec(world="gen-clutter:7", seed=3).trial_id == "coverage-gen-clutter-7-paper-s3"
+
+
+def test_an_obstacle_over_the_whole_region_leaves_no_path_and_gives_every_lane_up() -> None:
+    from services.controller.sweep_path import detour
+    free = box(0, 0, 4, 2)
+    lanes_in = [LineString([(0.5, 0.5), (3.5, 0.5)]), LineString([(0.5, 1.5), (3.5, 1.5)])]
+    path, _ = lay(free, lanes_in, (0.2, 0.2), 0.06)
+    _, left, lost_m = detour(free, path, 1, (0.2, 0.2), box(-1, -1, 5, 3), 0.06, 0.05, 0.2)
+    assert left == [((0.2, 0.2), False)] and lost_m == pytest.approx(6.0)

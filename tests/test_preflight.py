@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from services.preflight import tcp_address
+from services.preflight import endpoint_address, port_taken
 from shared.config import ConfigError
 from tests.conftest import ROOT, free_port, live_results
 
@@ -20,11 +20,27 @@ def up(*args: str, timeout_s: float = 60) -> subprocess.CompletedProcess:
 
 
 def test_endpoints_parse_or_say_how_to_write_them() -> None:
-    assert tcp_address("tcp/127.0.0.1:7447") == ("127.0.0.1", 7447)
-    assert tcp_address("tcp/[::1]:7447") == ("::1", 7447)
-    assert tcp_address("unixsock-stream//tmp/z.sock") is None
+    assert endpoint_address("tcp/127.0.0.1:7447") == ("tcp", "127.0.0.1", 7447)
+    assert endpoint_address("tcp/[::1]:7447") == ("tcp", "::1", 7447)
+    assert endpoint_address("udp/127.0.0.1:7447") == ("udp", "127.0.0.1", 7447)
+    assert endpoint_address("unixsock-stream//tmp/z.sock") is None
     with pytest.raises(ConfigError, match="tcp/HOST:PORT"):
-        tcp_address("tcp/localhost")
+        endpoint_address("tcp/localhost")
+
+
+def test_a_udp_endpoint_is_checked_with_a_udp_bind() -> None:
+    """A UDP port in use is taken though TCP on the same number is free, and back."""
+    import socket
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as busy:
+        busy.bind(("127.0.0.1", 0))
+        port = busy.getsockname()[1]
+        assert port_taken("127.0.0.1", port, "udp") is not None
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as tcp:
+            try:
+                tcp.bind(("127.0.0.1", port))
+            except OSError:
+                return  # the TCP number is taken too on this machine: nothing to compare
+        assert port_taken("127.0.0.1", port, "tcp") is None
 
 
 def test_a_broken_world_file_is_said_once_and_nothing_starts(tmp_path) -> None:
@@ -50,7 +66,7 @@ def test_a_taken_viewer_port_and_a_missing_router_are_refused_before_starting() 
 
 @pytest.mark.integration
 def test_a_second_up_beside_a_running_one_starts_nothing(zencomp_up, tmp_path) -> None:
-    first = zencomp_up("--world", "simple", "--no-viewer", "--duration", "12", "--results",
+    first = zencomp_up("--world", "simple", "--no-viewer", "--duration", "16", "--results",
                        str(tmp_path / "first"))
     deadline = time.monotonic() + 30
     while "started sim" not in first.output():
@@ -63,6 +79,22 @@ def test_a_second_up_beside_a_running_one_starts_nothing(zencomp_up, tmp_path) -
     assert second.returncode == 2
     assert f"the router endpoint tcp/127.0.0.1:{port} is taken" in second.stderr
     assert "started" not in second.stdout
+    # joining the first stack's router with the same robot id: refused, the fix named
+    third = up("--world", "simple", "--no-viewer", "--no-router", "--zenoh-listen",
+               f"tcp/127.0.0.1:{port}", "--results", str(tmp_path / "third"))
+    assert third.returncode == 2 and "Traceback" not in third.stderr
+    assert "robot 'r0' is already simulated on the bus" in third.stderr
+    assert "another --robot" in third.stderr and "started" not in third.stdout
     assert first.wait(90) == 0
     assert len(live_results(tmp_path / "first")) == 1  # the first stack's one trial, whole
     assert "valid" not in live_results(tmp_path / "first")[0][1]
+
+
+def test_a_results_folder_that_cannot_be_written_is_said_before_anything_starts(tmp_path):
+    blocker = tmp_path / "results"
+    blocker.write_text("a file where the results folder should be\n")
+    done = up("--world", "simple", "--no-viewer", "--results", str(blocker / "live"))
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert f"the results folder {blocker / 'live'} cannot be written ({blocker} is a file" \
+        in done.stderr
+    assert "started" not in done.stdout

@@ -218,3 +218,16 @@ def test_the_nearest_points_are_those_of_the_fully_filtered_scan(cloud, preset: 
     ahead = np.abs(bearings) < params.frontal_half_angle_rad
     expected = (_nearest(ranges, bearings), _nearest(ranges, bearings, ahead))
     assert nearest_points(cloud, params) == expected
+
+
+@pytest.mark.parametrize("preset", [PAPER, FINAL], ids=["paper", "final"])
+@pytest.mark.parametrize("state", ["SPIRAL", "TURN", "FORWARD", "FOLLOW_WALL"])
+@settings(max_examples=60, deadline=None)
+@given(bearing=st.floats(-math.pi, math.pi), range_m=st.floats(0.05, 5.0),
+       walls_m=st.floats(0.3, 6.0))
+def test_every_command_fits_the_key_table_in_every_state(preset, state, bearing, range_m,
+                                                         walls_m) -> None:
+    """The hard brake in FORWARD asked for up to 50 rad/s; the wire carries +-20."""
+    from shared.wire import SPEED_MAX_MPS, YAW_RATE_MAX_RADPS
+    d = make(preset, state).step(scene(ring(walls_m), blob(bearing, range_m)))
+    assert abs(d.wz) <= YAW_RATE_MAX_RADPS and abs(d.vx) <= SPEED_MAX_MPS and d.vy == 0.0

@@ -25,6 +25,7 @@ from shared.lidar_filters import (
 )
 from shared.roles.controller import ControllerKind
 from shared.roles.plugin import Command, Observation, built_in
+from shared.wire import YAW_RATE_MAX_RADPS
 
 STATES = ("SPIRAL", "TURN", "FORWARD", "FOLLOW_WALL")
 
@@ -186,6 +187,9 @@ class SweepController:
                    "FOLLOW_WALL": self._follow_wall}[self.state]
         state, vx, wz = handler(closest, front)
         self.state = state
+        # the original's hard brake can ask for more than any base turns (and than the
+        # key table carries); the base clamps far below this anyway
+        wz = max(-YAW_RATE_MAX_RADPS, min(YAW_RATE_MAX_RADPS, wz))
         return SweepCommand(state, vx, 0.0, wz)
 
     def _spiral(self, closest: _Nearest, front: _Nearest) -> tuple[str, float, float]:

@@ -9,7 +9,7 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPoint, Polygon
 
-from services.controller.lanes import narrow_parts
+from services.controller.lanes import narrow_parts, polygons
 from services.controller.transfers import Router, nearest_free
 from shared import messages as m
 from shared.geometry import Pose2D
@@ -106,10 +106,12 @@ def detour(free: Polygon, path: Path, k: int, here: Point2, obstacle: Polygon,
            narrow_m: float) -> tuple[Polygon, Path, float]:
     """The free space less ``obstacle``, the path over what is left of the lanes, and
     the lane length given up (m)."""
-    smaller = free.difference(obstacle)
-    if smaller.geom_type != "Polygon":  # the part the robot is in (or nearest to)
-        parts = [g for g in getattr(smaller, "geoms", []) if isinstance(g, Polygon)]
-        smaller = min(parts, key=lambda g: g.distance(shapely.Point(here)))
+    parts = polygons(free.difference(obstacle))
+    if not parts:  # what was seen covers all the free space: nothing is left to sweep
+        left = lanes_left(path, k, here)
+        return free, [(here, False)], sum(lane.length for lane in left)
+    # the part the robot is in (or nearest to)
+    smaller = min(parts, key=lambda g: g.distance(shapely.Point(here)))
     kept, before = [], 0.0
     for lane in lanes_left(path, k, here):
         before += lane.length

@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     add_world_args(parser, "seed for odometry noise and random starts")
     parser.add_argument("--start", default=env.get("ZENCOMP_START", "default"),
                         help="start pose: default, random or x,y,yaw (env ZENCOMP_START)")
-    parser.add_argument("--speed", type=float, default=float(env.get("ZENCOMP_SPEED", "1")),
+    parser.add_argument("--speed", type=float, default=env.get("ZENCOMP_SPEED", "1"),
                         help="sim seconds per wall second, 0 = as fast as possible")
     parser.add_argument("--duration", type=float, default=0.0,
                         help="stop after this many sim seconds (0 = run until stopped)")

@@ -40,10 +40,10 @@ def score_of(result: dict, field: str) -> float | None:
 
 
 def interval95(values: list[float]) -> tuple[float, float]:
-    """The 95 % t-interval of the mean (the mean itself with fewer than two values)."""
+    """The 95 % t-interval of the mean (none, NaN, with fewer than two values)."""
     mean = float(np.mean(values))
     if len(values) < 2:
-        return mean, mean
+        return math.nan, math.nan
     from scipy.special import stdtrit  # Student's t quantile; imported here, as only the
     # summaries need it and campaign workers, which import this module, should start fast
     half = stdtrit(len(values) - 1, 0.975) * np.std(values, ddof=1) / math.sqrt(len(values))
@@ -63,7 +63,7 @@ def rank(results: list[dict], task_name: str) -> list[dict]:
         rows.append({"world": world, "controller": who, "trials": len(rs),
                      "failed": sum(bool(r.get("failed")) for r in rs), "score": field,
                      "mean": float(np.mean(values)) if values else math.nan,
-                     "std": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
+                     "std": float(np.std(values, ddof=1)) if len(values) > 1 else math.nan,
                      "ci95_low": low, "ci95_high": high})
     rows.sort(key=lambda r: (r["world"], math.isnan(r["mean"]),
                              -r["mean"] if higher else r["mean"]))
@@ -72,6 +72,11 @@ def rank(results: list[dict], task_name: str) -> list[dict]:
         place[r["world"]] += 1
         r["rank"] = place[r["world"]]
     return rows
+
+
+def _or_dash(value: float, fmt: str) -> str:
+    """A figure, or ``-`` where there is none (one trial has no spread)."""
+    return format(value, fmt) if math.isfinite(value) else "-"
 
 
 def markdown(rows: list[dict], task_name: str) -> str:
@@ -83,7 +88,9 @@ def markdown(rows: list[dict], task_name: str) -> str:
              "| world | rank | controller | trials | failed | mean | std | 95 % interval |",
              "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['world']} | {r['rank']} | {r['controller']} | {r['trials']} | {r['failed']} "
-              f"| {r['mean']:.4g} | {r['std']:.3g} | {r['ci95_low']:.4g} .. {r['ci95_high']:.4g} |"
+              f"| {r['mean']:.4g} | {_or_dash(r['std'], '.3g')} | "
+              + (f"{r['ci95_low']:.4g} .. {r['ci95_high']:.4g}"
+                 if math.isfinite(r["ci95_low"]) else "-") + " |"
               for r in rows]
     return "\n".join(lines) + "\n"
 
@@ -120,7 +127,8 @@ def plot(rows: list[dict], task_name: str) -> np.ndarray:
             xa, xb = int(x0 + bar * (j + 0.5)), int(x0 + bar * (j + 1.3))
             cv2.rectangle(img, (xa, y(r["mean"])), (xb, y(0)), colour, -1)
             mid = (xa + xb) // 2
-            cv2.line(img, (mid, y(r["ci95_low"])), (mid, y(r["ci95_high"])), (0, 0, 0), 2)
+            if math.isfinite(r["ci95_low"]):  # one trial: no interval to draw
+                cv2.line(img, (mid, y(r["ci95_low"])), (mid, y(r["ci95_high"])), (0, 0, 0), 2)
     for j, name in enumerate(who):
         yy = h - bottom + 45 + 18 * (j % 3)
         xx = left + 260 * (j // 3)

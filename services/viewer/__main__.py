@@ -51,7 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bind", default=env.get("ZENCOMP_VIEWER_BIND", "127.0.0.1"),
                         help="address to serve on (env ZENCOMP_VIEWER_BIND; default "
                              "%(default)s: this machine only)")
-    parser.add_argument("--port", type=int, default=int(env.get("ZENCOMP_VIEWER_PORT", "8080")),
+    parser.add_argument("--port", type=int, default=env.get("ZENCOMP_VIEWER_PORT", "8080"),
                         help="port (env ZENCOMP_VIEWER_PORT; default %(default)s; 0: any free)")
     parser.add_argument("--allowed-host", action="append", metavar="NAME",
                         help="a host name the page may be reached by besides loopback names, "
