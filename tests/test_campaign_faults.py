@@ -29,7 +29,7 @@ class KillsItsWorker:
 
     needs = ("odom",)
 
-    def __init__(self, params, rng, world):
+    def __init__(self, config, rng):
         pass
 
     def step(self, obs):

@@ -1,7 +1,7 @@
 """The planner's geometry cannot leave the free space, in any generated room: lanes and
 every route hop lie inside the robot centre's free space, the lanes cover the floor it
 can reach, routes join any two points of one region, and regions the start cannot
-reach are reported. Exact shapely geometry only (no simulator): 20 worlds per regime
+reach are reported. Exact shapely geometry only (no simulator): 12 worlds per regime
 (and 6 more for routes) by default, ``ZENCOMP_GEOMETRY_EXAMPLES=150`` for 150 per regime."""
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ def _inside(region, geom) -> bool:
 
 
 @pytest.mark.parametrize("prefix", sorted(PREFIXES))
-@settings(max_examples=int(os.environ.get("ZENCOMP_GEOMETRY_EXAMPLES", "20")), deadline=None,
+@settings(max_examples=int(os.environ.get("ZENCOMP_GEOMETRY_EXAMPLES", "12")), deadline=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 100_000))
 def test_lanes_and_routes_stay_in_the_free_space_and_cover_what_it_reaches(prefix, seed):

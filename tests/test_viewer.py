@@ -135,22 +135,23 @@ def test_feed_config_is_validated() -> None:
 
 @pytest.fixture
 def viewer(services, router):
-    port = free_port()
     common = ("--connect", router, "--world", "box1")
     services("sim", *common)
     services("lidar", *common)
-    services("viewer", *common, "--port", str(port))
-    url = f"ws://127.0.0.1:{port}/ws"
-    deadline = time.monotonic() + 30
-    while True:
-        try:
-            with connect(url, open_timeout=2) as ws:
-                ws.recv(timeout=5)
-            return router, url
-        except OSError:
-            if time.monotonic() > deadline:
-                raise
-            time.sleep(0.2)
+    for _ in range(3):  # a free port can be taken again before the viewer binds it
+        port = free_port()
+        server = services("viewer", *common, "--port", str(port))
+        url = f"ws://127.0.0.1:{port}/ws"
+        deadline = time.monotonic() + 60
+        while server.alive():
+            try:
+                with connect(url, open_timeout=5) as ws:
+                    ws.recv(timeout=10)
+                return router, url
+            except OSError:
+                assert time.monotonic() < deadline, server.output()[-3000:]
+                time.sleep(0.2)
+    raise AssertionError(f"the viewer did not stay up on three ports:\n{server.output()}")
 
 
 def frames_of(ws, n: int, timeout_s: float = 20.0) -> list[dict]:

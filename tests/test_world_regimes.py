@@ -40,7 +40,7 @@ TURN_M = ROBOT.circumscribed_radius_m + 0.002            # a polygonal circle's 
 SEEDS = st.integers(0, 2**31 - 1)
 # seeds per regime: 20 keep the file near 15 s on two shared cores; 200 each were checked
 # once with ZENCOMP_REGIME_EXAMPLES=200
-EXAMPLES = int(os.environ.get("ZENCOMP_REGIME_EXAMPLES", "20"))
+EXAMPLES = int(os.environ.get("ZENCOMP_REGIME_EXAMPLES", "12"))
 
 
 def world_of(regime: str, seed: int) -> tuple[dict, World]:

@@ -181,7 +181,8 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
     if isinstance(controller, PluginController):
         states = {k: round(v, 6) for k, v in sorted(controller.state_s.items())}
         result["controller_states_s"], result["lost_s"] = states, states.get("LOST", 0.0)
-        result["transfer_pct"] = round(100.0 * states.get("TRANSFER", 0.0) / max(t, 1e-9), 3)
+        if "TRANSFER" in states:  # a controller that reports transfers (plan, crossing)
+            result["transfer_pct"] = round(100.0 * states["TRANSFER"] / max(t, 1e-9), 3)
         result |= {k: v for k, v in controller.report().items() if k not in result}
         result["controller_timing"] = timing = controller.timing()
         if timing["slower_than_period"]:
