@@ -9,10 +9,12 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import tempfile
 import time
 from pathlib import Path
 
 from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
+from services.supervisor import USAGE_ERROR
 from shared.bus import StopFlag
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
@@ -201,13 +203,36 @@ def evaluator_main(doc: str, argv: list[str] | None = None) -> int:
 
 def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, bytes]) -> None:
     """One trial's JSON result and artefacts in a folder of its own (each file written
-    atomically), then ``latest`` pointed at it: no earlier result is ever replaced."""
-    parent = Path(args.out)
-    folder = run_folder(parent, run, time.time())
-    for suffix, data in artefacts.items():
-        write_bytes_atomic(folder / f"{args.name}{suffix}", data)
-    write_json_atomic(folder / f"{args.name}.json", {**result, "made_with": made_with()})
-    point_latest(parent, folder)
+    atomically), then ``latest`` pointed at it: no earlier result is ever replaced.
+
+    A results folder that cannot be written is said once, and the result goes to a
+    fallback folder this user owns instead; if that fails too, the service exits as on
+    bad settings, which ``zencomp up`` does not restart (a rerun would fail the same way).
+    """
+    result = {**result, "made_with": made_with()}
+    try:
+        folder = _save_under(Path(args.out), run, args.name, result, artefacts)
+    except OSError as exc:
+        fallback = Path(tempfile.gettempdir()) / f"zencomp-results-{os.getuid()}"
+        log.error("cannot write the result under %s (%s); writing it under %s instead",
+                  args.out, exc.strerror or exc, fallback)
+        try:
+            folder = _save_under(fallback, run, args.name, result, artefacts)
+        except OSError as again:
+            log.error("cannot write the result under %s either (%s): it is lost; give "
+                      "--out (ZENCOMP_RESULTS) a folder this user can write", fallback,
+                      again.strerror or again)
+            raise SystemExit(USAGE_ERROR) from None
     scalars = [f"{k} {v}" for k, v in result.items()
                if isinstance(v, bool | float) and k not in ("wall_s", "complete")]
     log.info("result -> %s: %s", folder / f"{args.name}.json", ", ".join(scalars[:6]))
+
+
+def _save_under(parent: Path, run: str, name: str, result: dict,
+                artefacts: dict[str, bytes]) -> Path:
+    folder = run_folder(parent, run, time.time())
+    for suffix, data in artefacts.items():
+        write_bytes_atomic(folder / f"{name}{suffix}", data)
+    write_json_atomic(folder / f"{name}.json", result)
+    point_latest(parent, folder)
+    return folder

@@ -199,3 +199,26 @@ def test_a_hole_in_the_poses_is_counted_and_never_swept_across() -> None:
 def test_gaps_adding_up_to_more_than_two_seconds_make_the_trial_invalid() -> None:
     result = _drive((3.0, 6.0))
     assert result["valid"] is False and "no pose for 3.10 s" in result["invalid_reason"]
+
+
+def test_a_result_that_cannot_be_written_goes_to_the_fallback_folder_or_ends_the_run(
+        tmp_path, monkeypatch, caplog) -> None:
+    import argparse
+    import json
+    import tempfile
+
+    from services.mains import save
+    blocked = tmp_path / "results"
+    blocked.write_text("a file where the results folder should be\n")
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    args = argparse.Namespace(out=str(blocked / "live"), name="coverage")
+    save(args, "run1", {"swept_pct": 12.5}, {".png": b"png"})
+    [folder] = (tmp_path / "tmp").glob("zencomp-results-*/*-run1")
+    assert json.loads((folder / "coverage.json").read_text())["swept_pct"] == 12.5
+    assert (folder / "coverage.png").read_bytes() == b"png"
+    assert "cannot write the result under" in caplog.text
+    (tmp_path / "tmp").rename(tmp_path / "tmp-kept")
+    (tmp_path / "tmp").write_text("the fallback is blocked too\n")
+    with pytest.raises(SystemExit) as stop:
+        save(args, "run2", {"swept_pct": 1.0}, {})
+    assert stop.value.code == 2  # what zencomp up never restarts
