@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
-from services.supervisor import USAGE_ERROR
 from shared.bus import StopFlag
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
@@ -207,7 +206,8 @@ def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, 
 
     A results folder that cannot be written is said once, and the result goes to a
     fallback folder this user owns instead; if that fails too, the service exits as on
-    bad settings, which ``zencomp up`` does not restart (a rerun would fail the same way).
+    bad settings (exit 2), which ``zencomp up`` does not restart: a rerun would fail the
+    same way.
     """
     result = {**result, "made_with": made_with()}
     try:
@@ -218,11 +218,10 @@ def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, 
                   args.out, exc.strerror or exc, fallback)
         try:
             folder = _save_under(fallback, run, args.name, result, artefacts)
-        except OSError as again:
-            log.error("cannot write the result under %s either (%s): it is lost; give "
-                      "--out (ZENCOMP_RESULTS) a folder this user can write", fallback,
-                      again.strerror or again)
-            raise SystemExit(USAGE_ERROR) from None
+        except OSError as again:  # said as bad settings: exit 2, never restarted
+            raise ConfigError(f"cannot write the result under {fallback} either "
+                              f"({again.strerror or again}): it is lost; give --out "
+                              "(ZENCOMP_RESULTS) a folder this user can write") from None
     scalars = [f"{k} {v}" for k, v in result.items()
                if isinstance(v, bool | float) and k not in ("wall_s", "complete")]
     log.info("result -> %s: %s", folder / f"{args.name}.json", ", ".join(scalars[:6]))

@@ -219,6 +219,6 @@ def test_a_result_that_cannot_be_written_goes_to_the_fallback_folder_or_ends_the
     assert "cannot write the result under" in caplog.text
     (tmp_path / "tmp").rename(tmp_path / "tmp-kept")
     (tmp_path / "tmp").write_text("the fallback is blocked too\n")
-    with pytest.raises(SystemExit) as stop:
+    from shared.config import ConfigError
+    with pytest.raises(ConfigError, match="it is lost"):  # exit 2: zencomp up never restarts
         save(args, "run2", {"swept_pct": 1.0}, {})
-    assert stop.value.code == 2  # what zencomp up never restarts
