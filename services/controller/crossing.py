@@ -23,7 +23,7 @@ from shapely.geometry import LineString, Point, Polygon
 
 from services.controller.lanes import LaneConfig, body, centre_space
 from services.controller.path_speed import (
-    SpeedLimits,
+    Following,
     accelerated,
     passed,
     robot_frame,
@@ -49,19 +49,12 @@ Stop = tuple[Point2, str, bool]  # (where, the state driving there, straight fro
 
 @dataclass(frozen=True)
 class CrossingParams:
-    """Speeds (``path_speed``'s, within the base's limits), the route and the stop."""
+    """Path following and the stop (:class:`Following`, as ``plan``'s), the route."""
 
-    speed: SpeedLimits = field(default_factory=SpeedLimits)
-    lookahead_m: float = 0.2
+    follow: Following = field(default_factory=Following)
     arrive_m: float = 0.03
-    heading_gain_per_s: float = 3.0
-    max_turn_radps: float = 2.0
-    align_rad: float = 0.05          # the first turn, in place, ends this near the heading
     approach_m: float = 0.7          # the straight crossing starts and ends this far out
     route_clearance_m: float = 0.06  # routes keep this much more room than the free space
-    unmapped_m: float = 0.08         # a scan point this far from the map is unexpected
-    stop_margin_m: float = 0.06      # the body stops this far short of the unexpected
-    detour_after_s: float = 0.5      # stopped this long: the leg is routed round it
     lanes: LaneConfig = field(default_factory=LaneConfig)
 
     def __post_init__(self) -> None:
@@ -171,8 +164,9 @@ class MapCrossing:
             self.heading = axis_heading(self.door, pose.yaw)
         if not len(self.path):
             turn = wrap_angle(self.heading - pose.yaw)
-            if abs(turn) > self.p.align_rad:  # in place: a turning body sweeps wide
-                return Command(0.0, 0.0, self._turn(turn), state=f"ORIENT_TO_DOOR {self.leg}")
+            if abs(turn) > self.p.follow.align_rad:  # in place: a turning body sweeps wide
+                return Command(0.0, 0.0, self.p.follow.turn_radps(turn),
+                               state=f"ORIENT_TO_DOOR {self.leg}")
             if self.free is None:
                 self._space(centre_space(self.world, self.robot, self.heading, pose,
                                          self.p.lanes))
@@ -186,41 +180,37 @@ class MapCrossing:
             state = self.labels[-1] if self.leg < 2 and len(self.labels) > 1 else "DONE 2"
             self.leg, self.path = min(self.leg + 1, 2), np.zeros((0, 2))
             return Command(state=state)
-        lim, target = self.p.speed, self.path[self.k]
+        lim, target = self.p.follow.speed, self.path[self.k]
         speed = speed_limit(list(map(tuple, self.path)), self.k,
                             float(np.linalg.norm(target - here)), float(np.linalg.norm(self.v)),
                             self.p.arrive_m, lim)
-        want = toward_path(self.path[self.k - 1], target, here, self.p.lookahead_m, speed,
+        want = toward_path(self.path[self.k - 1], target, here, self.p.follow.lookahead_m, speed,
                            CONTROL_PERIOD_S)
         self.v = accelerated(self.v, self._safe(obs, pose, want), lim.accel_mps2,
                              CONTROL_PERIOD_S)
         vx, vy = robot_frame(self.v, pose.yaw)
         state = self.labels[self.k] + (" blocked" if self.blocked_since is not None else "")
-        return Command(vx, vy, self._turn(wrap_angle(self.heading - pose.yaw)),
+        return Command(vx, vy, self.p.follow.turn_radps(wrap_angle(self.heading - pose.yaw)),
                        state=state, markers=self._markers(pose))
-
-    def _turn(self, error_rad: float) -> float:
-        return float(np.clip(self.p.heading_gain_per_s * error_rad, -self.p.max_turn_radps,
-                             self.p.max_turn_radps))
 
     def _safe(self, obs: Observation, pose: Pose2D, want: np.ndarray) -> np.ndarray:
         """``want`` slowed (or stopped) so the body stops short of scan points the map
         does not explain, allowing for the scan's and the command's latency."""
         speed = float(np.linalg.norm(want))
         pts = obs.points[:, :2] if obs.scan is not None else np.zeros((0, 2))
-        pts = unmapped(pts, pose, self.edges, self.p.unmapped_m)
+        pts = unmapped(pts, pose, self.edges, self.p.follow.unmapped_m)
         if speed < 1e-6 or not len(pts):
             self.blocked_since, self.detoured = None, False
             return want
         u = np.array(robot_frame(want, pose.yaw)) / speed
         gap = clear_ahead_m(pts, u, body(self.robot, 0.0), 0.01, 0.05)
-        allowed = braking_speed(gap, self.p.stop_margin_m, float(np.linalg.norm(self.v)),
-                                self.p.speed.accel_mps2)
+        allowed = braking_speed(gap, self.p.follow.stop_margin_m, float(np.linalg.norm(self.v)),
+                                self.p.follow.speed.accel_mps2)
         if allowed >= 0.05:
             self.blocked_since = None
             return want * min(1.0, allowed / speed)
         self.blocked_since = obs.t if self.blocked_since is None else self.blocked_since
-        if obs.t - self.blocked_since >= self.p.detour_after_s and not self.detoured:
+        if obs.t - self.blocked_since >= self.p.follow.detour_after_s and not self.detoured:
             near = pts[np.hypot(pts[:, 0], pts[:, 1]) < 2.0]
             self._detour(pose, pose.transform_points(near))
             self.detoured = True

@@ -10,7 +10,7 @@ period and given in the robot frame.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -33,6 +33,29 @@ class SpeedLimits:
 
     def __post_init__(self) -> None:
         check_numbers(self)
+
+
+@dataclass(frozen=True)
+class Following:
+    """How a controller follows a routed path at one heading, and stops short of what
+    its map lacks: the settings ``plan`` and ``crossing`` share."""
+
+    speed: SpeedLimits = field(default_factory=SpeedLimits)
+    lookahead_m: float = 0.2
+    heading_gain_per_s: float = 3.0
+    max_turn_radps: float = 2.0
+    align_rad: float = 0.05        # the first turn, in place, ends this near the heading
+    unmapped_m: float = 0.08       # a scan point this far from every mapped edge is unexpected
+    stop_margin_m: float = 0.06    # the body stops this far short of the unexpected
+    detour_after_s: float = 0.5    # stopped this long: the path goes round what stops it
+
+    def __post_init__(self) -> None:
+        check_numbers(self)
+
+    def turn_radps(self, error_rad: float) -> float:
+        """The yaw rate that brings the heading error ``error_rad`` to zero."""
+        return float(np.clip(self.heading_gain_per_s * error_rad, -self.max_turn_radps,
+                             self.max_turn_radps))
 
 
 def corner_speed(into: np.ndarray, out: np.ndarray | None, lim: SpeedLimits) -> float:

@@ -34,6 +34,7 @@ from services.controller.lanes import (
     unreachable_m2,
 )
 from services.controller.path_speed import (
+    Following,
     SpeedLimits,
     accelerated,
     passed,
@@ -60,21 +61,15 @@ DETOUR_RANGE_M = 2.0  # unmapped scan points this near are laid round
 
 @dataclass(frozen=True)
 class PlanParams:
-    """Speeds, gains, the safety layer's margins and the progress watchdog."""
+    """Path following and the safety layer (:class:`Following`), the plan's own margins
+    and the progress watchdog."""
 
-    speed: SpeedLimits = field(default_factory=SpeedLimits)
-    lookahead_m: float = 0.2
+    follow: Following = field(default_factory=Following)
     arrive_m: float = 0.02
-    heading_gain_per_s: float = 3.0
-    max_turn_radps: float = 2.0
-    stop_margin_m: float = 0.06        # the body stops this far short of the unexpected
     surprise_m: float = 0.08           # an obstacle this much nearer than planned is one
-    unmapped_m: float = 0.08           # a scan point this far from every mapped wall or box
     transfer_clearance_m: float = 0.06  # transfers keep this much more room where it is cheap
     narrow_m: float = 0.2              # free space this narrow for the centre is a passage
     narrow_mps: float = 0.4            # ... and is driven no faster than this
-    align_rad: float = 0.05            # first turn in place to the sweep's heading
-    detour_after_s: float = 0.5        # stopped this long: the path goes round what stops it
     progress_m: float = 0.02           # nearer the waypoint by this much is progress
     stall_s: float = 3.0               # this long without progress: skip and route again
     use_localiser: bool = True         # False: odometry alone after the first fix
@@ -105,7 +100,7 @@ class PlannedSweep:
         self.lost_lane_m = 0.0           # lane length given up to unmapped obstacles
         self.stalls, self.skipped_m2, self.unreachable_m2 = 0, 0.0, 0.0
         self.best_m, self.progress_t, self.no_progress_max_s = math.inf, None, 0.0
-        self.limits, self.finishing = params.speed, False
+        self.limits, self.finishing = params.follow.speed, False
 
     # ---- planning ---------------------------------------------------------------------
     def _plan(self, here: Pose2D) -> None:
@@ -205,10 +200,8 @@ class PlannedSweep:
             return Command(state="LOST (the localiser's estimate is not valid)")
         if not self.path:
             turn = wrap_angle(self.heading - pose.yaw)
-            if abs(turn) > self.p.align_rad:  # turn in place first: a turning body sweeps wide
-                wz = float(np.clip(self.p.heading_gain_per_s * turn, -self.p.max_turn_radps,
-                                   self.p.max_turn_radps))
-                return Command(0.0, 0.0, wz, state="ALIGN")
+            if abs(turn) > self.p.follow.align_rad:  # in place: a turning body sweeps wide
+                return Command(0.0, 0.0, self.p.follow.turn_radps(turn), state="ALIGN")
             self._plan(pose)
         here = np.array([pose.x, pose.y])
         while self.k < len(self.path) and passed(
@@ -227,8 +220,7 @@ class PlannedSweep:
         want = self._safe(obs, pose, want, np.linalg.norm(np.array(target) - here))
         self.v = accelerated(self.v, want, self.limits.accel_mps2, CONTROL_PERIOD_S)
         vx, vy = robot_frame(self.v, pose.yaw)
-        wz = float(np.clip(self.p.heading_gain_per_s * wrap_angle(self.heading - pose.yaw),
-                           -self.p.max_turn_radps, self.p.max_turn_radps))
+        wz = self.p.follow.turn_radps(wrap_angle(self.heading - pose.yaw))
         step = f"{self.k}/{len(self.path) - 1}"
         if self.blocked_since is not None:
             stopped_s = obs.t - self.blocked_since
@@ -249,7 +241,7 @@ class PlannedSweep:
                 self.narrow, *target):
             speed = min(speed, self.p.narrow_mps)
         return toward_path(np.array(self.path[self.k - 1][0]), target, here,
-                           self.p.lookahead_m, speed, CONTROL_PERIOD_S)
+                           self.p.follow.lookahead_m, speed, CONTROL_PERIOD_S)
 
     def _safe(self, obs: Observation, pose: Pose2D, want: np.ndarray,
               planned_m: float) -> np.ndarray:
@@ -257,7 +249,7 @@ class PlannedSweep:
         speed = float(np.linalg.norm(want))
         pts = obs.points[:, :2] if obs.scan is not None else np.zeros((0, 2))
         # what the map explains was planned around: only the rest can surprise
-        pts = unmapped(pts, pose, self.edges, self.p.unmapped_m)
+        pts = unmapped(pts, pose, self.edges, self.p.follow.unmapped_m)
         if speed < 1e-6 or not len(pts):
             self.blocked_since, self.detoured = None, False
             return want
@@ -267,12 +259,12 @@ class PlannedSweep:
         if free >= planned_m - self.p.surprise_m:
             self.blocked_since, self.detoured = None, False
             return want
-        allowed = braking_speed(free, self.p.stop_margin_m, float(np.linalg.norm(self.v)),
+        allowed = braking_speed(free, self.p.follow.stop_margin_m, float(np.linalg.norm(self.v)),
                                 self.limits.accel_mps2)
         if allowed < 0.05:
             self.blocked_since = self.blocked_since if self.blocked_since is not None \
                 else obs.t
-            if obs.t - self.blocked_since >= self.p.detour_after_s and not self.detoured:
+            if obs.t - self.blocked_since >= self.p.follow.detour_after_s and not self.detoured:
                 near = pts[np.hypot(pts[:, 0], pts[:, 1]) < DETOUR_RANGE_M]
                 self._detour(pose, pose.transform_points(near))
                 self.detoured = True
