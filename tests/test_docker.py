@@ -150,11 +150,15 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
                 assert all(b["HostIp"] == "127.0.0.1" for b in bindings), (name, bindings)
         kill_the_sim_inside_its_container(stack, port, tmp_path / "results")
     finally:
-        t0 = time.monotonic()
-        stack.run("down", "-t", "3", check=False)
-        took = time.monotonic() - t0
-    # under Docker's own 3 s kill: the services stopped by themselves on SIGTERM
-    assert took < 3.0, f"compose down took {took:.1f} s"
+        ids = stack.run("ps", "-q", "-a", check=False).stdout.split()
+        stack.run("stop", "-t", "30", check=False)
+        states = [json.loads(subprocess.run(["docker", "inspect", cid], capture_output=True,
+                                            text=True).stdout or "[{}]")[0].get("State", {})
+                  for cid in ids]
+        stack.run("down", check=False)
+    # every service stopped by itself on SIGTERM: none was left for Docker to SIGKILL (137)
+    assert states and all(not st.get("Running") for st in states)
+    assert [st.get("ExitCode") for st in states if st.get("ExitCode") == 137] == []
 
 
 # run inside the sim's container: SIGKILL its Python process (not this one, not the init)
