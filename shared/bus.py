@@ -10,6 +10,7 @@ callback); malformed samples are counted and dropped, never raised into the loop
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import logging
 import os
@@ -154,12 +155,19 @@ class StopFlag:
 
     def __init__(self) -> None:
         self._event = threading.Event()
+        self._limit_s: float | None = None
 
-    def install(self) -> StopFlag:
+    def install(self, shutdown_limit_s: float | None = None) -> StopFlag:
         """Route SIGINT and SIGTERM to this flag (main thread only); under ``zencomp up``,
-        also set it when the launcher is gone, so no service outlives a killed launcher."""
+        also set it when the launcher is gone, so no service outlives a killed launcher.
+
+        With ``shutdown_limit_s``, a process still alive that long after the stop request
+        (a close that never returns, say) writes every thread's stack to stderr and exits
+        1. The timer is faulthandler's own thread, so it fires even while Python is stuck.
+        """
+        self._limit_s = shutdown_limit_s
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: self._event.set())
+            signal.signal(sig, lambda *_: self.set())
         parent = os.environ.get(PARENT_ENV, "")
         if parent.isdigit():
             threading.Thread(target=self._watch_parent, args=(int(parent),),
@@ -170,9 +178,11 @@ class StopFlag:
         while not self._event.wait(PARENT_POLL_S):
             if os.getppid() != parent:
                 log.warning("the launcher (pid %d) is gone; stopping", parent)
-                self._event.set()
+                self.set()
 
     def set(self) -> None:
+        if self._limit_s is not None and not self._event.is_set():
+            faulthandler.dump_traceback_later(self._limit_s, exit=True)
         self._event.set()
 
     def is_set(self) -> bool:

@@ -38,6 +38,9 @@ from shared.world_loader import DEFAULT_WORLD
 log = logging.getLogger(__name__)
 IDLE_WAIT_S = 0.1  # longest wait for input before checking for a stop
 STATUS_PERIOD_S = 1.0  # wall seconds between a service's status messages
+# a service still alive this long after SIGTERM ends itself (stacks on stderr, exit 1):
+# inside the 3 s both zencomp up and compose give before SIGKILL
+SHUTDOWN_LIMIT_S = 2.0
 
 
 def service_parser(prog: str, description: str, default_mode: str = "client"
@@ -70,7 +73,7 @@ def run_service(level: str, body: Callable[[StopFlag], None]) -> int:
     Any other exception is a bug: it propagates with its traceback (exit 1).
     """
     configure_logging(level)
-    stop = StopFlag().install()
+    stop = StopFlag().install(SHUTDOWN_LIMIT_S)
     try:
         body(stop)
     except SessionAbortedError:

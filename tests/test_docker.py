@@ -13,6 +13,7 @@ import subprocess
 import threading
 import time
 import urllib.request
+import warnings
 from pathlib import Path
 
 import msgpack
@@ -152,13 +153,18 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
     finally:
         ids = stack.run("ps", "-q", "-a", check=False).stdout.split()
         stack.run("stop", "-t", "30", check=False)
-        states = [json.loads(subprocess.run(["docker", "inspect", cid], capture_output=True,
-                                            text=True).stdout or "[{}]")[0].get("State", {})
-                  for cid in ids]
+        infos = [json.loads(subprocess.run(["docker", "inspect", cid], capture_output=True,
+                                           text=True).stdout or "[{}]")[0] for cid in ids]
+        ended = {i["Name"]: (i["State"]["ExitCode"], stack.run(
+            "logs", "--tail", "40", i["Config"]["Labels"]["com.docker.compose.service"],
+            check=False).stdout[-4000:]) for i in infos if i.get("State", {}).get("ExitCode")}
         stack.run("down", check=False)
-    # every service stopped by itself on SIGTERM: none was left for Docker to SIGKILL (137)
-    assert states and all(not st.get("Running") for st in states)
-    assert [st.get("ExitCode") for st in states if st.get("ExitCode") == 137] == []
+    # every service stopped by itself on SIGTERM: none was left for Docker to SIGKILL (137);
+    # one its own shutdown limit ended (exit 1) is a hang worth seeing, with its stacks
+    assert infos and all(not i.get("State", {}).get("Running") for i in infos)
+    assert {name for name, (code, _) in ended.items() if code == 137} == set(), ended
+    for name, (code, logs) in ended.items():
+        warnings.warn(f"{name} ended with exit {code}:\n{logs}", stacklevel=1)
 
 
 # run inside the sim's container: SIGKILL its Python process (not this one, not the init)

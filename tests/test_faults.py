@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import logging
+import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -92,3 +95,29 @@ def test_a_served_node_that_raises_on_one_message_goes_on_and_counts_it(router) 
         server.join(timeout=10)
     assert sorted(commands) == [0.0, 2.0, 4.0]  # every message but the two that raised
     assert report[0].errors == 2 and report[0].received == 5
+
+
+# a service whose body never looks at its stop flag, as a close that never returns would
+STUCK_SERVICE = """
+import sys, time
+from shared.service import run_service
+def body(stop):
+    print("ready", flush=True)
+    while True:
+        time.sleep(0.05)
+sys.exit(run_service("INFO", body))
+"""
+
+
+def test_a_service_stuck_after_sigterm_ends_itself_with_its_stacks_on_stderr() -> None:
+    """A shutdown that hangs is cut by the service's own limit, before any SIGKILL."""
+    proc = subprocess.Popen([sys.executable, "-c", STUCK_SERVICE], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    assert proc.returncode == 1, err
+    assert "Timeout" in err and "in body" in err  # faulthandler's dump names the stuck frame

@@ -15,7 +15,7 @@ import zenoh
 
 from shared.bus import StopFlag, open_session, options_from_args
 from shared.keys import DEFAULT_ROUTER_ENDPOINT
-from shared.service import configure_logging, service_parser
+from shared.service import SHUTDOWN_LIMIT_S, configure_logging, service_parser
 
 log = logging.getLogger("zencomp.router")
 
@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
         args.listen = [DEFAULT_ROUTER_ENDPOINT]
     if args.connect is None and not os.environ.get("ZENOH_CONNECT"):
         args.connect = []
-    stop = StopFlag().install()
+    stop = StopFlag().install(SHUTDOWN_LIMIT_S)
     try:
         options = options_from_args(args)
     except ValueError as exc:
