@@ -20,7 +20,7 @@ BUS_MODULES = {"shared.bus", "shared.inbox", "shared.service", "services.__main_
           "services.health", "services.mains", "services.teleop", "services.viewer.server",
           "services.trials.sync", "services.doctor", "services.record.bus",
           "services.record.commands", "services.foxglove.bridge", "services.preflight",
-          "services.given_up", "services.up"}
+          "services.given_up", "services.up", "services.evaluator.live"}
 # The floor plan, bottom up: shared/ (pure cores, the bus, result writers); the low
 # services modules that everything may reach (registry, plug-in loading, perception,
 # the PyBullet scene, the service mains and the stack description); the feature folders,

@@ -12,8 +12,12 @@ from hypothesis import strategies as st
 
 from services.coverage.evaluator import CoverageConfig, CoverageEvaluator
 from services.coverage.render import render_map
+from services.coverage.task import CoverageTrial
+from shared import keys
+from shared import messages as m
 from shared.geometry import Pose2D
 from shared.results import write_png_atomic
+from shared.roles.evaluator import EvaluatorNode
 from shared.world_loader import load_world
 
 
@@ -177,19 +181,21 @@ def test_a_live_trial_stopped_by_ctrl_c_is_written_as_incomplete(services, route
 
 
 def _drive(hole: tuple[float, float] | None) -> dict:
-    """A robot crossing simple at 0.5 m/s for 10 s, its poses missing over ``hole``."""
-    ev = CoverageEvaluator(load_world("simple"), Pose2D(-4.0, 0.0, 0.0),
-                           CoverageConfig(duration_s=30.0, headings=8))
+    """A robot crossing simple at 0.5 m/s for 10 s, its poses missing over ``hole``,
+    scored as the trial runner and the live evaluator score it (through the node)."""
+    node = EvaluatorNode(CoverageTrial(load_world("simple"),
+                                       CoverageConfig(duration_s=30.0, headings=8)), "coverage")
     for k in range(101):
         t = k * 0.1
         if hole is None or not hole[0] <= t < hole[1]:
-            ev.update(t, Pose2D(-4.0 + 0.5 * t, 0.0, 0.0))
-    return ev.result()
+            node.receive(keys.POSE, m.Pose(t=t, x=-4.0 + 0.5 * t, y=0.0, yaw=0.0, vx=0.5,
+                                           vy=0.0, wz=0.0, run="a"))
+    return node.result()
 
 
 def test_a_hole_in_the_poses_is_counted_and_never_swept_across() -> None:
     whole, holed = _drive(None), _drive((4.0, 5.0))
-    assert whole["gaps"] == {"count": 0, "total_s": 0.0}
+    assert whole["gaps"] == {"count": 0, "total_s": 0.0, "lost": 0}
     assert holed["gaps"]["count"] == 1 and holed["gaps"]["total_s"] == pytest.approx(1.1)
     assert holed["distance_m"] == pytest.approx(whole["distance_m"] - 0.55, abs=1e-6)
     assert holed["swept_pct"] < whole["swept_pct"]  # the 0.55 m in the hole is not floor
@@ -207,7 +213,7 @@ def test_a_result_that_cannot_be_written_goes_to_the_fallback_folder_or_ends_the
     import json
     import tempfile
 
-    from services.mains import save
+    from services.evaluator.live import save
     blocked = tmp_path / "results"
     blocked.write_text("a file where the results folder should be\n")
     monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))

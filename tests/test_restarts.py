@@ -149,7 +149,7 @@ def test_the_live_evaluator_closes_a_cut_trial_as_invalid_and_starts_again() -> 
     closed: list[tuple[dict, str]] = []
     make = lambda: CoverageTrial(BOX1, CoverageConfig(duration_s=30))  # noqa: E731
     node = EvaluatorNode(make(), "coverage", restart=make,
-                         on_closed=lambda ev, first, why: closed.append((ev.result(), why)))
+                         on_closed=lambda cut, why: closed.append((cut.result(), why)))
     for k in range(30):
         node.receive(keys.POSE, pose(0.1 * k, -4.0 + 0.04 * k, run="first"))
     for k in range(30):  # the sim restarted: back at the start, at t = 0

@@ -14,9 +14,9 @@ Two metrics:
 a body of the robot's width sweeps at the base's top speed in that time, so a large
 room's ``swept_pct`` can be read against it.
 
-``gaps`` counts the holes in the poses longer than ``gap_s`` (the evaluator, the sim or
-the bus stalled) and their sim time; nothing is swept across one, and more than
-``max_gaps_s`` of them in all makes the trial invalid.
+Nothing is swept across a hole in the poses longer than ``gap_s`` (the evaluator, the
+sim or the bus stalled): what the robot did then is unknown. The evaluator's node
+counts such holes for every task (:mod:`shared.roles.gaps`).
 
 ``overlap_pct`` says how much of the swept floor was swept again: the share of it
 the footprint entered in two or more separate passes (a pass is a run of samples in
@@ -34,6 +34,7 @@ from services.coverage.floor import FloorGrid, Reachability, reachability
 from shared.config import ConfigError, check_numbers, doc
 from shared.geometry import Pose2D
 from shared.robot import TOP_SPEED_MPS, RobotConfig
+from shared.roles.gaps import GapConfig
 from shared.schedule import CONTROL_PERIOD_S, TRIAL_DURATION_S
 from shared.tiles import TILE_M, TileGrid
 from shared.world import World
@@ -55,9 +56,8 @@ class CoverageConfig:
                                      "base's 1.5 m/s and a margin); a faster jump between "
                                      "two samples invalidates the trial")
     jump_slack_m: float = doc(0.05, "distance always allowed between two samples")
-    gap_s: float = doc(0.5, "a hole in the poses longer than this (sim time) is a gap: "
-                            "counted, and never swept across")
-    max_gaps_s: float = doc(2.0, "gaps adding up to more than this make the trial invalid")
+    gap_s: float = doc(GapConfig().gap_s, "a hole in the poses longer than this (sim "
+                                          "time) is never swept across")
 
     def __post_init__(self) -> None:
         check_numbers(self)
@@ -100,8 +100,7 @@ class CoverageEvaluator:
         self._prev_t = 0.0
         self._reach_cells = int(self.reach.floor.sum())
         self.reachable_m2 = self.reach.floor_area_m2(self.grid)
-        self.invalid_reason: str | None = None  # set by an impossible jump or long gaps
-        self.gaps, self.gaps_s = 0, 0.0            # holes in the poses, and their sim time
+        self.invalid_reason: str | None = None  # set by an impossible jump
         self.best_tiles_pct = self._best_tiles_pct()
 
     def _best_tiles_pct(self) -> float:
@@ -145,7 +144,6 @@ class CoverageEvaluator:
             if cell is not None:
                 visited[cell] = True
         if self._last is not None and t - self._prev_t > self.config.gap_s:
-            self._gap(self._prev_t, t)
             continuous = False  # no hull across a hole: what happened in it is unknown
         if self._last is not None and continuous:
             jump_m, dt = pose.distance_to(self._last), t - self._prev_t
@@ -167,16 +165,6 @@ class CoverageEvaluator:
         if not self.timeline or self.elapsed_s - self.timeline[-1][0] \
                 >= self.config.timeline_period_s - 1e-9:
             self.timeline.append((round(self.elapsed_s, 6), self.tiles_pct, self.swept_pct))
-
-    def _gap(self, since: float, until: float) -> None:
-        """No pose from ``since`` to ``until`` (the evaluator, the sim or the bus stalled):
-        counted; beyond ``max_gaps_s`` in all, the trial is invalid."""
-        self.gaps += 1
-        self.gaps_s += until - since
-        if self.gaps_s > self.config.max_gaps_s and self.invalid_reason is None:
-            self.invalid_reason = (f"no pose for {self.gaps_s:.2f} s of sim time in "
-                                   f"{self.gaps} gap(s), the last from t={since:.2f} to "
-                                   f"{until:.2f} s: the floor swept then is unknown")
 
     def _sweep(self, hull: np.ndarray) -> None:
         """Mark the hull swept; a cell it enters anew starts one more pass over it."""
@@ -234,7 +222,6 @@ class CoverageEvaluator:
             "limit_pct": round(self.limit_pct, 4),
             "distance_m": round(self.distance_m, 4),
             "contacts": self.contacts,
-            "gaps": {"count": self.gaps, "total_s": round(self.gaps_s, 6)},
             "sim_duration_s": round(self.elapsed_s, 6),
             "timeline": [[round(v, 4) for v in row] for row in self.timeline],
         } | ({"valid": False, "invalid_reason": self.invalid_reason}

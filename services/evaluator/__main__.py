@@ -8,7 +8,7 @@ Publishes:  the task's figures (robot/<id>/coverage/stats for coverage)
 Writes:     <out>/<UTC>-<run>/<name>.json (and pictures) when the trial ends or on stop
 """
 
-from services.mains import evaluator_main
+from services.evaluator.live import evaluator_main
 
 if __name__ == "__main__":
     raise SystemExit(evaluator_main(__doc__))

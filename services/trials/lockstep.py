@@ -163,8 +163,8 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
             physics = SimConfig(physics_hz=engine(spec.engine).physics_hz)
             sim = stack.enter_context(Simulator(world, physics, seed=spec.seed, start=start))
             nodes = _sensing_nodes(task, spec, world, start, controller, on_demand, stack)
-            dispatcher = Dispatcher([*nodes, control, EvaluatorNode(evaluator, task.service),
-                             CommandIntake(sim)], sinks)
+            judge = EvaluatorNode(evaluator, task.service)
+            dispatcher = Dispatcher([*nodes, control, judge, CommandIntake(sim)], sinks)
             for tick_t in _ticks(sim, dispatcher, evaluator, spec.duration_s):
                 t = tick_t  # kept for a failure's report
         except ControllerError as exc:
@@ -174,7 +174,7 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
                     "failed_at_s": round(t, 6), "wall_s": round(time.perf_counter() - wall0, 3)}
     wall_s = time.perf_counter() - wall0
     periods = max(1.0, round(t / CONTROL_PERIOD_S))
-    result = {**head, **evaluator.result(), "made_with": made_with(),
+    result = {**head, **judge.result(), "made_with": made_with(),
               "wall_s": round(wall_s, 3), "real_time_factor": round(t / wall_s, 2),
               "cost_ms_per_tick": {k: round(v * 1e3 / periods, 4)
                                    for k, v in sorted(dispatcher.cost_s.items())}}
