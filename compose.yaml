@@ -125,7 +125,10 @@ services:
 
   evaluator:
     <<: *service
-    depends_on: *after_router
+    depends_on: &after_results
+      <<: *after_router
+      results:
+        condition: service_completed_successfully
     command: ["python", "-m", "services.evaluator"]
     environment:
       <<: *env
@@ -177,7 +180,7 @@ services:
 
   record:
     <<: *service
-    depends_on: *after_router
+    depends_on: *after_results
     profiles: ["record"]
     command: ["python", "-m", "services.record", "--out", "/results/recording.mcap"]
     environment:
@@ -186,6 +189,19 @@ services:
       ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/viewer.json5
     volumes:
       - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+      - ${ZENCOMP_RESULTS_DIR:-./results}:/results
+
+  # a start step, not a service: as root, hands a results folder Docker made for the mount
+  # to the services' user, or says in one line why they could not write it (then the
+  # evaluator and the recorder do not start)
+  results:
+    image: ${ZENCOMP_IMAGE:-zencomp:latest}
+    user: "0:0"
+    network_mode: none
+    restart: "no"
+    command: ["python", "-m", "services.results_owner", "/results", "${ZENCOMP_UID:-10001}",
+              "${ZENCOMP_GID:-10001}"]
+    volumes:
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results
 
   # the cluster profile: a Dask scheduler and zencomp workers for campaigns run from the host,

@@ -51,10 +51,13 @@ def image_size_mb(image: str) -> float:
 class Stack:
     """One compose project with its own router port and results folder."""
 
-    def __init__(self, project: str, port: int, results: Path, **env: str) -> None:
+    def __init__(self, project: str, port: int, results: Path, make_results: bool = True,
+                 **env: str) -> None:
+        """``make_results=False`` leaves the results folder to Docker, as on a fresh clone."""
         self.base = [*compose_command(), "-p", project, "-f", str(ROOT / "compose.yaml")]
-        results.mkdir(parents=True, exist_ok=True)
-        results.chmod(0o777)  # the containers write as the unprivileged user 10001
+        if make_results:
+            results.mkdir(parents=True, exist_ok=True)
+            results.chmod(0o777)  # the containers write as the unprivileged user 10001
         self.viewer_port = free_port()
         self.env = {**os.environ, "ZENCOMP_ROUTER_PORT": str(port),
                     "ZENCOMP_VIEWER_PORT": str(self.viewer_port),

@@ -102,8 +102,9 @@ def health_status(stack: Stack, service: str) -> str:
 
 def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp_path) -> None:
     port = free_port()
-    stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_WORLD="box1",
-                  ZENCOMP_PRESET="final")
+    # no results folder: Docker makes it for the mount, as on a fresh clone
+    stack = Stack(f"zc{port}", port, tmp_path / "results", make_results=False,
+                  ZENCOMP_WORLD="box1", ZENCOMP_PRESET="final")
     try:
         stack.run("--profile", "localiser", "up", "-d")
         with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
@@ -192,6 +193,7 @@ def kill_the_sim_inside_its_container(stack: Stack, port: int, results) -> None:
         assert len(invalid) == 1, "no invalid trial written after the sim restarted"
         cut = invalid[0]
         assert cut["valid"] is False and "the simulator restarted" in cut["invalid_reason"]
+        assert results.stat().st_uid == 10001  # handed to the services' user by compose
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and not listen.of("coverage/stats", since=t_kill + 1.0):
             time.sleep(0.2)

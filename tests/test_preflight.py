@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import subprocess
 import sys
@@ -98,3 +99,22 @@ def test_a_results_folder_that_cannot_be_written_is_said_before_anything_starts(
     assert f"the results folder {blocker / 'live'} cannot be written ({blocker} is a file" \
         in done.stderr
     assert "started" not in done.stdout
+
+
+@pytest.mark.skipif(os.geteuid() != 0, reason="handing a folder to another user needs root")
+def test_compose_s_start_step_hands_docker_s_fresh_results_folder_to_the_services(
+        tmp_path) -> None:
+    from services.results_owner import prepare
+    fresh = tmp_path / "fresh"  # what Docker makes for a mount of a missing host folder
+    assert prepare(fresh, 10001, 10001) is None and fresh.stat().st_uid == 10001
+    theirs = tmp_path / "theirs"  # somebody's folder, with files: never taken over
+    theirs.mkdir(mode=0o755)
+    (theirs / "old.json").write_text("{}")
+    why = prepare(theirs, 10001, 10001)
+    assert "uid 10001 cannot write it" in why and theirs.stat().st_uid == 0
+    (tmp_path / "file").write_text("")
+    assert "is a file" in prepare(tmp_path / "file", 10001, 10001)
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    shared.chmod(0o777)
+    assert prepare(shared, 10001, 10001) is None and shared.stat().st_uid == 0  # untouched

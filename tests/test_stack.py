@@ -14,10 +14,11 @@ from services.stack import BY_NAME, COMMON, STACK, task_services
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
 CAMPAIGN_ONLY = {"scheduler", "worker"}  # the cluster profile: campaigns, not the robot stack
+START_STEPS = {"results"}  # one-shot: the results folder made writable, then gone
 
 
 def test_compose_runs_every_service_of_the_stack_and_nothing_else() -> None:
-    assert set(COMPOSE) - CAMPAIGN_ONLY == set(BY_NAME)
+    assert set(COMPOSE) - CAMPAIGN_ONLY - START_STEPS == set(BY_NAME)
 
 
 @pytest.mark.parametrize("service", STACK, ids=lambda s: s.name)
