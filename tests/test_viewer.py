@@ -173,7 +173,8 @@ def test_ten_pages_and_a_page_that_never_reads_all_keep_the_feed(viewer) -> None
                   b"Sec-WebSocket-Version: 13\r\n\r\n")  # and never reads a byte
     with contextlib.ExitStack() as stack:
         stack.callback(stuck.close)
-        pages = [stack.enter_context(connect(url, max_size=2**22)) for _ in range(10)]
+        pages = [stack.enter_context(connect(url, max_size=2**22, close_timeout=1))
+                 for _ in range(10)]
         time.sleep(3.0)  # the stuck page's buffers fill meanwhile
         for ws in pages:
             got = frames_of(ws, 6)
