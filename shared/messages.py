@@ -54,6 +54,9 @@ class Pose(Message):
     wz: float = wire_field("rad/s", "yaw rate, counter-clockwise", lo=-W, hi=W)
     run: str = wire_field("", "the simulator run's identity: a new one when the sim restarts",
                           "", max_len=64)
+    driven_by: str = wire_field("", "the command source driving the base at t: auto, teleop, "
+                                    "or empty (no fresh command: braking or standing)", "",
+                                max_len=16)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -73,3 +73,4 @@ class RobotState:
     odom_velocity: Twist
     contact_xy: tuple[float, float] | None
     contacts: int
+    driven_by: str = ""  # the base's command source at t ("auto", "teleop"), "" for none

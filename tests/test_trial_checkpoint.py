@@ -3,6 +3,7 @@ the trial from its checkpoint or marks it; it never starts a fresh one from mid-
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import signal
 import time
@@ -66,6 +67,25 @@ def test_every_evaluator_marks_a_stream_with_long_holes_invalid(make) -> None:
     assert result["gaps"]["count"] == 2 and result["gaps"]["lost"] == 60 + 150
     assert result["gaps"]["total_s"] == pytest.approx((61 + 151) * PERIOD_S, abs=1e-6)
     assert result["valid"] is False and "no pose for 3.53 s" in result["invalid_reason"]
+
+
+def driven(k: int, by: str) -> m.Pose:
+    return dataclasses.replace(pose(k), driven_by=by)
+
+
+def test_an_autonomous_base_left_without_commands_marks_the_trial() -> None:
+    """The sim says on each pose what drives the base; a controller that stalls (or the
+    LiDAR it waits for, or the bus) leaves it braking: 1 s of that in all is too much."""
+    node = EvaluatorNode(coverage(), "coverage", restart=coverage)
+    for k in range(600):  # auto, then 1.5 s with no fresh command at t=4, then auto again
+        node.receive(keys.POSE, driven(k, "" if k < 30 or 240 <= k < 330 else "auto"))
+    result = node.result()  # the start, before the controller's first command, is not held
+    assert result["undriven"] == {"count": 1, "total_s": pytest.approx(1.5, abs=1e-6)}
+    assert result["valid"] is False and "no fresh command for 1.50 s" in result["invalid_reason"]
+    person = EvaluatorNode(coverage(), "coverage", restart=coverage)
+    for k in range(600):  # a person on the joystick who pauses: that is how it was driven
+        person.receive(keys.POSE, driven(k, "teleop" if k % 200 < 100 else ""))
+    assert person.result()["undriven"]["total_s"] == 0 and "valid" not in person.result()
 
 
 def live_node(journal: TrialJournal | None = None, duration_s: float = 20.0,
@@ -171,5 +191,6 @@ def test_a_live_evaluator_killed_mid_trial_resumes_the_same_trial(services, rout
     box1 = load_world("box1").start.pose
     assert math.dist(result["start"][:2], (box1.x, box1.y)) < 0.3  # the trial's own start
     assert result["sim_duration_s"] == pytest.approx(16.0, abs=0.1)
-    assert result["gaps"]["total_s"] >= result["resumed"]["unevaluated_s"] - 1e-6
+    away_s = result["resumed"]["unevaluated_s"]  # a hole too, once longer than a gap
+    assert result["gaps"]["count"] == (1 if away_s > 0.5 else 0), result
     assert not list(tmp_path.glob(".inflight/*.journal"))  # over: no checkpoint left

@@ -149,7 +149,8 @@ class Simulator:
         if quiet and contact_xy is None:
             return None
         return RobotState(self.t, pose, self._velocity(yaw, joint_velocity), odom_pose,
-                          Twist(*self.odometry.velocity), contact_xy, self.contacts)
+                          Twist(*self.odometry.velocity), contact_xy, self.contacts,
+                          self.base.active_source(self.t) or "")
 
     @staticmethod
     def _velocity(yaw: float, world_velocity: tuple[float, float, float]) -> Twist:
@@ -162,7 +163,8 @@ class Simulator:
         (x, y, yaw), joint_velocity = self._joints()
         return RobotState(self.t, Pose2D(x, y, wrap_angle(yaw)),
                           self._velocity(yaw, joint_velocity), self.odometry.pose,
-                          Twist(*self.odometry.velocity), None, self.contacts)
+                          Twist(*self.odometry.velocity), None, self.contacts,
+                          self.base.active_source(self.t) or "")
 
     def _dead_reckon(self, pose: Pose2D) -> Pose2D:
         """Feed the tick's motion (the last pose inverted, composed with ``pose``: the

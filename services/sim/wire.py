@@ -38,7 +38,7 @@ def state_messages(state: RobotState, speed: float,
                                           wz=ov.wz, run=run)))
     if wanted(keys.POSE):
         out.append((keys.POSE, m.Pose(t=t, x=p.x, y=p.y, yaw=p.yaw, vx=v.vx, vy=v.vy,
-                                      wz=v.wz, run=run)))
+                                      wz=v.wz, run=run, driven_by=state.driven_by)))
     if state.contact_xy is not None and wanted(keys.CONTACT):
         out.append((keys.CONTACT, m.Contact(t=t, x=state.contact_xy[0], y=state.contact_xy[1],
                                             count=state.contacts, run=run)))

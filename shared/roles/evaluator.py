@@ -14,7 +14,7 @@ from typing import Protocol
 
 from shared import messages as m
 from shared.keys import Topic
-from shared.roles.gaps import GapConfig, GapWatch
+from shared.roles.gaps import DriveWatch, GapConfig, GapWatch
 from shared.roles.node import Output, RunWatch
 
 
@@ -73,8 +73,10 @@ class EvaluatorNode:
     that the first pose then resumes, or closes if its run is gone (``on_decided`` is
     told which).
 
-    The node watches the sim's poses for holes (:class:`~shared.roles.gaps.GapWatch`);
-    :meth:`result` adds them to the evaluator's, and too many make the trial invalid.
+    The node watches the sim's poses for holes (:class:`~shared.roles.gaps.GapWatch`) and
+    for an autonomous base left without commands (:class:`~shared.roles.gaps.DriveWatch`);
+    :meth:`result` adds both to the evaluator's, and too much of either makes the trial
+    invalid.
     """
 
     latest_only = False
@@ -92,7 +94,7 @@ class EvaluatorNode:
         self.watch = RunWatch()
         self.restarts = 0
         self.gap_config = gaps
-        self.gaps = GapWatch(gaps)
+        self.gaps, self.drive = GapWatch(gaps), DriveWatch(gaps)
         self.resumed: dict | None = None
         self._checkpoint: Checkpoint | None = None
         self._held: list[tuple[Topic, m.Message]] = []  # until the first pose decides
@@ -140,7 +142,8 @@ class EvaluatorNode:
             if self.on_closed is not None:
                 self.on_closed(self, self.watch.reason)
             self.evaluator, self.first_pose = self.restart(), None
-            self.gaps, self.resumed = GapWatch(self.gap_config), None
+            self.gaps, self.drive = GapWatch(self.gap_config), DriveWatch(self.gap_config)
+            self.resumed = None
             self.restarts += 1
         return [out for topic, msg in admitted for out in self._feed(topic, msg)]
 
@@ -177,15 +180,18 @@ class EvaluatorNode:
             self.first_pose = msg
         if self.first_pose is not None and isinstance(msg, m.Pose):
             self.gaps.see(msg.t, msg.seq if self.restart is not None else None)
+            self.drive.see(msg.t, msg.driven_by)
         return out
 
     def result(self) -> dict:
         """The evaluator's result, with the holes in its poses and any resumption."""
-        result = {**self.evaluator.result(), "gaps": self.gaps.result()}
+        result = {**self.evaluator.result(), "gaps": self.gaps.result(),
+                  "undriven": self.drive.result()}
         if self.resumed is not None:
             result["resumed"] = self.resumed
-        if self.gaps.reason is not None and result.get("valid", True):
-            result |= {"valid": False, "invalid_reason": self.gaps.reason}
+        reason = self.gaps.reason or self.drive.reason
+        if reason is not None and result.get("valid", True):
+            result |= {"valid": False, "invalid_reason": reason}
         return result
 
     def close(self) -> None:
