@@ -178,7 +178,7 @@ def main() -> None:
         rows.append({"service": service, "fault": kind, "at_s": at_s, "verdicts": verdicts,
                      "wall_s": outcome["wall_s"],
                      "results": [{k_: r.get(k_) for k_ in (
-                         "complete", "valid", "invalid_reason", "resumed", "gaps",
+                         "complete", "valid", "invalid_reason", "resumed", "gaps", "undriven",
                          "swept_pct", "sim_duration_s", "invalid_before")}
                          for r in outcome["results"]]})
         print(f"{k + 1}/{len(plan)} {service} {kind} at {at_s} s: {verdicts}", file=sys.stderr)
