@@ -181,28 +181,28 @@ def test_a_live_trial_stopped_by_ctrl_c_is_written_as_incomplete(services, route
 
 
 def _drive(hole: tuple[float, float] | None) -> dict:
-    """A robot crossing simple at 0.5 m/s for 10 s, its poses missing over ``hole``,
+    """A robot crossing simple at 0.8 m/s for 10 s, its poses missing over ``hole``,
     scored as the trial runner and the live evaluator score it (through the node)."""
     node = EvaluatorNode(CoverageTrial(load_world("simple"),
                                        CoverageConfig(duration_s=30.0, headings=8)), "coverage")
     for k in range(101):
         t = k * 0.1
         if hole is None or not hole[0] <= t < hole[1]:
-            node.receive(keys.POSE, m.Pose(t=t, x=-4.0 + 0.5 * t, y=0.0, yaw=0.0, vx=0.5,
+            node.receive(keys.POSE, m.Pose(t=t, x=-4.0 + 0.8 * t, y=0.0, yaw=0.0, vx=0.8,
                                            vy=0.0, wz=0.0, run="a"))
     return node.result()
 
 
 def test_a_hole_in_the_poses_is_counted_and_never_swept_across() -> None:
-    whole, holed = _drive(None), _drive((4.0, 5.0))
+    whole, holed = _drive(None), _drive((4.0, 4.8))
     assert whole["gaps"] == {"count": 0, "total_s": 0.0, "lost": 0}
-    assert holed["gaps"]["count"] == 1 and holed["gaps"]["total_s"] == pytest.approx(1.1)
-    assert holed["distance_m"] == pytest.approx(whole["distance_m"] - 0.55, abs=1e-6)
-    assert holed["swept_pct"] < whole["swept_pct"]  # the 0.55 m in the hole is not floor
-    assert "valid" not in holed  # 1.1 s is under the 2 s that makes a trial invalid
+    assert holed["gaps"]["count"] == 1 and holed["gaps"]["total_s"] == pytest.approx(0.9)
+    assert holed["distance_m"] == pytest.approx(whole["distance_m"] - 0.72, abs=1e-6)
+    assert holed["swept_pct"] < whole["swept_pct"]  # the 0.72 m in the hole is not floor
+    assert "valid" not in holed  # 0.9 s is under the 1 s that makes a trial invalid
 
 
-def test_gaps_adding_up_to_more_than_two_seconds_make_the_trial_invalid() -> None:
+def test_gaps_adding_up_to_more_than_a_second_make_the_trial_invalid() -> None:
     result = _drive((3.0, 6.0))
     assert result["valid"] is False and "no pose for 3.10 s" in result["invalid_reason"]
 

@@ -183,7 +183,9 @@ def test_killing_the_live_sim_gives_an_invalid_trial_and_a_clean_new_one(service
     (cut_folder, invalid), (fresh_folder, fresh) = live_results(tmp_path)  # two, in order
     assert invalid["valid"] is False and "the simulator restarted" in invalid["invalid_reason"]
     assert invalid["distance_m"] > 0.5
-    assert fresh["invalid_before"] == 1 and "valid" not in fresh
+    # the new trial is whole, but its base stood while the controller took up the new run
+    assert fresh["invalid_before"] == 1 and fresh["undriven"]["total_s"] > 0.5, fresh
+    assert fresh["valid"] is False and "no fresh command" in fresh["invalid_reason"]
     start = BOX1.start.pose
     assert math.dist(fresh["start"][:2], (start.x, start.y)) < 0.05  # back at the start
     assert fresh["distance_m"] < invalid["distance_m"] + 5.0  # no jump counted

@@ -39,10 +39,10 @@ def coverage(duration_s: float = 20.0) -> CoverageTrial:
 def test_the_gap_watch_counts_holes_in_sim_time_and_missing_numbers() -> None:
     watch = GapWatch()
     assert all(watch.see(k * PERIOD_S, k) for k in range(60))
-    assert watch.see(2.0, 120) is False  # 1.02 s without a pose, 60 numbers missing
-    assert watch.result() == {"count": 1, "total_s": pytest.approx(1.0167, abs=1e-3),
-                              "lost": 60}
-    assert watch.reason is None
+    assert watch.see(1.6, 96) is False  # 0.62 s without a pose, 36 numbers missing
+    assert watch.result() == {"count": 1, "total_s": pytest.approx(0.6167, abs=1e-3),
+                              "lost": 36}
+    assert watch.reason is None  # under the 1 s that makes a trial invalid
     assert watch.see(4.5, 270) is False and watch.reason is not None  # 3.5 s in all
     assert "2 gap(s)" in watch.reason and watch.see(4.5 + PERIOD_S, 271)
 
@@ -112,17 +112,18 @@ def test_a_killed_evaluator_resumes_its_trial_from_the_checkpoint(tmp_path) -> N
     closed: list = []
     second = live_node(TrialJournal(path), closed=closed)
     second.take_up(checkpoint)
-    for k in range(780, 1210):  # back 1 s later, on the same sim run
+    for k in range(765, 1210):  # back 0.75 s later, on the same sim run
         second.receive(keys.POSE, pose(k))
     assert closed == [] and second.done
     result, whole = second.result(), unharmed.result()
     assert result["resumed"]["count"] == 1
-    assert result["resumed"]["unevaluated_s"] == pytest.approx(1.0, abs=0.02)
+    assert result["resumed"]["unevaluated_s"] == pytest.approx(0.75, abs=0.02)
     assert second.first_pose.t == 0.0  # the trial that began at the start, not at 13 s
-    assert result["sim_duration_s"] == whole["sim_duration_s"]
-    # the 1 s away and the sample period either side of it: 1.1 s at 0.5 m/s not driven
-    assert result["distance_m"] == pytest.approx(whole["distance_m"] - 0.55, abs=0.03)
-    assert result["gaps"]["count"] == 1 and "valid" not in result  # 1 s: under the limit
+    assert result["sim_duration_s"] == pytest.approx(whole["sim_duration_s"], abs=0.1)
+    # from the last sample before the kill (11.9 s) to the first after (12.75 s): 0.85 s
+    # at 0.5 m/s not driven
+    assert result["distance_m"] == pytest.approx(whole["distance_m"] - 0.425, abs=0.03)
+    assert result["gaps"]["count"] == 1 and "valid" not in result  # 0.77 s: under 1 s
 
 
 def test_a_checkpoint_whose_run_is_gone_is_written_invalid_and_a_new_trial_begins(

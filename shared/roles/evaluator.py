@@ -142,7 +142,9 @@ class EvaluatorNode:
             if self.on_closed is not None:
                 self.on_closed(self, self.watch.reason)
             self.evaluator, self.first_pose = self.restart(), None
+            autonomous = self.drive.auto  # its controller must take up the new run, too
             self.gaps, self.drive = GapWatch(self.gap_config), DriveWatch(self.gap_config)
+            self.drive.auto = autonomous
             self.resumed = None
             self.restarts += 1
         return [out for topic, msg in admitted for out in self._feed(topic, msg)]

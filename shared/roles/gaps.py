@@ -25,7 +25,7 @@ class GapConfig:
 
     gap_s: float = doc(0.5, "a hole in the poses longer than this (sim time) is a gap: "
                             "30 of the sim's pose periods, 5 control periods")
-    max_total_s: float = doc(2.0, "gaps adding up to more than this make the trial invalid")
+    max_total_s: float = doc(1.0, "gaps adding up to more than this make the trial invalid")
     max_undriven_s: float = doc(0.5, "an autonomous trial's base without a fresh command for "
                                      "longer than this in all makes it invalid (the auto "
                                      "command's timeout is 0.25 s)")
