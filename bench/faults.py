@@ -15,12 +15,13 @@ to end and reads every result it wrote. A result is
 A run that writes no result is ``lost``; one that does not end within the trial's time
 plus 90 s is ``hung``. One seed draws every choice.
 
-Campaigns (``--campaigns``): a campaign of short trials on a pool of 2 workers, with a
-worker SIGKILLed, or the submitting process SIGKILLed and the same command run again (it
-resumes), at a random moment; each ``trials.jsonl`` must hold every trial exactly once,
-and no process of the campaign may outlive it.
+Campaigns (``--campaigns``): a campaign of 6 trials on a pool of 2 workers, with a worker
+SIGKILLed, or the submitting process SIGKILLed and the same command run again (it
+resumes), at a random moment up to 2 s after its first trial ended. Each ``trials.jsonl``
+must hold every trial exactly once, and no process of the campaign may outlive it.
 
-    python bench/faults.py --injections 50 --campaigns 20 --out docs/bench/faults.json
+    python bench/faults.py --injections 50 --out docs/bench/faults.json
+    python bench/faults.py --injections 0 --campaigns 20 --out docs/bench/faults-campaigns.json
 """
 
 from __future__ import annotations
@@ -87,7 +88,7 @@ def run(folder: Path, duration_s: float, fault: tuple[str, str, float] | None) -
 
 
 CAMPAIGN = ("--task", "coverage", "--worlds", "simple,box1", "--presets", "final",
-            "--trials", "3", "--duration", "4", "--workers", "2")
+            "--trials", "3", "--duration", "180", "--workers", "2")
 
 
 def children(pid: int) -> list[tuple[int, str]]:
@@ -103,36 +104,55 @@ def children(pid: int) -> list[tuple[int, str]]:
     return found
 
 
+def alive(pid: int) -> bool:
+    """Whether ``pid`` runs (a zombie, dead but not yet reaped, does not)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def campaign(folder: Path, kind: str, at_s: float) -> dict:
-    """A campaign with a worker or the submitter killed ``at_s`` in; every trial once?"""
+    """A campaign with a worker or the submitter killed ``at_s`` after its first trial
+    ended; is every trial journalled once, and is no process of it left?"""
     command = [sys.executable, "-m", "services", "campaign", *CAMPAIGN, "--out", str(folder)]
     proc = subprocess.Popen(command, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
+    journal = folder / "trials.jsonl"  # the kill lands ``at_s`` after the first trial ended
+    while proc.poll() is None and not (journal.exists() and journal.stat().st_size):
+        time.sleep(0.05)
     time.sleep(at_s)
     family = [p for p, _ in children(proc.pid)]
     workers = [p for p, cmd in children(proc.pid) if "resource_tracker" not in cmd]
+    killed = proc.poll() is None and (kind == "submitter" or bool(workers))
     if kind == "worker" and workers:
         os.kill(workers[0], signal.SIGKILL)
     elif kind == "submitter":
         proc.kill()
     proc.wait(timeout=300)
-    time.sleep(1.0)  # the parent watch of the workers polls every 0.5 s
-    left = [p for p in family if Path(f"/proc/{p}").exists()]
+    ended_s = time.monotonic()
+    while (left := [p for p in family if alive(p)]) and time.monotonic() < ended_s + 10:
+        time.sleep(0.1)  # the workers' parent watch polls every 0.5 s, then they shut down
+    family_exit_s = round(time.monotonic() - ended_s, 2)
     if kind == "submitter":
         subprocess.run(command, cwd=ROOT, capture_output=True, timeout=300, check=False)
     lines = [json.loads(line) for line in (folder / "trials.jsonl").read_text().splitlines()]
     ids = [row["trial_id"] for row in lines]
-    return {"kind": kind, "at_s": at_s, "trials": len(ids), "distinct": len(set(ids)),
-            "failed": sum(1 for row in lines if row.get("failed")), "left_running": len(left)}
+    return {"kind": kind, "at_s": at_s, "killed": killed, "trials": len(ids),
+            "distinct": len(set(ids)),
+            "failed": sum(1 for row in lines if row.get("failed")), "left_running": len(left),
+            "family_exit_s": family_exit_s}
 
 
 def campaigns(count: int, rng: random.Random, work: Path) -> dict:
     rows = [campaign(work / f"campaign{k}", ("worker", "submitter")[k % 2],
-                     round(rng.uniform(1.0, 8.0), 2)) for k in range(count)]
+                     round(rng.uniform(0.0, 2.0), 2)) for k in range(count)]
     expected = 2 * 3
-    return {"runs": rows, "every_trial_once": sum(
+    return {"runs": rows, "killed_mid_run": sum(1 for r in rows if r["killed"]),
+            "every_trial_once": sum(
         1 for r in rows if r["trials"] == r["distinct"] == expected),
-        "processes_left": sum(r["left_running"] for r in rows)}
+        "processes_left_after_10_s": sum(r["left_running"] for r in rows),
+        "family_exit_s_max": max((r["family_exit_s"] for r in rows), default=0.0)}
 
 
 def main() -> None:
