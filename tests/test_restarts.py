@@ -163,7 +163,7 @@ def test_the_live_evaluator_closes_a_cut_trial_as_invalid_and_starts_again() -> 
 
 
 @pytest.mark.integration
-def test_killing_the_live_sim_gives_an_invalid_trial_and_a_clean_new_one(services, router,
+def test_killing_the_live_sim_gives_an_invalid_trial_and_a_new_one_marked_why(services, router,
                                                                          tmp_path) -> None:
     common = ("--connect", router, "--world", "box1")
     sim = services("sim", *common)
