@@ -79,7 +79,7 @@ def run(folder: Path, duration_s: float, fault: tuple[str, str, float] | None) -
                 pass  # it had ended already: the injection is a no-op, said in the row
         try:
             up.wait(duration_s + 90)
-        except Exception:  # noqa: BLE001 - TimeoutExpired: the run hung
+        except subprocess.TimeoutExpired:
             hung = True
     finally:
         up.close()

@@ -62,7 +62,7 @@ def test_every_evaluator_marks_a_stream_with_long_holes_invalid(make) -> None:
         if not (120 <= k < 180 or 300 <= k < 450):  # 1 s and 2.5 s missing
             holed.receive(keys.POSE, msg)
     assert whole.result()["gaps"] == {"count": 0, "total_s": 0.0, "lost": 0}
-    assert "valid" not in whole.result() or whole.result()["valid"] is not False
+    assert whole.result().get("valid") is not False
     result = holed.result()
     assert result["gaps"]["count"] == 2 and result["gaps"]["lost"] == 60 + 150
     assert result["gaps"]["total_s"] == pytest.approx((61 + 151) * PERIOD_S, abs=1e-6)
@@ -106,7 +106,7 @@ def test_a_killed_evaluator_resumes_its_trial_from_the_checkpoint(tmp_path) -> N
     first = live_node(journal)
     for k in range(720):  # 12 s, then SIGKILL: the journal is all that is left
         first.receive(keys.POSE, pose(k))
-    journal._file.flush()  # what the last periodic flush would have written
+    journal.close()  # as if the kill came right after a periodic flush
     checkpoint = read_checkpoint(path, CoverageTrial.inputs)
     assert 700 <= len(checkpoint.fed) <= 720 and checkpoint.run == "a"
     closed: list = []
@@ -126,14 +126,19 @@ def test_a_killed_evaluator_resumes_its_trial_from_the_checkpoint(tmp_path) -> N
     assert result["gaps"]["count"] == 1 and "valid" not in result  # 0.77 s: under 1 s
 
 
-def test_a_checkpoint_whose_run_is_gone_is_written_invalid_and_a_new_trial_begins(
-        tmp_path) -> None:
-    path = tmp_path / "j"
+def journalled(path) -> TrialJournal:
+    """A journal of the first 5 s of a trial on sim run ``a``, still open."""
     journal = TrialJournal(path)
     first = live_node(journal)
     for k in range(300):
         first.receive(keys.POSE, pose(k))
-    journal.close()
+    return journal
+
+
+def test_a_checkpoint_whose_run_is_gone_is_written_invalid_and_a_new_trial_begins(
+        tmp_path) -> None:
+    path = tmp_path / "j"
+    journalled(path).close()
     with path.open("ab") as fh:
         fh.write(b"\x08sim/pose\x00\x00\x00\x04junk")  # a garbled record, skipped
         fh.write(b"\x08sim/pose\x00\x00\x00\x40torn")  # killed in the middle of one
@@ -151,10 +156,7 @@ def test_a_checkpoint_whose_run_is_gone_is_written_invalid_and_a_new_trial_begin
 def test_a_trial_stopped_and_written_is_not_written_again_when_its_run_is_gone(
         tmp_path) -> None:
     path = tmp_path / "j"
-    journal = TrialJournal(path)
-    first = live_node(journal)
-    for k in range(300):
-        first.receive(keys.POSE, pose(k))
+    journal = journalled(path)
     journal.mark_written()
     journal.close()
     closed: list = []

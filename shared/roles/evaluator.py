@@ -14,7 +14,7 @@ from typing import Protocol
 
 from shared import messages as m
 from shared.keys import Topic
-from shared.roles.gaps import DriveWatch, GapConfig, GapWatch
+from shared.roles.gaps import DriveWatch, GapWatch
 from shared.roles.node import Output, RunWatch
 
 
@@ -84,7 +84,7 @@ class EvaluatorNode:
     def __init__(self, evaluator: Evaluator, name: str,
                  restart: Callable[[], Evaluator] | None = None,
                  on_closed: ClosedTrial | None = None, on_fed: Fed | None = None,
-                 on_decided: Decided | None = None, gaps: GapConfig | None = None) -> None:
+                 on_decided: Decided | None = None) -> None:
         self.evaluator = evaluator
         self.name = name
         self.inputs = evaluator.inputs
@@ -93,8 +93,7 @@ class EvaluatorNode:
         self.on_decided = on_decided
         self.watch = RunWatch()
         self.restarts = 0
-        self.gap_config = gaps
-        self.gaps, self.drive = GapWatch(gaps), DriveWatch(gaps)
+        self.gaps, self.drive = GapWatch(), DriveWatch()
         self.resumed: dict | None = None
         self._checkpoint: Checkpoint | None = None
         self._held: list[tuple[Topic, m.Message]] = []  # until the first pose decides
@@ -143,7 +142,7 @@ class EvaluatorNode:
                 self.on_closed(self, self.watch.reason)
             self.evaluator, self.first_pose = self.restart(), None
             autonomous = self.drive.auto  # its controller must take up the new run, too
-            self.gaps, self.drive = GapWatch(self.gap_config), DriveWatch(self.gap_config)
+            self.gaps, self.drive = GapWatch(), DriveWatch()
             self.drive.auto = autonomous
             self.resumed = None
             self.restarts += 1

@@ -51,7 +51,8 @@ class GapWatch:
             self.lost += seq - self.last_seq - 1
         if seq is not None:
             self.last_seq = seq
-        last, self.last_t = self.last_t, t if self.last_t is None else max(self.last_t, t)
+        last = self.last_t
+        self.last_t = t if last is None else max(last, t)
         if last is None or t - last <= self.config.gap_s:
             return True
         self.count += 1
