@@ -60,11 +60,11 @@ from scipy.linalg import solve; solve(np.eye(3), np.ones(3)); cv2.imencode('.png
 # byte-compile what the services import (and only that, about 8 MB): a container then starts
 # without compiling numpy, scipy and the rest on each start (the image never writes bytecode)
 RUN /opt/zencomp/bin/python -c "import importlib, importlib.util, pkgutil, services; \
-from services.registry import TASKS; \
+from services.core.registry import TASKS; \
 [importlib.import_module(f'services.{m.name}.__main__') for m in pkgutil.iter_modules(services.__path__) \
  if m.ispkg and importlib.util.find_spec(f'services.{m.name}.__main__')]; \
 [TASKS.get(name) for name in TASKS.names()]; \
-import services.cli, services.trials.lockstep, services.trials.campaign, services.trials.executors"
+import services.cli.main, services.trials.lockstep, services.trials.campaign, services.trials.executors"
 
 FROM ${RUNTIME_IMAGE}
 ENV VIRTUAL_ENV=/opt/zencomp \

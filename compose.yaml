@@ -1,7 +1,7 @@
 # zencomp as containers: `docker compose up` runs the robot stack (router, sim, lidar,
 # controller, the task's evaluator) and the web view at http://127.0.0.1:8080/; any Zenoh
 # client on this host reaches the router at tcp/127.0.0.1:7447. The services and their
-# settings are those of services/stack.py (tests/test_stack.py holds this file to it).
+# settings are those of services/up/stack.py (tests/test_stack.py holds this file to it).
 # Profiles add the rest of the product:
 #   doors      the camera, for the two-room door task:
 #              ZENCOMP_TASK=doors ZENCOMP_WORLD=two_rooms docker compose --profile doors up
@@ -199,7 +199,7 @@ services:
     user: "0:0"
     network_mode: none
     restart: "no"
-    command: ["python", "-m", "services.results_owner", "/results", "${ZENCOMP_UID:-10001}",
+    command: ["python", "-m", "services.up.results_owner", "/results", "${ZENCOMP_UID:-10001}",
               "${ZENCOMP_GID:-10001}"]
     volumes:
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results

@@ -84,7 +84,7 @@ CAMPAIGNS = [
 
 def rewrite_summary(folder: str, campaign: list[str], files: dict[str, str]) -> None:
     """The summary files of one stored campaign, written again from its stored trials."""
-    from services.registry import TASKS
+    from services.core.registry import TASKS
     task = TASKS.get(campaign[campaign.index("--task") + 1])
     trials = DOCS / folder / files["trials.jsonl"]
     results = [json.loads(line) for line in trials.read_text().splitlines() if line.strip()]

@@ -1,5 +1,5 @@
 """``python -m services`` is the ``zencomp`` command line."""
 
-from services.cli import main
+from services.cli.main import main
 
 raise SystemExit(main())

@@ -1,41 +1,68 @@
-"""Pure cores, thin shells: the import graph keeps Zenoh and PyBullet at the edges."""
+"""The floor plan: every folder's layer, where Zenoh and PyBullet may be, and nothing else.
+
+The rules are per folder (:data:`FOLDERS`); no module is named here. A module belongs to the
+longest folder that prefixes its name. Imports go to the same folder or a lower layer; the
+part folders (layer 2) never import each other, and a folder above them reaches a part only
+through the registry unless its row names that part.
+"""
 
 from __future__ import annotations
 
 import ast
 import subprocess
 import sys
+from dataclasses import dataclass
 from pathlib import Path
-
-from services.registry import SENSORS
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("shared", "services")
+PARTS = 2  # the layer of the part folders: a sensor, a controller, an evaluator, a service
 
-# Modules that talk to the bus (open sessions, publish, subscribe).
-BUS_MODULES = {"shared.bus", "shared.inbox", "shared.service", "services.__main__",
-               "services.cli",
-          "services.tools", "services.launcher", "services.trials.mirror",
-          "services.trials.commands",
-          "services.health", "services.mains", "services.teleop", "services.viewer.server",
-          "services.trials.sync", "services.doctor", "services.record.bus",
-          "services.record.commands", "services.foxglove.bridge", "services.preflight",
-          "services.given_up", "services.up", "services.evaluator.live"}
-# The floor plan, bottom up: shared/ (pure cores, the bus, result writers); the low
-# services modules that everything may reach (registry, plug-in loading, perception,
-# the PyBullet scene, the service mains and the stack description); the feature folders,
-# which never import each other; the lock-step harness; the commands on top.
-LOW = {"services.registry", "services.plugins", "services.perception", "services.physics_scene",
-       "services.mains", "services.stack"}
-FEATURES = {"camera", "controller", "coverage", "doors", "evaluator", "foxglove", "joystick",
-            "lidar", "localiser", "record", "router", "sim", "viewer"}
-HARNESS = "services.trials"
-# what the harness may import beside the registry: the simulator it steps and the
-# recording format it writes (neither is a registered part)
-HARNESS_USES = {"sim", "record"}
-# Modules that are the simulator, the scene builder or a sensor model and may drive PyBullet.
-PHYSICS = {"services.physics_scene", "services.sim.simulator", "services.lidar.model",
-           "services.camera.model"}
+
+@dataclass(frozen=True)
+class Folder:
+    """A folder's rules.
+
+    ``bus``: ``"none"``, no module reaches Zenoh (``__main__`` modules excepted);
+    ``"shells"``, a module reaches Zenoh only if it imports it or ``shared.bus`` itself,
+    and no other module imports it; ``"all"``, any module may.
+    ``physics``: its modules may import PyBullet. ``parts``: the part folders it may import
+    directly (``"*"`` for all)."""
+
+    layer: int
+    bus: str = "none"
+    physics: bool = False
+    parts: frozenset[str] | str = frozenset()
+
+
+def _f(layer: int, bus: str = "none", physics: bool = False, parts: str = "") -> Folder:
+    return Folder(layer, bus, physics, "*" if parts == "*" else frozenset(parts.split()))
+
+
+FOLDERS = {
+    "shared": _f(0),                         # messages, keys, codec, roles, geometry, worlds
+    "shared.bus": _f(0, "all"),              # the one home of Zenoh sessions
+    "services.core": _f(1, "shells", True),  # registry, plug-ins, part mains, PyBullet scene
+    "services.perception": _f(1),            # LiDAR lines, door and patch detectors
+    "services.sim": _f(PARTS, physics=True),
+    "services.lidar": _f(PARTS, physics=True),
+    "services.camera": _f(PARTS, physics=True),
+    "services.controller": _f(PARTS),
+    "services.localiser": _f(PARTS),
+    "services.coverage": _f(PARTS),
+    "services.doors": _f(PARTS),
+    "services.joystick": _f(PARTS),
+    "services.evaluator": _f(PARTS, "shells"),
+    "services.record": _f(PARTS, "shells"),
+    "services.viewer": _f(PARTS, "shells"),
+    "services.foxglove": _f(PARTS, "shells"),
+    "services.router": _f(PARTS, "all"),
+    "services.trials": _f(3, "shells", parts="services.sim services.record"),
+    "services.gym": _f(4, parts="services.sim"),
+    "services.up": _f(5, "all", parts="*"),
+    "services.cli": _f(5, "all", parts="*"),
+    "services": _f(6, "all"),                # only __init__ and __main__ (python -m services)
+}
 
 
 def module_name(path: Path) -> str:
@@ -60,8 +87,16 @@ def graph() -> dict[str, set[str]]:
     return {module_name(p): imports_of(p) for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")}
 
 
-def touches_bus(name: str) -> bool:
-    return name in BUS_MODULES or name.endswith(".__main__")
+def folder_of(name: str) -> str:
+    parts = name.split(".")
+    for n in range(len(parts), 0, -1):
+        if ".".join(parts[:n]) in FOLDERS:
+            return ".".join(parts[:n])
+    raise AssertionError(f"{name} is in no folder of FOLDERS")
+
+
+def project_imports(g: dict[str, set[str]], name: str) -> set[str]:
+    return {i for i in g[name] if i in g}
 
 
 def reaches(start: str, target: str, g: dict[str, set[str]]) -> list[str] | None:
@@ -78,34 +113,113 @@ def reaches(start: str, target: str, g: dict[str, set[str]]) -> list[str] | None
     return None
 
 
-def test_graph_sees_the_project() -> None:
-    g = graph()
-    assert {"shared.messages", "services.sim.simulator", "services.lidar.__main__"} <= set(g)
-    assert reaches("services.sim.__main__", "zenoh", g)  # the check can find a chain
+def imports_the_bus(name: str, g: dict[str, set[str]]) -> bool:
+    return any(i.split(".")[0] == "zenoh" or i == "shared.bus" or i.startswith("shared.bus.")
+               for i in g[name])
 
 
-def test_no_core_module_imports_zenoh() -> None:
-    g = graph()
-    offenders = {m: chain for m in g if not touches_bus(m)
-                 if (chain := reaches(m, "zenoh", g))}
-    assert not offenders, f"core modules reaching zenoh: {offenders}"
+def bus_offences(g: dict[str, set[str]]) -> dict[str, str]:
+    """Modules that reach Zenoh against their folder's ``bus`` rule, with why."""
+    bad: dict[str, str] = {}
+    for m in g:
+        rule = FOLDERS[folder_of(m)].bus
+        if rule == "all" or m.endswith(".__main__") or not (chain := reaches(m, "zenoh", g)):
+            continue
+        if rule == "none":
+            bad[m] = " -> ".join(chain)
+        elif not imports_the_bus(m, g):
+            bad[m] = "reaches the bus through " + " -> ".join(chain)
+    for m in g:  # in a "shells" folder, nothing but a shell imports a shell
+        for i in project_imports(g, m):
+            if FOLDERS[folder_of(i)].bus == "shells" and imports_the_bus(i, g) \
+                    and not imports_the_bus(m, g) and not m.endswith(".__main__") \
+                    and FOLDERS[folder_of(m)].bus != "all":
+                bad[m] = f"imports the shell {i}"
+    return bad
 
 
-def test_pybullet_only_in_simulator_and_sensor_models() -> None:
+def layer_offences(g: dict[str, set[str]]) -> set[tuple[str, str]]:
+    """Imports upward, sideways between part folders, or to a part a row does not name."""
+    bad = set()
+    for m in g:
+        fm = folder_of(m)
+        own = FOLDERS[fm]
+        for i in project_imports(g, m):
+            fi = folder_of(i)
+            if fi == fm or fi.startswith(fm + ".") or fm.startswith(fi + "."):
+                continue
+            to = FOLDERS[fi]
+            upward = to.layer > own.layer or (to.layer == own.layer and own.layer != 0)
+            unnamed_part = to.layer == PARTS and own.layer > PARTS and own.parts != "*" \
+                and fi not in own.parts
+            if upward or unnamed_part:
+                bad.add((m, i))
+    return bad
+
+
+def test_every_folder_has_a_row_and_the_top_holds_no_modules() -> None:
+    folders = {module_name(p.parent) for pkg in PACKAGES for p in (ROOT / pkg).rglob("__init__.py")}
+    assert {f for f in folders if folder_of(f) == "services" and f != "services"} == set(), \
+        "a new folder under services/: give it a row in FOLDERS"
+    loose = {p.name for p in (ROOT / "services").glob("*.py")} - {"__init__.py", "__main__.py"}
+    assert not loose, f"modules at the top of services/: {sorted(loose)}; put them in a folder"
+
+
+def test_imports_go_down_and_never_sideways() -> None:
+    offenders = layer_offences(graph())
+    assert not offenders, f"imports against the floor plan: {sorted(offenders)}"
+
+
+def test_zenoh_only_where_a_folder_allows_it() -> None:
+    offenders = bus_offences(graph())
+    assert not offenders, f"modules reaching the bus against their folder's rule: {offenders}"
+
+
+def test_pybullet_only_in_physics_folders() -> None:
     g = graph()
     direct = {m for m, imps in g.items() if any(i.split(".")[0] == "pybullet" for i in imps)}
-    assert direct <= PHYSICS, f"pybullet imported outside the physics modules: {direct - PHYSICS}"
+    assert direct, "the check can see PyBullet"
+    offenders = {m for m in direct if not FOLDERS[folder_of(m)].physics}
+    assert not offenders, f"pybullet imported outside the physics folders: {offenders}"
     shared_offenders = {m: c for m in g if m.startswith("shared")
                         if (c := reaches(m, "pybullet", g))}
     assert not shared_offenders
 
 
 def test_no_sensor_reaches_the_simulator_package() -> None:
+    from services.core.registry import SENSORS
     g = graph()
     sensor_modules = [m for m in g for s in SENSORS.names() if m.startswith(f"services.{s}")]
     assert sensor_modules
     offenders = {m: chain for m in sensor_modules if (chain := reaches(m, "services.sim", g))}
     assert not offenders, f"sensors reaching the simulator: {offenders}"
+
+
+def test_tasks_never_reach_a_controller() -> None:
+    from services.core.registry import TASKS
+    g = graph()
+    modules = {TASKS._targets[name].partition(":")[0] for name in TASKS.names()}
+    offenders = {m: c for m in modules if (c := reaches(m, "services.controller", g))}
+    assert not offenders, f"tasks importing controllers: {offenders}"
+
+
+def test_no_import_loop_between_folders() -> None:
+    g = graph()
+    edges: dict[str, set[str]] = {}
+    for m in g:
+        for i in project_imports(g, m):
+            if folder_of(i) != folder_of(m):
+                edges.setdefault(folder_of(m), set()).add(folder_of(i))
+    done: set[str] = set()
+
+    def visit(node: str, path: list[str]) -> None:
+        assert node not in path, f"import loop: {' -> '.join([*path, node])}"
+        if node not in done:
+            for nxt in edges.get(node, ()):
+                visit(nxt, [*path, node])
+            done.add(node)
+    for node in list(edges):
+        visit(node, [])
 
 
 def test_submitting_a_campaign_loads_no_physics_and_no_dask() -> None:
@@ -140,97 +254,21 @@ def test_modules_stay_small() -> None:
             assert lines <= 300, f"{path.relative_to(ROOT)} has {lines} lines"
 
 
-def feature_of(name: str) -> str | None:
-    parts = name.split(".")
-    return parts[1] if parts[0] == "services" and len(parts) > 2 and parts[1] in FEATURES \
-        else None
-
-
-def layer_of(name: str) -> str:
-    """shared, low, a feature's name, harness, or top (the commands)."""
-    if name.split(".")[0] == "shared":
-        return "shared"
-    if any(name == low or name.startswith(low + ".") for low in LOW):
-        return "low"
-    if name == HARNESS or name.startswith(HARNESS + "."):
-        return "harness"
-    return feature_of(name) or "top"
-
-
-def project_imports(g: dict[str, set[str]], name: str) -> set[str]:
-    return {i for i in g[name] if i in g}
-
-
-def test_every_feature_folder_is_known() -> None:
-    folders = {p.name for p in (ROOT / "services").iterdir()
-               if (p / "__init__.py").exists()} - {"trials", "perception"}
-    assert folders == FEATURES, "a new folder under services/: add it to FEATURES or LOW"
-
-
-def sideways(g: dict[str, set[str]]) -> set[tuple[str, str]]:
-    """Imports from one feature folder into another."""
-    return {(m, i) for m in g if (f := feature_of(m)) is not None
-            for i in project_imports(g, m) if feature_of(i) not in (None, f)}
-
-
-def test_feature_folders_never_import_each_other() -> None:
-    offenders = sideways(graph())
-    assert not offenders, f"sideways imports between features: {sorted(offenders)}"
-
-
-def test_lower_layers_never_import_upward() -> None:
+def test_the_rules_fail_on_each_kind_of_offence() -> None:
+    """Each rule sees the offence it exists for, on a copy of the real graph."""
     g = graph()
-    rank = {"shared": 0, "low": 1, "harness": 3, "top": 4}
-    offenders = {(m, i) for m in g for i in project_imports(g, m)
-                 if rank.get(layer_of(i), 2) > rank.get(layer_of(m), 2)
-                 and not (layer_of(m) == "harness" and feature_of(i) in HARNESS_USES)}
-    offenders -= {(m, i) for m, i in offenders if layer_of(m) == "top"}
-    assert not offenders, f"imports from a lower layer to a higher one: {sorted(offenders)}"
-
-
-def test_no_import_loop_between_folders() -> None:
-    g = graph()
-
-    def folder(name: str) -> str:
-        parts = name.split(".")
-        return "shared" if parts[0] == "shared" else ".".join(parts[:2])
-    edges: dict[str, set[str]] = {}
-    for m in g:
-        for i in project_imports(g, m):
-            if folder(i) not in (folder(m), "services"):
-                edges.setdefault(folder(m), set()).add(folder(i))
-    done: set[str] = set()
-
-    def visit(node: str, path: list[str]) -> None:
-        assert node not in path, f"import loop: {' -> '.join([*path, node])}"
-        if node not in done:
-            for nxt in edges.get(node, ()):
-                visit(nxt, [*path, node])
-            done.add(node)
-    for node in list(edges):
-        visit(node, [])
-
-
-def test_tasks_never_reach_a_controller() -> None:
-    from services.registry import TASKS
-    g = graph()
-    modules = {TASKS._targets[name].partition(":")[0] for name in TASKS.names()}
-    offenders = {m: c for m in modules if (c := reaches(m, "services.controller", g))}
-    assert not offenders, f"tasks importing controllers: {offenders}"
-
-
-def test_the_harness_reaches_parts_only_through_the_registry() -> None:
-    g = graph()
-    harness = [m for m in g if layer_of(m) == "harness"]
-    offenders = {(m, i) for m in harness for i in project_imports(g, m)
-                 if feature_of(i) is not None and feature_of(i) not in HARNESS_USES}
-    assert harness and not offenders, f"the harness imports parts directly: {offenders}"
-
-
-def test_the_layer_checks_can_fail() -> None:
-    """The rules above see a sideways import when there is one."""
-    g = graph()
-    g["services.doors.task"] = g["services.doors.task"] | {"services.localiser.task"}
-    assert sideways(g) == {("services.doors.task", "services.localiser.task")}
-    assert layer_of("shared.tiles") == "shared" and layer_of("services.perception.lines") == "low"
-    assert layer_of("services.trials.lockstep") == "harness" and layer_of("services.cli") == "top"
+    assert not layer_offences(g) and not bus_offences(g)
+    sideways = {**g, "services.doors.task": g["services.doors.task"] | {"services.localiser.task"}}
+    upward = {**g, "shared.tiles": g["shared.tiles"] | {"services.core.registry"}}
+    to_a_part = {**g, "services.gym.envs": g["services.gym.envs"] | {"services.lidar.model"}}
+    assert layer_offences(sideways) == {("services.doors.task", "services.localiser.task")}
+    assert layer_offences(upward) == {("shared.tiles", "services.core.registry")}
+    assert layer_offences(to_a_part) == {("services.gym.envs", "services.lidar.model")}
+    pure_on_bus = {**g, "services.controller.plan": g["services.controller.plan"] | {"zenoh"}}
+    core_to_shell = {**g, "services.viewer.feed": g["services.viewer.feed"] | {"shared.bus"},
+                     "services.viewer.world_json": g["services.viewer.world_json"]
+                     | {"services.viewer.feed"}}
+    assert set(bus_offences(pure_on_bus)) == {"services.controller.plan"}
+    assert "services.viewer.world_json" in bus_offences(core_to_shell)
+    assert folder_of("services.sim.simulator") == "services.sim"
+    assert folder_of("shared.bus.inbox") == "shared.bus" and folder_of("shared.tiles") == "shared"

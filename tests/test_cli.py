@@ -128,7 +128,7 @@ def test_a_service_s_misspelt_flag_gets_the_nearest_one() -> None:
 
 
 def test_every_command_is_dispatched_to_its_module() -> None:
-    from services.cli import parser
+    from services.cli.main import parser
     sub = next(a for a in parser()._actions if a.dest == "command")
     assert {"up", "keys", "echo", "teleop", "doctor", "health", "new", "trial", "campaign",
             "worker", "world", "record", "replay", "info", "foxglove"} == set(sub.choices)

@@ -15,11 +15,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from services.lidar.model import LidarConfig
+from shared.bus.service import run_service
 from shared.config import ConfigError, add_config_flags, check_numbers, config_from_flags, doc
 from shared.geometry import Pose2D
 from shared.robot import RobotConfig
 from shared.schedule import CONTROL_PERIOD_S, PeriodSchedule
-from shared.service import run_service
 from tests.conftest import ROOT
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from services.cli import parser
-from services.stack import STACK
+from services.cli.main import parser
+from services.up.stack import STACK
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]

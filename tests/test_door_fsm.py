@@ -16,8 +16,8 @@ import zenoh
 from services.camera.model import CameraConfig, CameraModel
 from services.camera.sensor import encode_image
 from services.controller.doors import FINAL, PAPER, DoorCrosser
+from services.core.registry import TASKS
 from services.lidar.model import LidarModel
-from services.registry import TASKS
 from services.trials.lockstep import deterministic_part, run_task, run_trial
 from services.trials.spec import TrialSpec
 from shared import keys

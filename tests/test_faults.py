@@ -15,8 +15,8 @@ import zenoh
 from shared import keys
 from shared import messages as m
 from shared.bus import StopFlag
+from shared.bus.service import serve, service_parser
 from shared.faults import MARK, Faults
-from shared.service import serve, service_parser
 from tests.conftest import FAULT_MARK, client_config
 
 
@@ -100,7 +100,7 @@ def test_a_served_node_that_raises_on_one_message_goes_on_and_counts_it(router) 
 # a service whose body never looks at its stop flag, as a close that never returns would
 STUCK_SERVICE = """
 import sys, time
-from shared.service import run_service
+from shared.bus.service import run_service
 def body(stop):
     print("ready", flush=True)
     while True:

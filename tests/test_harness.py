@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from services.registry import CONTROLLERS, SENSORS, TASKS
+from services.core.registry import CONTROLLERS, SENSORS, TASKS
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import TrialSpec
 from shared import keys
@@ -162,7 +162,7 @@ def bus_args(endpoint: str) -> argparse.Namespace:
 
 @pytest.mark.integration
 def test_toy_task_runs_live_through_serve(toy_registered, services) -> None:
-    from shared.service import serve
+    from shared.bus.service import serve
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     services("router", "--listen", endpoint)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from services.launcher import UpConfig
-from services.registry import CONTROLLERS
+from services.core.registry import CONTROLLERS
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import TrialSpec
+from services.up.launcher import UpConfig
 
 
 def test_the_same_seed_gives_the_same_planned_trial() -> None:
@@ -37,7 +37,7 @@ def _planned_trial(world: str, seed: int, duration_s: float, mapped: str | None 
                    wrap=None, sinks=()):
     """A lock-step trial of ``plan`` driving on the map of ``mapped`` (else the world's
     own) in ``world``; the result and the planner."""
-    from services.registry import TASKS
+    from services.core.registry import TASKS
     from services.trials.lockstep import run_task
     from shared.roles.plugin import PluginController
     from shared.seeding import stream

@@ -39,7 +39,7 @@ def split_room(folder: Path, gap_m: float, desk: bool = False) -> Path:
 
 def _trial(world: Path, seed: int, duration_s: float, wrap=None):
     """A planned trial: the result, the planner, and the true x of every pose."""
-    from services.registry import CONTROLLERS, TASKS
+    from services.core.registry import CONTROLLERS, TASKS
     from services.trials.lockstep import run_task
     from services.trials.spec import TrialSpec
     from shared.roles.plugin import PluginController

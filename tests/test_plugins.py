@@ -12,7 +12,7 @@ import msgpack
 import pytest
 import zenoh
 
-from services.plugins import load_class, parse_ref
+from services.core.plugins import load_class, parse_ref
 from services.trials.campaign import run_campaign
 from services.trials.lockstep import deterministic_part, run_trial
 from services.trials.spec import CampaignSpec, TrialSpec
@@ -183,6 +183,6 @@ def test_a_plugin_runs_live_with_zencomp_up_and_moves_the_robot(tmp_path, zencom
 
 
 def test_the_example_in_docs_is_the_starter_unchanged(tmp_path) -> None:
-    from services.scaffold import new_controller
+    from services.cli.scaffold import new_controller
     written = new_controller("wall_bouncer", tmp_path)
     assert written[0].read_text() == (ROOT / "docs" / "examples" / "wall_bouncer.py").read_text()

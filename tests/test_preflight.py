@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from services.preflight import endpoint_address, port_taken
+from services.up.preflight import endpoint_address, port_taken
 from shared.config import ConfigError
 from tests.conftest import ROOT, free_port, live_results
 
@@ -104,7 +104,7 @@ def test_a_results_folder_that_cannot_be_written_is_said_before_anything_starts(
 @pytest.mark.skipif(os.geteuid() != 0, reason="handing a folder to another user needs root")
 def test_compose_s_start_step_hands_docker_s_fresh_results_folder_to_the_services(
         tmp_path) -> None:
-    from services.results_owner import prepare
+    from services.up.results_owner import prepare
     fresh = tmp_path / "fresh"  # what Docker makes for a mount of a missing host folder
     assert prepare(fresh, 10001, 10001) is None and fresh.stat().st_uid == 10001
     theirs = tmp_path / "theirs"  # somebody's folder, with files: never taken over

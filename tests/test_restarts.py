@@ -105,7 +105,7 @@ def test_messages_without_a_run_are_judged_by_time() -> None:
 
 
 def test_scans_carry_the_run_of_the_pose_they_were_sensed_from() -> None:
-    from services.registry import SENSORS
+    from services.core.registry import SENSORS
     from shared.roles.sensor import SensorNode
     node = SensorNode(SENSORS.get("lidar").make(BOX1, 0), live=True)
     try:

@@ -16,7 +16,7 @@ import zenoh
 
 from shared import keys
 from shared import messages as m
-from shared.inbox import Inbox
+from shared.bus.inbox import Inbox
 from shared.wire import MAX_PAYLOAD_BYTES
 from tests.conftest import ROOT, client_config, free_port
 

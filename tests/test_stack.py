@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from services.launcher import UpConfig
-from services.registry import ESTIMATORS, SENSORS, TASKS
-from services.stack import BY_NAME, COMMON, STACK, task_services
+from services.core.registry import ESTIMATORS, SENSORS, TASKS
+from services.up.launcher import UpConfig
+from services.up.stack import BY_NAME, COMMON, STACK, task_services
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
@@ -60,8 +60,8 @@ def test_zencomp_up_starts_what_the_stack_says_for_each_task(task) -> None:
 def test_every_service_reads_the_environment_compose_sets() -> None:
     """A setting with an environment variable is read by its service: the name is in its
     module's source (or in the service mains it uses)."""
-    mains = (ROOT / "services" / "mains.py").read_text() + \
-        (ROOT / "shared" / "service.py").read_text()
+    mains = (ROOT / "services" / "core" / "mains.py").read_text() + \
+        (ROOT / "shared" / "bus" / "service.py").read_text()
     for service in STACK:
         folder = ROOT / "services" / service.module
         text = "".join(p.read_text() for p in folder.rglob("*.py")) + mains
@@ -85,8 +85,8 @@ def test_without_its_router_up_starts_the_rest_against_the_given_one() -> None:
 ])
 def test_up_runs_the_task_s_controller_unless_told_otherwise(flags, controller,
                                                              evaluator) -> None:
-    from services.cli import parser
-    from services.up import config_from_args
+    from services.cli.main import parser
+    from services.up.command import config_from_args
     specs = {s.name: s for s in config_from_args(parser().parse_args(["up", *flags]))
              .services()}
     assert f"--behaviour={controller}" in specs["controller"].args

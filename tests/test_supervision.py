@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from services.supervisor import RestartPolicy, Restarts
+from services.up.supervisor import RestartPolicy, Restarts
 from shared.config import ConfigError
 from tests.conftest import ROOT, client_config
 
@@ -106,7 +106,7 @@ def test_past_its_restart_limit_the_simulator_stops_the_run(zencomp_up) -> None:
 
 
 def test_the_supervision_table_is_the_code() -> None:
-    from services.launcher import CRITICAL
+    from services.up.launcher import CRITICAL
     assert CRITICAL == ("router", "sim")
     page = (ROOT / "docs" / "reliability.md").read_text()
     assert "| router, sim | the run stops" in page
@@ -135,7 +135,7 @@ def test_no_service_outlives_a_killed_launcher(zencomp_up) -> None:
 
 def test_the_default_policy_is_the_documented_one() -> None:
     """docs/reliability.md: on-failure, backoff doubling from 0.5 s to 8 s, 5 restarts a minute."""
-    from services.cli import parser
+    from services.cli.main import parser
     args = parser().parse_args(["up"])
     assert (args.restart, args.restart_limit) == ("on-failure", 5)
     r = Restarts(RestartPolicy(max_per_minute=args.restart_limit))

@@ -13,7 +13,7 @@ import msgpack
 import pytest
 import zenoh
 
-from services.teleop import FAST, HOLD_S, SLOW, KeyTeleop
+from services.cli.teleop import FAST, HOLD_S, SLOW, KeyTeleop
 from tests.conftest import ROOT, client_config, free_port
 
 

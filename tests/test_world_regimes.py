@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 from shapely.ops import nearest_points
 
-from services.cli import main
+from services.cli.main import main
 from services.coverage.floor import FloorGrid, reachability
 from services.sim.simulator import Simulator
 from shared.config import ConfigError

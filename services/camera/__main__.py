@@ -4,7 +4,7 @@ Subscribes: robot/<id>/sim/pose (Pose, latest only)
 Publishes:  robot/<id>/camera/image (CameraImage, JPEG by default), stamped with the pose's t
 """
 
-from services.mains import sensor_main
+from services.core.mains import sensor_main
 
 if __name__ == "__main__":
     raise SystemExit(sensor_main("camera", __doc__))

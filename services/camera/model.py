@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from services.physics_scene import OwnClient, build_scene, pb
+from services.core.scene import OwnClient, build_scene, pb
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.world import World

@@ -5,7 +5,7 @@ Publishes:  robot/<id>/cmd/auto (VelocityCommand) and its state messages
             (the sweep FSM: robot/<id>/controller/state)
 """
 
-from services.mains import controller_main
+from services.core.mains import controller_main
 
 if __name__ == "__main__":
     raise SystemExit(controller_main(__doc__))

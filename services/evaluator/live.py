@@ -16,14 +16,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from services.core.registry import TASKS
 from services.evaluator.journal import TrialJournal, journal_path, read_checkpoint
-from services.registry import TASKS
 from shared.bus import StopFlag
+from shared.bus.service import add_world_args, run_service, serve, service_parser
 from shared.config import ConfigError
 from shared.provenance import made_with
 from shared.results import point_latest, run_folder, write_bytes_atomic, write_json_atomic
 from shared.roles.evaluator import EvaluatorNode
-from shared.service import add_world_args, run_service, serve, service_parser
 from shared.world_loader import load_world
 
 log = logging.getLogger("zencomp.evaluator")

@@ -10,9 +10,9 @@ import argparse
 
 from services.foxglove.bridge import serve_bridge
 from shared.bus import StopFlag
+from shared.bus.service import add_world_args, on_bus, run_service, service_parser
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.foxglove_view import FoxgloveConfig, FoxgloveView
-from shared.service import add_world_args, on_bus, run_service, service_parser
 from shared.world_loader import load_world
 
 

@@ -24,10 +24,10 @@ from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, S
 
 from shared import keys
 from shared.bus import Bus
+from shared.bus.service import StatusBeat
 from shared.faults import Faults
 from shared.foxglove_view import FoxgloveView, JsonFields
 from shared.messages import MessageError, VelocityCommand
-from shared.service import StatusBeat
 from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger(__name__)

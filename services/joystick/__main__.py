@@ -16,8 +16,8 @@ from services.joystick.mapping import EVENT, JoystickConfig, JoystickState
 from shared import keys
 from shared import messages as m
 from shared.bus import StopFlag
+from shared.bus.service import on_bus, run_service, service_parser
 from shared.faults import Faults
-from shared.service import on_bus, run_service, service_parser
 
 log = logging.getLogger("zencomp.joystick")
 PERIOD_S = 0.1

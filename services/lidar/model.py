@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from services.core.scene import OwnClient, build_mesh_scene, pb
 from services.lidar.boxes import BoxCaster
-from services.physics_scene import OwnClient, build_mesh_scene, pb
 from shared.config import ConfigError, doc
 from shared.geometry import Pose2D
 from shared.schedule import CONTROL_PERIOD_S

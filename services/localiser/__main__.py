@@ -5,7 +5,7 @@ Publishes:  robot/<id>/localiser/pose (LocaliserPose), robot/<id>/localiser/feat
             (LocaliserFeatures), stamped with the scan's sim time
 """
 
-from services.mains import estimator_main
+from services.core.mains import estimator_main
 
 if __name__ == "__main__":
     raise SystemExit(estimator_main("localiser", __doc__))

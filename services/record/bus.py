@@ -15,10 +15,10 @@ import zenoh
 from services.record.mcapfile import NS_PER_S, Recorder, read_records
 from shared import keys
 from shared.bus import Bus, ZenohOptions, open_session
+from shared.bus.service import StatusBeat
 from shared.config import ConfigError
 from shared.faults import Faults
 from shared.keys import DEFAULT_ROBOT_ID, status_topic
-from shared.service import StatusBeat
 from shared.wire import MAX_PAYLOAD_BYTES
 
 DRAIN_S = 0.5  # time given to queued messages before the replay's session closes

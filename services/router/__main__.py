@@ -14,8 +14,8 @@ import os
 import zenoh
 
 from shared.bus import StopFlag, open_session, options_from_args
+from shared.bus.service import SHUTDOWN_LIMIT_S, configure_logging, service_parser
 from shared.keys import DEFAULT_ROUTER_ENDPOINT
-from shared.service import SHUTDOWN_LIMIT_S, configure_logging, service_parser
 
 log = logging.getLogger("zencomp.router")
 

@@ -21,11 +21,7 @@ from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import CommandIntake, state_messages
 from shared import keys
 from shared.bus import StopFlag
-from shared.config import ConfigError, add_config_flags, config_from_flags
-from shared.faults import Faults
-from shared.geometry import Pose2D
-from shared.seeding import stream
-from shared.service import (
+from shared.bus.service import (
     Health,
     Pacer,
     add_world_args,
@@ -33,6 +29,10 @@ from shared.service import (
     run_service,
     service_parser,
 )
+from shared.config import ConfigError, add_config_flags, config_from_flags
+from shared.faults import Faults
+from shared.geometry import Pose2D
+from shared.seeding import stream
 from shared.world import World
 from shared.world_loader import load_world
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from services.physics_scene import build_scene, pb
+from services.core.scene import build_scene, pb
 from services.sim.odometry import Odometry, OdometryNoise
 from services.sim.omni_base import BaseLimits, OmniBase
 from shared.config import ConfigError, doc

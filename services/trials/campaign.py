@@ -43,7 +43,7 @@ Job = tuple[TrialSpec, dict[str, bytes]]  # a trial and the plug-in files it nee
 def run_job(job: Job) -> Outcome:
     """One trial, wherever it runs: the plug-in files are put in place first. Whatever
     the trial raises costs that trial only: it comes back as a failed result."""
-    from services.plugins import receive_files
+    from services.core.plugins import receive_files
     from services.trials.lockstep import run_trial  # physics and sensors: in workers only
 
     spec, files = job

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from contextlib import ExitStack
 
-from services.registry import TASKS
+from services.core.registry import TASKS
 from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import CommandIntake
 from services.trials.engine import engine

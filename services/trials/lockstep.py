@@ -16,7 +16,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import ExitStack
 from pathlib import Path
 
-from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
+from services.core.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import STATE_TOPICS, CommandIntake, state_messages
 from services.trials.engine import engine
@@ -130,7 +130,7 @@ def build_controller(spec: TrialSpec, world: World) -> Controller:
     """The spec's controller (a built-in or a plug-in file), or else the task's own."""
     rng = stream(spec.seed, "controller")
     if spec.controller:
-        from services.plugins import make_controller, parse_ref
+        from services.core.plugins import make_controller, parse_ref
         return make_controller(parse_ref(spec.controller), spec.controller_config, rng, world)
     _, kind, preset = trial_parts(spec)
     return kind.make(preset, rng, world)

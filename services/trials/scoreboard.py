@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from services.registry import TASKS
+from services.core.registry import TASKS
 from services.trials.spec import CampaignSpec, controller_label
 from shared.results import write_bytes_atomic, write_csv_atomic
 

@@ -12,7 +12,7 @@ from pathlib import PurePath
 
 import numpy as np
 
-from services.registry import TASKS
+from services.core.registry import TASKS
 from services.trials.engine import DEFAULT_ENGINE, engine
 from shared.config import ConfigError
 from shared.schedule import TRIAL_DURATION_S

@@ -19,8 +19,8 @@ import zenoh
 from shared import keys
 from shared import messages as m
 from shared.bus import Bus
+from shared.bus.inbox import Inbox
 from shared.config import ConfigError
-from shared.inbox import Inbox
 from shared.keys import Topic
 from shared.robot import Twist
 from shared.roles.controller import Decision
@@ -98,7 +98,7 @@ def announce(bus: Bus, trial_id: str, seed: int, world: str) -> None:
 def run_sync_trial(spec, bus: Bus, timeout_s: float, startup_s: float,
                    out_dir=None) -> dict:
     """One trial of ``spec`` (its controller field ``bus``) driven over Zenoh."""
-    from services.registry import TASKS
+    from services.core.registry import TASKS
     from services.trials.lockstep import run_task
     wait_for_controller(bus.session, bus.robot_id, startup_s)
     controller = BusController(bus, timeout_s)  # closed by the trial with its other parts

@@ -18,8 +18,8 @@ from services.viewer.hosts import HostGate
 from services.viewer.page_teleop import PageTeleop, PageTeleopConfig
 from services.viewer.server import Listen, Viewer
 from shared.bus import StopFlag
+from shared.bus.service import add_world_args, on_bus, run_service, service_parser
 from shared.config import ConfigError, add_config_flags, config_from_flags
-from shared.service import add_world_args, on_bus, run_service, service_parser
 from shared.world_loader import load_world
 
 

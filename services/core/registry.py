@@ -77,16 +77,3 @@ ESTIMATORS = Registry("estimator", {
     "localiser": "services.localiser.node:LOCALISER",
 })
 
-
-GYM_NAMESPACE = "zencomp"  # Gymnasium ids are namespace/Name-vN (not Zenoh keys)
-GYM_ENVS = {f"{GYM_NAMESPACE}/Coverage-v0": "services.trials.gym_env:CoverageEnv",
-            f"{GYM_NAMESPACE}/Doors-v0": "services.trials.gym_env:DoorsEnv"}
-
-
-def register_gym_envs() -> None:
-    """Make zencomp's Gymnasium environments known to Gymnasium (idempotent)."""
-    import gymnasium
-
-    for env_id, entry_point in GYM_ENVS.items():
-        if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point=entry_point)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from services.registry import CONTROLLERS
+from services.core.registry import CONTROLLERS
 from shared.config import ConfigError
 from shared.roles.controller import Controller
 from shared.roles.plugin import ControllerError, PluginController

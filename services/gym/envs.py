@@ -6,11 +6,11 @@ the same simulator, LiDAR, odometry, estimators and evaluator as ``zencomp trial
 * Observation (a ``Dict``): ``ranges``, the LiDAR's filtered hits as a range image in
   the robot frame, ``lidar_bins`` equal sectors counter-clockwise from straight
   behind (-pi), each the nearest hit's horizontal range in metres, clipped to the
-  sensor's maximum (12 m, also where a sector saw nothing); ``velocity``, the
+  sensor's maximum (``RANGE_MAX_M``, also where a sector saw nothing); ``velocity``, the
   odometry's (vx m/s, vy m/s, wz rad/s). Optionally ``pose``, the localiser's
   estimate (x, y, yaw; world frame), and for doors ``camera``, the panorama (RGB).
-* Action: a ``Box(-1, 1, (3,))``, times the base's limits (1.5 m/s forward and
-  sideways, 4 rad/s turning).
+* Action: a ``Box(-1, 1, (3,))``, times the base's limits
+  (``BaseLimits``: forward and sideways speed, turn rate).
 * Reward: coverage, the floor newly swept in the step (m²) less ``contact_penalty``
   per new contact (the rewards of a trial without contacts sum to its swept area);
   doors, 1 per milestone of A -> B -> A passed, less ``contact_penalty`` per contact.
@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from services.registry import SENSORS, TASKS, register_gym_envs
+from services.core.registry import SENSORS, TASKS
 from services.sim.omni_base import BaseLimits
 from services.trials.episode import Episode
 from services.trials.spec import TrialSpec
@@ -187,6 +187,3 @@ class DoorsEnv(ZencompEnv):
 
     def _terminated(self, now: dict) -> bool:
         return bool(now["success"] or now["contacts"])
-
-
-register_gym_envs()

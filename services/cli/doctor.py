@@ -28,9 +28,9 @@ import zenoh
 from shared import keys
 from shared import messages as m
 from shared.bus import SessionAbortedError, add_zenoh_args, open_session, options_from_args
+from shared.bus.service import STATUS_PERIOD_S
 from shared.keys import DEFAULT_ROBOT_ID
 from shared.schedule import CONTROL_PERIOD_S, TICK_HZ
-from shared.service import STATUS_PERIOD_S
 
 SLOW_FRACTION = 0.5  # a key below half its nominal rate is reported as slow
 CAMERA_HZ = 5.0      # the camera's default images per sim second

@@ -1,6 +1,6 @@
 """The running system, written once: every service zencomp runs and the settings each takes.
 
-``zencomp up`` starts its children from :data:`STACK` (:mod:`services.launcher`), and
+``zencomp up`` starts its children from :data:`STACK` (:mod:`services.up.launcher`), and
 ``tests/test_stack.py`` holds ``compose.yaml`` to it: the same services, modules,
 profiles and environment variables. Which of them a trial runs follows from its task
 (:class:`shared.roles.task.Task`): the task's sensors and estimators, the controller
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from services.registry import TASKS
+from services.core.registry import TASKS
 
 
 @dataclass(frozen=True)

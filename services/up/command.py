@@ -7,10 +7,10 @@ import os
 import sys
 from pathlib import Path
 
-from services import preflight
-from services.launcher import UpConfig, run_up
-from services.registry import CONTROLLERS, TASKS
-from services.supervisor import RestartPolicy
+from services.core.registry import CONTROLLERS, TASKS
+from services.up import preflight
+from services.up.launcher import UpConfig, run_up
+from services.up.supervisor import RestartPolicy
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 from shared.schedule import TRIAL_DURATION_S

@@ -13,14 +13,14 @@ import sys
 from shared.config import CommandParser, ConfigError
 
 COMMANDS = (  # in the order of ``zencomp --help``
-    "services.up",                # up
-    "services.tools",             # keys, echo
-    "services.teleop",            # teleop
-    "services.doctor",            # doctor
-    "services.health",            # health
-    "services.scaffold",          # new
-    "services.trials.commands",   # trial, campaign, worker
-    "services.worlds",            # world list, world generate
+    "services.up.command",                # up
+    "services.cli.tools",             # keys, echo
+    "services.cli.teleop",            # teleop
+    "services.cli.doctor",            # doctor
+    "services.cli.health",            # health
+    "services.cli.scaffold",          # new
+    "services.cli.trial",   # trial, campaign, worker
+    "services.cli.worlds",            # world list, world generate
     "services.record.commands",   # record, replay, info
     "services.foxglove.__main__",  # foxglove
 )

@@ -1,7 +1,7 @@
 """Service mains: a sensor, the controller, an estimator and a task's evaluator, live.
 
 Each builds its part from the registry and its flags, and hands it to
-:func:`shared.service.serve`; the per-service ``__main__`` modules only name the part.
+:func:`shared.bus.service.serve`; the per-service ``__main__`` modules only name the part.
 """
 
 from __future__ import annotations
@@ -9,15 +9,15 @@ from __future__ import annotations
 import logging
 import os
 
-from services.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
+from services.core.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
 from shared.bus import StopFlag
+from shared.bus.service import add_world_args, run_service, serve, service_parser
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.geometry import Pose2D
 from shared.roles.controller import ControllerNode
 from shared.roles.plugin import ControllerError
 from shared.roles.sensor import SensorNode
 from shared.seeding import stream
-from shared.service import add_world_args, run_service, serve, service_parser
 from shared.world import World
 from shared.world_loader import load_world
 
@@ -65,7 +65,7 @@ def controller_main(doc: str, argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def body(stop: StopFlag) -> None:
-        from services.plugins import make_controller, parse_ref
+        from services.core.plugins import make_controller, parse_ref
         text = args.controller or (f"{args.behaviour}:{args.preset}" if args.preset
                                    else args.behaviour)
         ref = parse_ref(text)

@@ -3,7 +3,7 @@
 Each child is a fresh interpreter (``python -m services.<name>``), never a fork,
 so no Zenoh session is ever shared across processes. Their output is prefixed
 with the service name; a crashed one is restarted by the restart policy
-(:mod:`services.supervisor`); Ctrl-C or SIGTERM stops them all within the grace period.
+(:mod:`services.up.supervisor`); Ctrl-C or SIGTERM stops them all within the grace period.
 """
 
 from __future__ import annotations
@@ -19,10 +19,10 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import TextIO
 
-from services.given_up import GivenUp
-from services.registry import CONTROLLERS, TASKS
-from services.stack import COMMON, task_services
-from services.supervisor import USAGE_ERROR, RestartPolicy, Restarts
+from services.core.registry import CONTROLLERS, TASKS
+from services.up.given_up import GivenUp
+from services.up.stack import COMMON, task_services
+from services.up.supervisor import USAGE_ERROR, RestartPolicy, Restarts
 from shared.bus import PARENT_ENV
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
@@ -78,7 +78,7 @@ class UpConfig:
         if self.speed < 0 or self.duration_s < 0:
             raise ConfigError("speed and duration must be >= 0")
         if self.controller:  # checked here, so a bad file fails before anything starts
-            from services.plugins import load_class, parse_ref
+            from services.core.plugins import load_class, parse_ref
             ref = parse_ref(self.controller)
             if ref.is_plugin:
                 load_class(ref.path, ref.name)
@@ -118,7 +118,7 @@ class UpConfig:
         return {"default": "start", "random": "unknown"}.get(self.start, self.start)
 
     def services(self) -> list[ServiceSpec]:
-        """The children, in start order, from the stack description (:mod:`services.stack`)."""
+        """The children, in start order, from the stack description (:mod:`services.up.stack`)."""
         connect = ("--mode", "client", "--connect", self.listen)
         specs = []
         for service, name in task_services(self.task, autonomous=self.behaviour is not None,

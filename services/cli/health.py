@@ -23,7 +23,7 @@ def token_key(service: str) -> str | None:
     if service in ("", "router", "campaign", "joystick", "foxglove"):  # these hold no token
         return None
     if service == "evaluator":
-        from services.registry import TASKS
+        from services.core.registry import TASKS
         service = TASKS.get(TASKS.check(os.environ.get("ZENCOMP_TASK", "coverage"))).service
     return alive_key("*", service)
 

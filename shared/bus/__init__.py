@@ -24,8 +24,8 @@ from typing import Protocol
 
 import zenoh
 
+from shared.bus.inbox import Inbox
 from shared.config import ConfigError
-from shared.inbox import Inbox
 from shared.keys import DEFAULT_ROUTER_ENDPOINT, Topic, alive_key
 from shared.messages import Message
 

@@ -1,4 +1,4 @@
-"""``python -m services.results_owner FOLDER UID GID``: a results folder the services can write.
+"""``python -m services.up.results_owner FOLDER UID GID``: a results folder the services can write.
 
 Compose runs this once, as root, before the services that write results. A host folder
 that did not exist is made by Docker for the mount, empty and owned by root: it is given
@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="zencomp: %(message)s")
     args = sys.argv[1:] if argv is None else argv
     if len(args) != 3 or not (args[1].isdigit() and args[2].isdigit()):
-        log.error("usage: python -m services.results_owner FOLDER UID GID")
+        log.error("usage: python -m services.up.results_owner FOLDER UID GID")
         return 2
     why = prepare(Path(args[0]), int(args[1]), int(args[2]))
     if why is not None:

@@ -10,7 +10,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from services.registry import CONTROLLERS, ESTIMATORS, TASKS
+from services.core.registry import CONTROLLERS, ESTIMATORS, TASKS
 from services.trials.engine import DEFAULT_ENGINE, ENGINES
 from shared.bus import add_zenoh_args, open_session, options_from_args
 from shared.roles.plugin import ControllerError
@@ -112,7 +112,7 @@ def _config_path(path: str) -> str:
 def controller_field(text: str, task_name: str) -> tuple[str, str]:
     """(TrialSpec.controller, preset) for a reference: the task's own controller with a
     preset stays in the preset field, so its trials keep their ids and results."""
-    from services.plugins import parse_ref
+    from services.core.plugins import parse_ref
     ref = parse_ref(text)
     task = TASKS.get(task_name)
     if not ref.is_plugin and ref.name == task.controller and task.preset_of == "controller":
