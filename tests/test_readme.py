@@ -43,3 +43,8 @@ def test_the_quick_start_names_its_controller_preset_and_measured_coverage() -> 
              if line.startswith(f"| box1 | {preset} | 10 |")]
     low, high = re.search(r"(\d+)-(\d+) % of the floor", quick).groups()
     assert means and (int(low), int(high)) == (round(min(means)), round(max(means)))
+
+
+def test_the_readme_lists_every_registered_controller() -> None:
+    listed = re.search(r"built-in controllers \(([^)]*)\)", " ".join(README.split())).group(1)
+    assert set(re.findall(r"`([^`]+)`", listed)) == set(CONTROLLERS.names())
