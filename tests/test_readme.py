@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import tomllib
 from pathlib import Path
 
 from services.core.registry import CONTROLLERS, TASKS
@@ -48,3 +49,12 @@ def test_the_quick_start_names_its_controller_preset_and_measured_coverage() -> 
 def test_the_readme_lists_every_registered_controller() -> None:
     listed = re.search(r"built-in controllers \(([^)]*)\)", " ".join(README.split())).group(1)
     assert set(re.findall(r"`([^`]+)`", listed)) == set(CONTROLLERS.names())
+
+
+def test_the_readme_says_where_world_generate_writes(capsys) -> None:
+    from services.cli.main import main
+
+    said = " ".join(README.split("`zencomp world generate --seed S", 1)[1].split(";")[0:2])
+    assert "standard output" in said and "`--out PATH`" in said
+    assert main(["world", "generate", "--seed", "3"]) == 0
+    tomllib.loads(capsys.readouterr().out)  # the world's TOML, on standard output
