@@ -63,7 +63,11 @@ class LocaliserNode:
                  restart: Callable[[], Localiser] | None = None) -> None:
         """``restart`` (live) gives a fresh localiser when the simulator restarts."""
         self.localiser, self.restart = localiser, restart
-        self.watch, self.restarts = RunWatch(), 0
+        self.watch = RunWatch()
+
+    @property
+    def restarts(self) -> int:
+        return self.watch.restarts
 
     @property
     def foreign(self) -> int:
@@ -72,9 +76,7 @@ class LocaliserNode:
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if isinstance(msg, m.Odometry) and self.restart is not None:  # live
-            admitted = self.watch.check(topic, msg)
-            if self.watch.restarted:  # odometry and the robot are back at the start
-                self.localiser, self.restarts = self.restart(), self.restarts + 1
+            admitted = self.watch.follow(topic, msg, self._start_afresh)
             if not admitted:
                 return []
             msg = admitted[-1][1]  # odometry is a pose: the newest is what counts
@@ -89,6 +91,11 @@ class LocaliserNode:
         if est.pose is not None:
             out.insert(0, (keys.LOCALISER_POSE, pose_message(msg.t, est, solve_ms)))
         return out
+
+    def _start_afresh(self) -> None:
+        """Odometry and the robot are back at the start: a fresh localiser."""
+        assert self.restart is not None
+        self.localiser = self.restart()
 
     def close(self) -> None:
         """Nothing to release."""

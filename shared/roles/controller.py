@@ -79,9 +79,13 @@ class ControllerNode:
         self.controller, self.name = controller, name
         self.schedule = PeriodSchedule(controller.period_s)
         self.latest: dict[Topic, m.Message] = {}
-        self.restart, self.watch, self.restarts = restart, RunWatch(), 0
+        self.restart, self.watch = restart, RunWatch()
         pacing, *others = controller.inputs
         self.inputs = (*others, pacing)  # at equal times the other inputs arrive first
+
+    @property
+    def restarts(self) -> int:
+        return self.watch.restarts
 
     @property
     def foreign(self) -> int:
@@ -90,12 +94,7 @@ class ControllerNode:
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if topic == self.controller.inputs[0] and self.restart is not None:  # live
-            admitted = self.watch.check(topic, msg)
-            if self.watch.restarted:  # a new sim run: start from scratch
-                self.close()
-                self.controller, self.latest = self.restart(), {}
-                self.schedule, self.restarts = PeriodSchedule(self.controller.period_s), \
-                    self.restarts + 1
+            admitted = self.watch.follow(topic, msg, self._start_afresh)
             if not admitted:
                 return []
             topic, msg = admitted[-1]  # the newest is what counts
@@ -106,6 +105,13 @@ class ControllerNode:
         c = decision.command
         return [(keys.CMD_AUTO, m.VelocityCommand(t=msg.t, vx=c.vx, vy=c.vy, wz=c.wz)),
                 *decision.messages]
+
+    def _start_afresh(self) -> None:
+        """A new sim run: a new controller, no inputs, a new schedule."""
+        assert self.restart is not None
+        self.close()
+        self.controller, self.latest = self.restart(), {}
+        self.schedule = PeriodSchedule(self.controller.period_s)
 
     def close(self) -> None:
         close = getattr(self.controller, "close", None)

@@ -92,7 +92,6 @@ class EvaluatorNode:
         self.restart, self.on_closed, self.on_fed = restart, on_closed, on_fed
         self.on_decided = on_decided
         self.watch = RunWatch()
-        self.restarts = 0
         self.gaps, self.drive = GapWatch(), DriveWatch()
         self.resumed: dict | None = None
         self._checkpoint: Checkpoint | None = None
@@ -130,23 +129,26 @@ class EvaluatorNode:
         if self.restart is None:  # lock-step: one run only
             return self._feed(topic, msg)
         if isinstance(msg, m.Contact):  # an event of the followed run only
-            if self.watch.run is not None and msg.run != self.watch.run:
-                self.watch.foreign += 1
-                return []
-            return self._feed(topic, msg)
+            return self._feed(topic, msg) if self.watch.admits_event(msg) else []
         if not isinstance(msg, m.Pose):
             return self._feed(topic, msg)
-        admitted = self.watch.check(topic, msg)
-        if self.watch.restarted:
-            if self.on_closed is not None:
-                self.on_closed(self, self.watch.reason)
-            self.evaluator, self.first_pose = self.restart(), None
-            autonomous = self.drive.auto  # its controller must take up the new run, too
-            self.gaps, self.drive = GapWatch(), DriveWatch()
-            self.drive.auto = autonomous
-            self.resumed = None
-            self.restarts += 1
+        admitted = self.watch.follow(topic, msg, self._start_afresh)
         return [out for topic, msg in admitted for out in self._feed(topic, msg)]
+
+    @property
+    def restarts(self) -> int:
+        return self.watch.restarts
+
+    def _start_afresh(self) -> None:
+        """A new sim run: the old trial is closed (and written), a new one begins."""
+        assert self.restart is not None
+        if self.on_closed is not None:
+            self.on_closed(self, self.watch.reason)
+        self.evaluator, self.first_pose = self.restart(), None
+        autonomous = self.drive.auto  # its controller must take up the new run, too
+        self.gaps, self.drive = GapWatch(), DriveWatch()
+        self.drive.auto = autonomous
+        self.resumed = None
 
     def _decide(self, pose: m.Pose) -> None:
         """The first live pose after :meth:`take_up`: resume, or close the checkpoint."""

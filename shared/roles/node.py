@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from typing import Protocol
 
 from shared.keys import Topic
@@ -76,6 +77,7 @@ class RunWatch:
         self.foreign = 0     # messages of another run or a stray leap, dropped
         self.stale = 0       # out-of-order messages of the followed run, dropped
         self.clashes = 0     # times another run was heard while the followed one spoke
+        self.restarts = 0    # restarts recognised (each reset the node once)
         self.restarted = False  # whether the latest check recognised a restart
         self.reason: str | None = None  # why the latest restart was recognised
         self._pending: Admitted = []
@@ -87,6 +89,26 @@ class RunWatch:
     def set_aside(self) -> int:
         """Messages never handed on: another run's, out of order, or a stray leap."""
         return self.foreign + self.stale
+
+    def follow(self, topic: Topic, msg: Message, reset: Callable[[], None]) -> Admitted:
+        """:meth:`check`, calling ``reset`` first when it recognises a restart.
+
+        The one way a live node follows a run: ``reset`` makes the node start afresh
+        (a new controller, schedule, evaluator), then the new run's messages are handed on.
+        """
+        admitted = self.check(topic, msg)
+        if self.restarted:
+            self.restarts += 1
+            reset()
+        return admitted
+
+    def admits_event(self, msg: Message) -> bool:
+        """Whether an event that does not pace the watch (a contact) is of the followed run;
+        one of another run is counted foreign."""
+        if self.run is not None and getattr(msg, "run", None) != self.run:
+            self.foreign += 1
+            return False
+        return True
 
     def check(self, topic: Topic, msg: Message) -> Admitted:
         """The messages to hand to the node now, oldest first (often just ``msg``, or none).

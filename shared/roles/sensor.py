@@ -62,7 +62,10 @@ class SensorNode:
         self.schedule = PeriodSchedule(sensor.period_s)
         self.wanted = wanted  # in one process: skip the work when no one would look
         self.watch = RunWatch() if live else None
-        self.restarts = 0
+
+    @property
+    def restarts(self) -> int:
+        return 0 if self.watch is None else self.watch.restarts
 
     @property
     def foreign(self) -> int:
@@ -75,10 +78,7 @@ class SensorNode:
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if self.watch is not None and isinstance(msg, m.Pose):
-            admitted = self.watch.check(topic, msg)
-            if self.watch.restarted:
-                self.schedule, self.restarts = PeriodSchedule(self.sensor.period_s), \
-                    self.restarts + 1
+            admitted = self.watch.follow(topic, msg, self._start_afresh)
             if not admitted:
                 return []
             msg = admitted[-1][1]  # the newest pose is the one to sense from
@@ -87,6 +87,9 @@ class SensorNode:
         if self.wanted is not None and not self.wanted():
             return []
         return [(self.sensor.topic, self.sensor.sense(msg))]
+
+    def _start_afresh(self) -> None:
+        self.schedule = PeriodSchedule(self.sensor.period_s)
 
     def close(self) -> None:
         self.sensor.close()
