@@ -6,7 +6,10 @@
 #   sudo bash .ci/base-image.sh [IMAGE_TAG] [BASE_TAG]
 #
 # Tags: IMAGE_TAG (or $ZENCOMP_IMAGE; default zencomp:latest) and BASE_TAG (or
-# $ZENCOMP_BASE_IMAGE; default zencomp-base:local, its twin <name>-runtime:<tag>).
+# $ZENCOMP_BASE_IMAGE; default zencomp-base:local, its twin <name>-runtime:<tag>). A tag
+# that already names an image (someone else's build, on a shared machine) is taken over,
+# and the old zencomp image removed unless a container uses it: the script warns first,
+# naming the tag and the old image; build under tags of your own to keep theirs.
 # Root is needed only while a base is made (debootstrap and chroot). A base is made again
 # when its inputs change (the Debian release, the mirror, its recipe below), never silently
 # reused otherwise; the build's intermediate images are removed. The Debian release and
@@ -18,6 +21,14 @@ root="" rt=""
 trap 'rm -rf ${root:+"$root"} ${rt:+"$rt"}' EXIT
 image_tag=${1:-${ZENCOMP_IMAGE:-zencomp:latest}}
 base_tag=${2:-${ZENCOMP_BASE_IMAGE:-zencomp-base:local}}
+warn_replacing() {  # TAG WHAT-HAPPENS-TO-THE-OLD-IMAGE
+    local old
+    old=$(docker image inspect --format '{{.Id}} (created {{.Created}})' "$1" 2>/dev/null) || return 0
+    echo "warning: $1 already names image $old; this build takes the tag over and $2." \
+        "To keep it, build under tags of your own: .ci/base-image.sh IMAGE_TAG BASE_TAG," \
+        "or set ZENCOMP_IMAGE and ZENCOMP_BASE_IMAGE" >&2
+}
+warn_replacing "$image_tag" "removes the old image unless a container uses it"
 # bump when the base's making below changes: the label on a base says what made it
 recipe="minbase python3,python3-venv,python3-pip,ca-certificates; docs, man, locales dropped; v2"
 
@@ -49,7 +60,7 @@ needs_root() {
 if [ "$(label "$base_tag")" = "$inputs" ]; then
     echo "base $base_tag: inputs unchanged ($inputs), reused" >&2
 else
-    docker image inspect "$base_tag" >/dev/null 2>&1 && echo "base $base_tag: inputs changed, made again" >&2
+    warn_replacing "$base_tag" "leaves the old one untagged (its inputs differ from this build's)"
     needs_root "$base_tag"
     command -v debootstrap >/dev/null || { apt-get update -qq && apt-get install -y -qq debootstrap; }
     root=$(mktemp -d)
@@ -71,6 +82,7 @@ twin_inputs=$(docker image inspect --format '{{.Id}}' "$base_tag" | sha256sum | 
 if [ "$(label "$runtime_tag")" = "$twin_inputs" ]; then
     echo "runtime base $runtime_tag: made from this $base_tag, reused" >&2
 else
+    warn_replacing "$runtime_tag" "leaves the old one untagged (made from another $base_tag)"
     needs_root "$runtime_tag"
     rt=$(mktemp -d)
     cid=$(docker create "$base_tag")
