@@ -10,12 +10,12 @@ traceback per ``interval_s``), and the loop goes on with the next message.
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 
+from shared.log_limit import LOG_INTERVAL_S, LogLimit
+
 log = logging.getLogger("zencomp.faults")
-LOG_INTERVAL_S = 5.0
 MARK = "handling one message failed"  # what every such log line says (tests look for it)
 
 
@@ -27,7 +27,7 @@ class Faults:
         """``passes``: exception types that are not a message's fault and propagate."""
         self.where, self.interval_s, self.passes = where, interval_s, passes
         self.errors = 0
-        self._last_log_s = -float("inf")
+        self._log = LogLimit(interval_s)
 
     @contextmanager
     def guard(self, what: str, *args: object) -> Iterator[None]:
@@ -42,8 +42,6 @@ class Faults:
             raise
         except Exception:
             self.errors += 1
-            now = time.monotonic()
-            if now - self._last_log_s >= self.interval_s:
-                self._last_log_s = now
+            if self._log.ready():
                 log.error("%s: %s (%s; %d so far); it is dropped and the service goes on",
                           self.where, MARK, what % args, self.errors, exc_info=True)

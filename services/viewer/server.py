@@ -32,6 +32,7 @@ from shared import keys
 from shared import messages as m
 from shared.bus import Bus, StopFlag
 from shared.faults import Faults
+from shared.log_limit import LogLimit
 from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger("zencomp.viewer")
@@ -109,6 +110,7 @@ class Viewer:
         self.bus, self.feed, self.teleop = bus, feed, teleop
         self.hosts = hosts or HostGate()
         self.refused = 0
+        self._refusal_log = LogLimit()
         self.faults = Faults("viewer")
         self.queue = SampleQueue(bus.session, bus.robot_id)
         self.frame_text = ""
@@ -124,7 +126,7 @@ class Viewer:
         if not self.hosts.allows(host, origin):
             # a page of another site (or a name rebound to this machine) may not drive the robot
             self.refused += 1
-            if self.refused == 1 or self.refused % 100 == 0:
+            if self._refusal_log.ready():
                 log.warning("refused a request for host %.80r from origin %.80r (%d so far); "
                             "add --allowed-host NAME to serve a name of your own", host, origin,
                             self.refused)

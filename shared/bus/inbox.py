@@ -16,12 +16,12 @@ from typing import Generic, TypeVar
 
 import zenoh
 
+from shared.log_limit import LogLimit
 from shared.messages import Message, MessageError
 from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger(__name__)
 M = TypeVar("M", bound=Message)
-WARN_INTERVAL_S = 5.0  # at most one warning of a kind per inbox in this time
 
 
 class Inbox(Generic[M]):
@@ -51,7 +51,7 @@ class Inbox(Generic[M]):
         self._queue: deque[M] = deque(maxlen=1 if latest else capacity)
         self._latest = latest
         self._ready = wake or threading.Event()
-        self._last_warn_s = dict.fromkeys(self._reported, -1e9)
+        self._log = {kind: LogLimit() for kind in self._reported}  # per kind of problem
         self._sub = session.declare_subscriber(key, self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
@@ -76,13 +76,12 @@ class Inbox(Generic[M]):
 
     def _report(self) -> None:
         """Warn (at a limited rate) about what the callback counted since the last warning."""
-        now = time.monotonic()
         counts = {"malformed": self.malformed, "overflow": self.overflowed,
                   "errors": self.errors}
         for kind, count in counts.items():
-            if count == self._reported[kind] or now - self._last_warn_s[kind] < WARN_INTERVAL_S:
+            if count == self._reported[kind] or not self._log[kind].ready():
                 continue
-            self._reported[kind], self._last_warn_s[kind] = count, now
+            self._reported[kind] = count
             if kind == "overflow":
                 log.warning("%s: this loop falls behind; %d samples dropped so far "
                             "(queue of %d)", self.key, count, self._queue.maxlen)

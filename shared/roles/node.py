@@ -8,16 +8,15 @@ in-process (messages routed by the harness) or behind the bus (``serve``).
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Callable
 from typing import Protocol
 
 from shared.keys import Topic
+from shared.log_limit import LogLimit
 from shared.messages import Message
 
 Output = tuple[Topic, Message]
 log = logging.getLogger(__name__)
-WARN_INTERVAL_S = 5.0
 
 
 class Node(Protocol):
@@ -83,7 +82,7 @@ class RunWatch:
         self._pending: Admitted = []
         self._pending_run: str | None = None
         self._leap: tuple[Topic, Message] | None = None
-        self._last_warn_s = -float("inf")
+        self._log = LogLimit()
 
     @property
     def set_aside(self) -> int:
@@ -183,9 +182,7 @@ class RunWatch:
         self.clashes += 1
         self.foreign += len(self._pending)
         self._pending = []
-        now = time.monotonic()
-        if now - self._last_warn_s >= WARN_INTERVAL_S:
-            self._last_warn_s = now
+        if self._log.ready():
             log.warning("two simulator runs publish at once: following run %s and setting the "
                         "other aside (%d foreign messages, %d clashes so far)",
                         self.run or "-", self.foreign, self.clashes)
