@@ -83,7 +83,7 @@ class Curve:
 
 
 PALETTE = [(200, 90, 30), (40, 150, 40), (30, 30, 200), (150, 60, 150), (0, 150, 200),
-           (120, 120, 0), (0, 90, 160), (90, 90, 90)]  # BGR
+           (120, 120, 0), (0, 90, 160), (90, 90, 90)]  # BGR; the campaign plots' colours
 
 
 def plot(curve: Curve, groups: dict[str, list[np.ndarray]]) -> np.ndarray:

@@ -19,24 +19,13 @@ import numpy as np
 from services.core.registry import TASKS
 from services.trials.spec import CampaignSpec, controller_label
 from shared.results import write_bytes_atomic, write_csv_atomic
+from shared.summary import PALETTE, value_at
 
 log = logging.getLogger("zencomp.campaign")
-PALETTE = [(200, 90, 30), (40, 150, 40), (30, 30, 200), (150, 60, 150), (0, 150, 200),
-           (120, 120, 0), (0, 90, 160), (90, 90, 90)]  # BGR
 
 
 def entrant(result: dict) -> str:
     return controller_label(result["task"], result["preset"], result.get("controller", ""))
-
-
-def score_of(result: dict, field: str) -> float | None:
-    """The dotted ``field`` of a result as a number (True counts 1); None if absent."""
-    value = result
-    for part in field.split("."):
-        if not isinstance(value, dict) or part not in value:
-            return None
-        value = value[part]
-    return float(value) if isinstance(value, int | float) and value is not None else None
 
 
 def interval95(values: list[float]) -> tuple[float, float]:
@@ -58,7 +47,7 @@ def rank(results: list[dict], task_name: str) -> list[dict]:
         groups[(r["world"], entrant(r))].append(r)
     rows = []
     for (world, who), rs in groups.items():
-        values = [v for r in rs if not r.get("failed") and (v := score_of(r, field)) is not None]
+        values = [v for r in rs if not r.get("failed") and (v := value_at(r, field)) is not None]
         low, high = interval95(values) if values else (math.nan, math.nan)
         rows.append({"world": world, "controller": who, "trials": len(rs),
                      "failed": sum(bool(r.get("failed")) for r in rs), "score": field,
