@@ -13,7 +13,7 @@ import dataclasses
 import difflib
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
 C = TypeVar("C")
@@ -39,6 +39,17 @@ def check_numbers(config: Any, *, nonnegative: tuple[str, ...] = (),
             bound = ">= 0" if f.name in nonnegative or "*" in nonnegative else "> 0"
             raise ConfigError(f"{type(config).__name__}.{f.name} must be a finite number "
                               f"{bound}, got {value!r}")
+
+
+def require(config: Any, checks: Iterable[tuple[bool, str]]) -> None:
+    """Raise a :class:`ConfigError` naming ``config``'s class and its first failed check.
+
+    ``checks`` are ``(holds, what must hold)`` pairs, e.g. ``(self.rate_hz > 0, "rate_hz
+    must be > 0")``: the one way a config states its rules beyond :func:`check_numbers`.
+    """
+    for ok, problem in checks:
+        if not ok:
+            raise ConfigError(f"{type(config).__name__}: {problem}")
 
 
 def doc(default: Any, help_text: str) -> Any:

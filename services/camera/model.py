@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from services.core.scene import OwnClient, build_scene, pb
-from shared.config import ConfigError, doc
+from shared.config import doc, require
 from shared.geometry import Pose2D
 from shared.world import World
 
@@ -48,9 +48,7 @@ class CameraConfig:
                   (self.mount_z_m > 0, "mount_z_m must be > 0"),
                   (1 <= self.jpeg_quality <= 100, "jpeg_quality must be in 1..100"),
                   (self.encoding in ("jpeg", "bgr8"), "encoding must be jpeg or bgr8")]
-        for ok, problem in checks:
-            if not ok:
-                raise ConfigError(f"CameraConfig: {problem}")
+        require(self, checks)
 
 
 def column_azimuth(config: CameraConfig) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 
 from services.core.scene import OwnClient, build_mesh_scene, pb
 from services.lidar.boxes import BoxCaster
-from shared.config import ConfigError, doc
+from shared.config import doc, require
 from shared.geometry import Pose2D
 from shared.schedule import CONTROL_PERIOD_S
 from shared.seeding import stream
@@ -60,9 +60,7 @@ class LidarConfig:
             (self.threads >= 0, "threads must be >= 0 (0 = all cores)"),
             (self.caster in CASTERS, f"caster must be one of {sorted(CASTERS)}"),
         ]
-        for ok, problem in checks:
-            if not ok:
-                raise ConfigError(f"LidarConfig: {problem}")
+        require(self, checks)
 
     @property
     def rays(self) -> int:
