@@ -2,12 +2,14 @@
 
 Each module in :data:`COMMANDS` adds its subcommands' parsers and sets ``run`` on each
 to the function that runs it; :func:`main` parses, runs, and turns a
-:class:`~shared.config.ConfigError` into one line and exit code 2.
+:class:`~shared.config.ConfigError` into one line and exit code 2, and a closed standard
+output (``zencomp doctor | head``) into a quiet exit 141.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 from shared.config import CommandParser, ConfigError
@@ -35,8 +37,26 @@ def parser() -> CommandParser:
     return top
 
 
+SIGPIPE_EXIT = 141  # 128 + SIGPIPE: what a shell reports for a program a closed pipe ended
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+    """Run one command; a reader that stops early (``| head``) ends it quietly, exit 141."""
+    try:
+        try:
+            return dispatch(sys.argv[1:] if argv is None else argv)
+        finally:  # --help exits too: a closed pipe shows here, not at exit past this handler
+            sys.stdout.flush()
+    except BrokenPipeError:
+        # Nobody reads standard output any more: point it at /dev/null so that Python's
+        # own flush at exit finds nothing to complain about, and stop.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return SIGPIPE_EXIT
+
+
+def dispatch(argv: list[str]) -> int:
     if argv[:1] == ["foxglove"]:  # its own parser, flags and --help included
         from services.foxglove.__main__ import main as foxglove_main
         return foxglove_main(argv[1:])
