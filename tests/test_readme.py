@@ -56,5 +56,8 @@ def test_the_readme_says_where_world_generate_writes(capsys) -> None:
 
     said = " ".join(README.split("`zencomp world generate --seed S", 1)[1].split(";")[0:2])
     assert "standard output" in said and "`--out PATH`" in said
+    row = next(line for line in (ROOT / "docs" / "commands.md").read_text().splitlines()
+               if line.startswith("| `zencomp world generate"))
+    assert "standard output" in row.split("` | ")[1]
     assert main(["world", "generate", "--seed", "3"]) == 0
     tomllib.loads(capsys.readouterr().out)  # the world's TOML, on standard output

@@ -28,8 +28,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     verbs = world.add_subparsers(dest="verb", required=True)
     verbs.add_parser("list", help="the worlds found, and how generated ones are named"
                      ).set_defaults(run=run_list)
-    gen = verbs.add_parser("generate", help="write a generated world file (same seed, same "
-                           "file)", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    gen = verbs.add_parser("generate", help="print a generated world's TOML, or write it with "
+                           "--out (same seed, same file)",
+                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     gen.add_argument("--seed", type=int, required=True)
     gen.add_argument("--size", type=_size, default=None, metavar="WxD",
                      help="interior of the (first) room in metres (default: drawn)")
