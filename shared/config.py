@@ -13,6 +13,7 @@ import dataclasses
 import difflib
 import math
 import os
+import re
 from collections.abc import Iterable, Mapping
 from typing import Any, TypeVar
 
@@ -106,6 +107,23 @@ def config_from_flags(args: argparse.Namespace, cls: type[C], **fixed: Any) -> C
     values = {f.name: getattr(args, f"cfg_{f.name}") for f in _flag_fields(cls)
               if hasattr(args, f"cfg_{f.name}")}
     return cls(**{**values, **fixed})
+
+
+class DefaultsHelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Adds ``(default: X)`` to a flag's help only where it says something new.
+
+    A help text that states its default itself (``(default: drawn)``, ``; default ...``)
+    keeps its own words, and a default of ``None`` or ``""`` (nothing given) adds nothing.
+    """
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if action.default in (None, "") or STATED_DEFAULT.search(text):
+            return text
+        return super()._get_help_string(action) or ""
+
+
+STATED_DEFAULT = re.compile(r"(\(|; )default\b|%\(default\)")
 
 
 class CommandParser(argparse.ArgumentParser):

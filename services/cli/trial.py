@@ -13,6 +13,7 @@ from pathlib import Path
 from services.core.registry import CONTROLLERS, ESTIMATORS, TASKS
 from services.trials.engine import DEFAULT_ENGINE, ENGINES
 from shared.bus import add_zenoh_args, open_session, options_from_args
+from shared.config import DefaultsHelpFormatter
 from shared.roles.plugin import ControllerError
 from shared.schedule import TRIAL_DURATION_S
 from shared.world_gen import expand_names
@@ -22,7 +23,7 @@ from shared.world_loader import DEFAULT_WORLD
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     env = os.environ
     trial = sub.add_parser("trial", help="run one deterministic lock-step trial",
-                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                           formatter_class=DefaultsHelpFormatter)
     trial.add_argument("--task", choices=TASKS.names(), default="coverage")
     trial.add_argument("--world", default=os.environ.get("ZENCOMP_WORLD", DEFAULT_WORLD))
     trial.add_argument("--seed", type=int, default=0)
@@ -49,7 +50,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     add_zenoh_args(trial)
 
     camp = sub.add_parser("campaign", help="run many randomized trials on worker processes",
-                          formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                          formatter_class=DefaultsHelpFormatter)
     camp.add_argument("--task", choices=TASKS.names(), default="coverage")
     camp.add_argument("--worlds", default=env.get("ZENCOMP_WORLDS_LIST", "simple,box1,box2"),
                       help="comma-separated worlds: names, files, generated ones (gen:42) "
@@ -83,7 +84,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     add_zenoh_args(camp)
 
     worker = sub.add_parser("worker", help="start Dask worker processes for campaigns",
-                            formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                            formatter_class=DefaultsHelpFormatter)
     worker.add_argument("scheduler", nargs="?", default=env.get("ZENCOMP_CLUSTER", ""),
                         metavar="tcp://HOST:8786", help="the Dask scheduler (env ZENCOMP_CLUSTER)")
     worker.add_argument("--processes", type=int, default=os.cpu_count() or 1,

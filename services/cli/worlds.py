@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from shared.config import ConfigError
+from shared.config import ConfigError, DefaultsHelpFormatter
 from shared.results import write_bytes_atomic
 from shared.world_gen import PREFIXES, REGIMES, GenSpec, generate, to_toml
 from shared.world_loader import available_worlds
@@ -30,7 +30,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                      ).set_defaults(run=run_list)
     gen = verbs.add_parser("generate", help="print a generated world's TOML, or write it with "
                            "--out (same seed, same file)",
-                           formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                           formatter_class=DefaultsHelpFormatter)
     gen.add_argument("--seed", type=int, required=True)
     gen.add_argument("--size", type=_size, default=None, metavar="WxD",
                      help="interior of the (first) room in metres (default: drawn)")

@@ -11,7 +11,7 @@ from services.core.registry import CONTROLLERS, TASKS
 from services.up import preflight
 from services.up.launcher import UpConfig, run_up
 from services.up.supervisor import RestartPolicy
-from shared.config import ConfigError
+from shared.config import ConfigError, DefaultsHelpFormatter
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 from shared.schedule import TRIAL_DURATION_S
 from shared.world_loader import DEFAULT_WORLD, available_worlds, resolve_world
@@ -20,7 +20,7 @@ from shared.world_loader import DEFAULT_WORLD, available_worlds, resolve_world
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     env = os.environ
     up = sub.add_parser("up", help="run the router and all services as local processes",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=DefaultsHelpFormatter)
     up.add_argument("--world", default=env.get("ZENCOMP_WORLD", DEFAULT_WORLD),
                     help=f"world name or .toml path ({', '.join(available_worlds())})")
     up.add_argument("--seed", type=int, default=env.get("ZENCOMP_SEED", "0"))
