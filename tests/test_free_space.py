@@ -31,7 +31,7 @@ from services.controller.lanes import (
     unreachable_m2,
 )
 from services.controller.sweep_path import lay
-from services.controller.transfers import Router
+from services.controller.transfers import RoutePlanner
 from shared.robot import RobotConfig
 from shared.seeding import stream
 from shared.world_gen import PREFIXES
@@ -54,7 +54,7 @@ def test_lanes_and_routes_stay_in_the_free_space_and_cover_what_it_reaches(prefi
     start = world.sample_start(stream(seed, "start"))
     heading = lane_heading(world)
     reached = reached_of(centre_spaces(world, ROBOT, heading, CONFIG), start)
-    pieces = free_space(world, ROBOT, heading, start, CONFIG)
+    pieces = free_space(world, reached, CONFIG)
     assert all(p.is_valid and _inside(reached, p) for p in pieces)
     laid = lanes(pieces, heading, ROBOT.width_m - CONFIG.overlap_m, CONFIG)
     laid += edge_runs(pieces, laid, ROBOT, heading, CONFIG)
@@ -82,7 +82,7 @@ def test_a_route_joins_any_two_points_of_one_region_inside_it(prefix, seed):
     x0, y0, x1, y1 = reached.bounds
     pts = [tuple(p) for p in rng.uniform((x0, y0), (x1, y1), (400, 2))
            if reached.contains(Point(p))][:6]
-    router = Router(reached, 0.06)
+    router = RoutePlanner(reached, 0.06)
     for a, b in zip(pts, pts[1:], strict=False):
         route = router.route(a, b)
         assert route is not None and route[0] == a and route[-1] == b
@@ -95,9 +95,9 @@ def test_a_route_joins_any_two_points_of_one_region_inside_it(prefix, seed):
 
 def test_the_exact_route_round_a_wall_bends_only_at_its_end() -> None:
     free = box(0, 0, 10, 6).difference(box(4, -1, 5, 5))  # a wall with a gap at the top
-    route = Router(free).route((1.0, 1.0), (8.0, 1.0))
+    route = RoutePlanner(free).route((1.0, 1.0), (8.0, 1.0))
     assert route == [(1.0, 1.0), (4.0, 5.0), (5.0, 5.0), (8.0, 1.0)]
-    assert Router(free).route((1.0, 1.0), (2.0, 3.0)) == [(1.0, 1.0), (2.0, 3.0)]
+    assert RoutePlanner(free).route((1.0, 1.0), (2.0, 3.0)) == [(1.0, 1.0), (2.0, 3.0)]
 
 
 def test_a_passage_exists_exactly_when_the_polygon_has_one() -> None:
@@ -105,8 +105,8 @@ def test_a_passage_exists_exactly_when_the_polygon_has_one() -> None:
     room = box(0, 0, 10, 6)
     open_gap = room.difference(box(4, -1, 5, 2.0)).difference(box(4, 2.003, 5, 7))
     shut = room.difference(box(4, -1, 5, 7))
-    assert Router(open_gap).route((1.0, 1.0), (8.0, 1.0)) is not None
-    assert Router(shut).route((1.0, 1.0), (8.0, 1.0)) is None
+    assert RoutePlanner(open_gap).route((1.0, 1.0), (8.0, 1.0)) is not None
+    assert RoutePlanner(shut).route((1.0, 1.0), (8.0, 1.0)) is None
 
 
 def test_a_room_shut_off_by_a_wall_is_reported_and_never_laid_lanes_in(tmp_path) -> None:
@@ -116,12 +116,12 @@ def test_a_room_shut_off_by_a_wall_is_reported_and_never_laid_lanes_in(tmp_path)
     parts = centre_spaces(world, ROBOT, heading, CONFIG)
     assert len(parts) == 2
     reached = reached_of(parts, start)
-    pieces = free_space(world, ROBOT, heading, start, CONFIG)
+    pieces = free_space(world, reached, CONFIG)
     laid = lanes(pieces, heading, ROBOT.width_m - CONFIG.overlap_m, CONFIG)
     assert all(seg.bounds[2] < 0.0 for seg in laid)           # the start's half only
     assert reached.bounds[2] < 0.0
     # the far half is 2.9 x 4 m; the body keeps its margin from the walls
-    assert 10.0 < unreachable_m2(world, ROBOT, heading, start, CONFIG) < 11.6
+    assert 10.0 < unreachable_m2(world, ROBOT, heading, parts, reached) < 11.6
     assert shapely.union_all(pieces).area == pytest.approx(reached.area, rel=1e-3)
 
 

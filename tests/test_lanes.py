@@ -7,7 +7,14 @@ import pytest
 import shapely
 from shapely.geometry import Polygon
 
-from services.controller.lanes import LaneConfig, body, plan_lanes, swept
+from services.controller.lanes import (
+    LaneConfig,
+    body,
+    centre_space,
+    lane_heading,
+    plan_lanes,
+    swept,
+)
 from services.coverage.floor import FloorGrid, reachability
 from shared.config import ConfigError
 from shared.robot import RobotConfig
@@ -16,10 +23,16 @@ from shared.world_loader import available_worlds, load_world
 ROBOT = RobotConfig()
 
 
+def lanes_of(world):
+    heading, config = lane_heading(world), LaneConfig()
+    reached = centre_space(world, ROBOT, heading, world.start.pose, config)
+    return heading, plan_lanes(world, ROBOT, heading, reached, config)
+
+
 @pytest.mark.parametrize("name", available_worlds())
 def test_the_lanes_sweep_nearly_all_the_reachable_floor_and_touch_nothing(name) -> None:
     world = load_world(name)
-    heading, segments = plan_lanes(world, world.start.pose)
+    heading, segments = lanes_of(world)
     area = swept(segments, ROBOT, heading)
     # the evaluator's own reachable floor, on its own 5 cm grid
     grid = FloorGrid.around(world, 0.05)
@@ -34,7 +47,7 @@ def test_the_lanes_sweep_nearly_all_the_reachable_floor_and_touch_nothing(name) 
 
 def test_lanes_lie_along_the_heading_at_most_a_body_width_less_the_overlap_apart() -> None:
     world = load_world("simple")
-    heading, segments = plan_lanes(world, world.start.pose)
+    heading, segments = lanes_of(world)
     assert heading == 0.0  # the room's long side
     ys = sorted({round(seg.coords[0][1], 6) for seg in segments})
     assert all(abs(seg.coords[0][1] - seg.coords[-1][1]) < 1e-9 for seg in segments)

@@ -3,7 +3,7 @@
 From its first localised pose the robot turns to the nearest of the door's four axis
 headings and keeps it: the omnidirectional base then drives each leg sideways or backwards
 as the route goes, so it never turns near a wall. A leg is a route through the robot
-centre's free space at that heading (:func:`lanes.centre_space`, :class:`transfers.Router`)
+centre's free space at that heading (:func:`lanes.centre_space`, :class:`transfers.RoutePlanner`)
 to a point before the door, a straight line along the door's normal through its middle,
 and a route on to the next room's centre. Speeds, corners and arrival are ``plan``'s
 (:mod:`path_speed`); scan points the map does not explain stop the robot short of them
@@ -32,7 +32,7 @@ from services.controller.path_speed import (
 )
 from services.controller.scan_safety import braking_speed, clear_ahead_m, unmapped
 from services.controller.sweep_path import grown
-from services.controller.transfers import Router, nearest_free
+from services.controller.transfers import RoutePlanner, nearest_free
 from services.perception.walls import map_edges
 from shared import messages as m
 from shared.config import check_numbers
@@ -127,7 +127,7 @@ class MapCrossing:
     def _space(self, free: Polygon) -> None:
         self.free = free
         self.routable = roomy(free, self.p.route_clearance_m)
-        self.router = Router(self.routable)
+        self.router = RoutePlanner(self.routable)
 
     def _lay(self, here: Point2, stops: list[Stop]) -> None:
         """The path from ``here`` through ``stops``: straight where asked and clear."""

@@ -120,12 +120,10 @@ def minkowski(region: Polygon, footprint: np.ndarray) -> Polygon:
     return shapely.union_all(parts)
 
 
-def unreachable_m2(world: World, robot: RobotConfig, heading: float, start: Pose2D,
-                   config: LaneConfig) -> float:
-    """Floor that a body with its centre in a region the start cannot reach would
-    cover, and no body from the start could: what is shut off, in m^2."""
-    parts = centre_spaces(world, robot, heading, config)
-    reached = reached_of(parts, start)
+def unreachable_m2(world: World, robot: RobotConfig, heading: float, parts: list[Polygon],
+                   reached: Polygon) -> float:
+    """Floor that a body with its centre in one of ``parts`` other than ``reached`` (the
+    start's) would cover, and no body from the start could: what is shut off, in m^2."""
     footprint = body(robot, heading)
     others = [p for p in parts if p is not reached]
     if not others:
@@ -143,12 +141,11 @@ def narrow_parts(free: Polygon, narrow_m: float) -> Polygon:
                            .buffer(half, join_style="mitre"))
 
 
-def free_space(world: World, robot: RobotConfig, heading: float, start: Pose2D,
-               config: LaneConfig) -> list[Polygon]:
-    """:func:`centre_space` in pieces: one per floor, one per doorway between floors,
-    and the floors' narrow spurs (into a doorway) apart, so each floor's lanes spread
-    over its own extent. Every piece is a valid polygon without spikes."""
-    reached = centre_space(world, robot, heading, start, config)
+def free_space(world: World, reached: Polygon, config: LaneConfig) -> list[Polygon]:
+    """``reached`` (the start's :func:`centre_space`) in pieces: one per floor, one per
+    doorway between floors, and the floors' narrow spurs (into a doorway) apart, so each
+    floor's lanes spread over its own extent. Every piece is a valid polygon without
+    spikes."""
     rooms = floors(world)
     parts = [g for room in rooms for g in opened(reached.intersection(room))]
     parts += opened(reached.difference(shapely.union_all(rooms)))
@@ -212,11 +209,10 @@ def swept(segments: list[LineString], robot: RobotConfig, heading: float) -> Pol
     return shapely.union_all(shapes)
 
 
-def plan_lanes(world: World, start: Pose2D, robot: RobotConfig | None = None,
-               config: LaneConfig | None = None) -> tuple[float, list[LineString]]:
-    """The sweep's heading and its lanes for ``world``, from ``start``."""
-    robot, config = robot or RobotConfig(), config or LaneConfig()
-    heading = lane_heading(world)
-    free = free_space(world, robot, heading, start, config)
-    laid = lanes(free, heading, robot.width_m - config.overlap_m, config)
-    return heading, laid + edge_runs(free, laid, robot, heading, config)
+def plan_lanes(world: World, robot: RobotConfig, heading: float, reached: Polygon,
+               config: LaneConfig) -> list[LineString]:
+    """Every lane of a sweep along ``heading`` over ``reached`` (the start's centre
+    space), and the edge runs that fill what the lanes leave."""
+    pieces = free_space(world, reached, config)
+    laid = lanes(pieces, heading, robot.width_m - config.overlap_m, config)
+    return laid + edge_runs(pieces, laid, robot, heading, config)

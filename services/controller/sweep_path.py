@@ -10,7 +10,7 @@ import shapely
 from shapely.geometry import LineString, MultiPoint, Polygon
 
 from services.controller.lanes import narrow_parts, polygons
-from services.controller.transfers import Router, nearest_free
+from services.controller.transfers import RoutePlanner, nearest_free
 from shared import messages as m
 from shared.geometry import Pose2D
 
@@ -61,7 +61,7 @@ def lay(free: Polygon, lanes: list[LineString], at: Point2, clearance_m: float,
     """The sweep's path from ``at`` over ``lanes`` inside ``free`` (transfers along the
     middle of ``narrow`` passages), and the length of lane no route reaches (m)."""
     at = nearest_free(free, at)
-    router = Router(free, clearance_m, narrow)
+    router = RoutePlanner(free, clearance_m, narrow)
     ends = [(tuple(map(float, seg.coords[0])), tuple(map(float, seg.coords[-1])))
             for seg in lanes]
     dist = router.distances([at, *(q for pair in ends for q in pair)])

@@ -2,8 +2,8 @@
 they can be.
 
 The shortest path inside a polygon runs straight between its reflex corners (the
-corners that jut into the free space), so the router joins every pair of reflex
-corners that see each other (a visibility graph), adds the two ends and takes the
+corners that jut into the free space), so :class:`RoutePlanner` joins every pair of
+reflex corners that see each other (a visibility graph), adds the two ends and takes the
 shortest path with ``scipy.sparse.csgraph``. There is no grid: a passage exists
 exactly when the polygon has one. Hops are checked against the free space itself; a
 second graph over the corners of the free space shrunk by a clearance gives routes
@@ -138,7 +138,7 @@ def centre_line(part: Polygon) -> tuple[Point2, Point2] | None:
     return (float(a[0]), float(a[1])), (float(b[0]), float(b[1]))
 
 
-class Router:
+class RoutePlanner:
     """Routes inside one free region: the exact shortest path, or one that keeps
     ``clearance_m`` more room at its corners when that is at most 20 % longer. With
     ``narrow`` (the passages too narrow to pass off-centre), a hop through one of them
