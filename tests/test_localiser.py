@@ -1,4 +1,4 @@
-"""The corner localiser: lines, corners, solves, consensus, symmetry, trials and live."""
+"""The LiDAR localiser: lines, corners, solves, consensus, symmetry, trials and live."""
 
 from __future__ import annotations
 

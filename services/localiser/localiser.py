@@ -1,8 +1,11 @@
-"""The corner localiser: the robot's pose in a known room from LiDAR corners.
+"""The LiDAR localiser: the robot's pose in a known room from the walls and corners it sees.
 
-Per scan: preprocess (the original filters), extract lines, find corners, bring the
-map's room corners into the robot frame by the current estimate, match, optionally
-keep the consensus set, solve a correction and apply it with a gain. Between scans
+Once its pose is confirmed, the ``robust`` preset (``track_walls``) fits each scan's
+points to the map's wall and box edges directly (:func:`~services.perception.walls.track`).
+Otherwise, or when that fit fails, per scan: preprocess (the original filters), extract
+lines, find corners, bring the map's room corners into the robot frame by the current
+estimate, match, optionally keep the consensus set, solve a correction and apply it with
+a gain (the original's corner method, the ``seed`` preset). Between scans
 odometry can carry the estimate (``use_odometry``). With no estimate at all it
 searches a grid of poses first; a rectangle looks the same turned half a turn, so
 that search reports every equally good pose and the result stays ``ambiguous``.

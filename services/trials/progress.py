@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable
 from typing import TextIO
 
 
 class Progress:
     """A one-line progress bar on a terminal stream."""
 
-    def __init__(self, total: int, done: int, stream: TextIO = sys.stderr,
-                 label: Callable[[], str] = lambda: "") -> None:
-        self.total, self.done, self.stream, self.label = total, done, stream, label
+    def __init__(self, total: int, done: int, stream: TextIO = sys.stderr) -> None:
+        self.total, self.done, self.stream = total, done, stream
         self.started = time.monotonic()
         self.new = 0
 
@@ -31,7 +29,7 @@ class Progress:
         eta = (self.total - self.done) / rate if rate > 0 else float("nan")
         start, end = ("\r", "") if self.stream.isatty() else ("", "\n")
         self.stream.write(f"{start}[{'#' * filled}{'.' * (width - filled)}] {self.done}/"
-                          f"{self.total} trials, eta {eta:5.0f} s {self.label()}{end}")
+                          f"{self.total} trials, eta {eta:5.0f} s{end}")
         if self.done >= self.total and self.stream.isatty():
             self.stream.write("\n")
         self.stream.flush()

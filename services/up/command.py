@@ -51,7 +51,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--preset", default=env.get("ZENCOMP_PRESET") or None,
                     help="the controller's parameter preset (default: its own)")
     up.add_argument("--localiser", action="store_true",
-                    help="also run the corner localiser (from the start pose; with --start "
+                    help="also run the LiDAR localiser (from the start pose; with --start "
                          "random it searches for the pose)")
     up.add_argument("--results", default=env.get("ZENCOMP_RESULTS", "results/live"),
                     help="where the evaluator's result files go")

@@ -56,7 +56,7 @@ STACK = (
     StackService("lidar", "lidar", "the 3D LiDAR model"),
     StackService("camera", "camera", "the panoramic camera (the two-room door task)",
                  profile="doors"),
-    StackService("localiser", "localiser", "the corner localiser", profile="localiser",
+    StackService("localiser", "localiser", "the LiDAR localiser", profile="localiser",
                  settings=(Setting("--initial", "initial", "ZENCOMP_INITIAL"),)),
     StackService("controller", "controller", "the task's controller or a plug-in",
                  settings=(Setting("--behaviour", "behaviour", "ZENCOMP_BEHAVIOUR"),
