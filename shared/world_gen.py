@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import tomli_w
 
 from shared.config import ConfigError
 from shared.geometry import convex_overlap_depth, rectangle_corners
@@ -274,19 +275,7 @@ def expand_names(names: tuple[str, ...]) -> tuple[str, ...]:
 
 
 def to_toml(doc: dict) -> str:
-    """A world document as a world file (only the shapes a world document holds)."""
-    def value(v) -> str:
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return repr(float(v)) if isinstance(v, float) else str(v)
-    lines = [f"# {doc['name']}: made by `zencomp world generate` (shared/world_gen.py)",
-             f"name = {value(doc['name'])}", f"description = {value(doc['description'])}"]
-    sections = ("rooms", "walls", "boxes", "patches", "doors")
-    lines += [f"{s} = []" for s in sections if s in doc and not doc[s]] + [""]
-    lines += ["[start]", *(f"{k} = {value(v)}" for k, v in doc["start"].items()), ""]
-    for section in sections:
-        for table in doc.get(section, []):
-            lines += [f"[[{section}]]", *(f"{k} = {value(v)}" for k, v in table.items()), ""]
-    return "\n".join(lines)
+    """A world document as a world file, written by ``tomli-w`` (so every value, booleans
+    included, comes out as TOML reads it back)."""
+    return (f"# {doc['name']}: made by `zencomp world generate` (shared/world_gen.py)\n"
+            + tomli_w.dumps(doc))

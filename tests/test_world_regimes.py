@@ -245,3 +245,12 @@ def test_the_command_writes_a_regime(tmp_path) -> None:
     assert out.read_text() == to_toml(generate(GenSpec(seed=9, regime="doors3")))
     assert len(load_world(out).doors) == 2
     assert main(["world", "generate", "--seed", "9", "--regime", "l", "--rooms", "2"]) == 2
+
+
+def test_a_world_file_holds_any_value_as_toml_reads_it_back() -> None:
+    """Booleans, quotes and backslashes survive (a hand-written writer put ``True``)."""
+    doc = {"name": 'odd "name" \\ here', "description": "x", "start": {"yaw_rad": 0.5},
+           "boxes": [{"name": "b", "movable": True, "size_m": [0.5, 0.5]}]}
+    text = to_toml(doc)
+    assert "movable = true" in text
+    assert tomllib.loads(text) == doc
