@@ -35,3 +35,15 @@ class FloorPlan:
     def title(self, text: str) -> None:
         cv2.putText(self.img, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (20, 20, 20), 1,
                     cv2.LINE_AA)
+
+
+CAPTION_PX = 30
+CAPTION_BGR = (0, 190, 255)  # amber: a result that did not run to its end
+
+
+def with_caption(img: np.ndarray, text: str) -> np.ndarray:
+    """``img`` with an amber band below it that holds ``text`` (why the picture is partial)."""
+    band = np.full((CAPTION_PX, img.shape[1], 3), CAPTION_BGR, np.uint8)
+    cv2.putText(band, text, (8, 21), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (20, 20, 20), 1,
+                cv2.LINE_AA)
+    return np.vstack([img, band])

@@ -16,13 +16,23 @@ import tempfile
 import time
 from pathlib import Path
 
+import cv2
+import numpy as np
+
 from services.core.registry import TASKS
 from services.evaluator.journal import TrialJournal, journal_path, read_checkpoint
 from shared.bus import StopFlag
 from shared.bus.service import add_world_args, run_service, serve, service_parser
 from shared.config import ConfigError
+from shared.floor_plan import with_caption
 from shared.provenance import made_with
-from shared.results import point_latest, run_folder, write_bytes_atomic, write_json_atomic
+from shared.results import (
+    encode_png,
+    point_latest,
+    run_folder,
+    write_bytes_atomic,
+    write_json_atomic,
+)
 from shared.roles.evaluator import EvaluatorNode
 from shared.world_loader import load_world
 
@@ -116,6 +126,8 @@ def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, 
     same way.
     """
     result = {**result, "made_with": made_with()}
+    if result.get("complete") is False:
+        artefacts = label_partial(artefacts, result, args.duration)
     try:
         folder = _save_under(Path(args.out), run, args.name, result, artefacts)
     except OSError as exc:
@@ -131,6 +143,23 @@ def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, 
     scalars = [f"{k} {v}" for k, v in result.items()
                if isinstance(v, bool | float) and k not in ("wall_s", "complete")]
     log.info("result -> %s: %s", folder / f"{args.name}.json", ", ".join(scalars[:6]))
+
+
+def label_partial(artefacts: dict[str, bytes], result: dict,
+                  duration_s: float) -> dict[str, bytes]:
+    """The PNG of a trial that stopped before its end, captioned so: "partial: stopped at
+    42.3 s of 180 s" in an amber band below the picture."""
+    if ".png" not in artefacts:
+        return artefacts
+    img = cv2.imdecode(np.frombuffer(artefacts[".png"], np.uint8), cv2.IMREAD_COLOR)
+    if img is None:  # not a picture this service can read: written as it came
+        log.warning("the partial result's PNG does not decode; it is written unlabelled")
+        return artefacts
+    caption = (f"partial: stopped at {result.get('sim_duration_s', 0.0):.1f} s "
+               f"of {duration_s:g} s")
+    if result.get("valid") is False:
+        caption += " (invalid)"
+    return {**artefacts, ".png": encode_png(with_caption(img, caption))}
 
 
 def _save_under(parent: Path, run: str, name: str, result: dict,
