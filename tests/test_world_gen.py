@@ -52,13 +52,30 @@ def test_sizes_and_counts_can_be_given_and_nonsense_is_refused() -> None:
     assert expand_names(("gen:1-3", "box1")) == ("gen:1", "gen:2", "gen:3", "box1")
 
 
-@pytest.mark.parametrize("world", ["gen:1", "gen:2", "gen:3", "gen-doors:1"])
+# what a 15 s trial of the final sweep swept in each (6.05, 5.89, 3.67, 3.79 %), less 15 %
+SHORT_TRIAL_FLOOR_PCT = {"gen:1": 5.1, "gen:2": 5.0, "gen:3": 3.1, "gen-doors:1": 3.2}
+
+
+@pytest.mark.parametrize("world", list(SHORT_TRIAL_FLOOR_PCT))
 def test_a_short_trial_runs_in_a_generated_world(world) -> None:
+    """The trial runs in the world the name stands for (its floor, its start region),
+    touches nothing, and sweeps what the body can sweep along the distance it drove."""
     result = run_trial(TrialSpec(world=world, seed=1, duration_s=15.0, preset="final"))
     assert not result.get("failed")
-    assert result["distance_m"] > 2.0 and result["swept_pct"] > 1.0
     assert result["trial_id"] == f"coverage-{world.replace(':', '-')}-final-s1"
     assert load_world(world).name == world
+    doc = generate(parse_name(world))  # the generator's own document, not the evaluator's
+    floor_m2 = sum(r["size_m"][0] * r["size_m"][1] for r in doc["rooms"]) \
+        - sum(b["size_m"][0] * b["size_m"][1] for b in doc["boxes"])
+    assert result["reachable_floor_m2"] == pytest.approx(floor_m2, rel=0.015)
+    (x0, y0), (x1, y1) = doc["start"]["region_min"], doc["start"]["region_max"]
+    x, y, _ = result["start"]
+    assert x0 <= x <= x1 and y0 <= y <= y1
+    assert result["contacts"] == 0 and result["distance_m"] > 2.0
+    assert result["swept_pct"] >= SHORT_TRIAL_FLOOR_PCT[world]
+    # a body reaching 0.349 m from its centre sweeps at most 2 r per metre driven + its disc
+    swept_m2 = result["swept_pct"] / 100 * result["reachable_floor_m2"]
+    assert swept_m2 <= 2 * 0.349 * result["distance_m"] + np.pi * 0.349 ** 2
 
 
 def test_the_command_writes_the_file_a_seed_stands_for(tmp_path) -> None:
