@@ -19,7 +19,7 @@ from shared import messages as m
 from shared.geometry import Pose2D, wrap_angle
 from shared.keys import Topic
 from shared.roles.estimator import EstimatorKind
-from shared.roles.node import Output, RunWatch
+from shared.roles.node import FollowsRun, Output, RunWatch
 from shared.world import World
 
 INITIAL_ERROR = (0.5, 0.5, math.radians(20.0))  # m, m, rad: the largest initial error drawn
@@ -51,7 +51,7 @@ def features_message(t: float, est: Estimate) -> m.LocaliserFeatures:
                                model=_xyz(f.model), pairs=pairs)
 
 
-class LocaliserNode:
+class LocaliserNode(FollowsRun):
     """Predicts with each odometry message, solves on each scan."""
 
     name = "localiser"
@@ -64,15 +64,6 @@ class LocaliserNode:
         """``restart`` (live) gives a fresh localiser when the simulator restarts."""
         self.localiser, self.restart = localiser, restart
         self.watch = RunWatch()
-
-    @property
-    def restarts(self) -> int:
-        return self.watch.restarts
-
-    @property
-    def foreign(self) -> int:
-        """Odometry set aside (see :class:`~shared.roles.node.RunWatch`)."""
-        return self.watch.set_aside
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if isinstance(msg, m.Odometry) and self.restart is not None:  # live

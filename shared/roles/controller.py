@@ -19,7 +19,7 @@ from shared import messages as m
 from shared.config import ConfigError
 from shared.keys import Topic
 from shared.robot import Twist
-from shared.roles.node import Output, RunWatch
+from shared.roles.node import FollowsRun, Output, RunWatch
 from shared.schedule import PeriodSchedule
 from shared.world import World
 
@@ -64,7 +64,7 @@ class ControllerKind:
         return self.presets[name]
 
 
-class ControllerNode:
+class ControllerNode(FollowsRun):
     """Drives a :class:`Controller`: keeps the latest inputs, steps when paced."""
 
     latest_only = True
@@ -82,15 +82,6 @@ class ControllerNode:
         self.restart, self.watch = restart, RunWatch()
         pacing, *others = controller.inputs
         self.inputs = (*others, pacing)  # at equal times the other inputs arrive first
-
-    @property
-    def restarts(self) -> int:
-        return self.watch.restarts
-
-    @property
-    def foreign(self) -> int:
-        """Pacing messages set aside (see :class:`~shared.roles.node.RunWatch`)."""
-        return self.watch.set_aside
 
     def receive(self, topic: Topic, msg: m.Message) -> list[Output]:
         if topic == self.controller.inputs[0] and self.restart is not None:  # live

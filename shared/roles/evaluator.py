@@ -15,7 +15,7 @@ from typing import Protocol
 from shared import messages as m
 from shared.keys import Topic
 from shared.roles.gaps import DriveWatch, GapWatch
-from shared.roles.node import Output, RunWatch
+from shared.roles.node import FollowsRun, Output, RunWatch
 
 
 class Evaluator(Protocol):
@@ -62,7 +62,7 @@ class Checkpoint:
         return max((msg.t for _, msg in self.fed if isinstance(msg, m.Pose)), default=0.0)
 
 
-class EvaluatorNode:
+class EvaluatorNode(FollowsRun):
     """Drives an :class:`Evaluator`: every message, in order, until it is done.
 
     Live, give it ``restart`` (a new evaluator) and ``on_closed``: poses are then sorted by
@@ -107,11 +107,6 @@ class EvaluatorNode:
         wants = getattr(self.evaluator, "wants_at", None)
         return True if wants is None else wants(topic, t)
 
-    @property
-    def foreign(self) -> int:
-        """Poses set aside (see :class:`~shared.roles.node.RunWatch`)."""
-        return self.watch.set_aside
-
     def take_up(self, checkpoint: Checkpoint) -> None:
         """Resume ``checkpoint`` if the first pose is of its run and not older than it."""
         if checkpoint.fed:
@@ -134,10 +129,6 @@ class EvaluatorNode:
             return self._feed(topic, msg)
         admitted = self.watch.follow(topic, msg, self._start_afresh)
         return [out for topic, msg in admitted for out in self._feed(topic, msg)]
-
-    @property
-    def restarts(self) -> int:
-        return self.watch.restarts
 
     def _start_afresh(self) -> None:
         """A new sim run: the old trial is closed (and written), a new one begins."""

@@ -48,6 +48,22 @@ PENDING_MAX = 4096   # messages of a would-be new run held meanwhile; older ones
 Admitted = list[tuple[Topic, Message]]
 
 
+class FollowsRun:
+    """What a node that follows a simulator run with ``self.watch`` reports in its status:
+    restarts taken up and messages set aside (none without a watch, in lock-step)."""
+
+    watch: RunWatch | None
+
+    @property
+    def restarts(self) -> int:
+        return 0 if self.watch is None else self.watch.restarts
+
+    @property
+    def foreign(self) -> int:
+        """Messages never handed on (see :class:`RunWatch`)."""
+        return 0 if self.watch is None else self.watch.set_aside
+
+
 class RunWatch:
     """Which simulator run a node follows, judged from the simulator's own evidence.
 

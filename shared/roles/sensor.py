@@ -14,7 +14,7 @@ from typing import Any, Protocol
 from shared import keys
 from shared import messages as m
 from shared.keys import Topic
-from shared.roles.node import Output, RunWatch
+from shared.roles.node import FollowsRun, Output, RunWatch
 from shared.schedule import PeriodSchedule
 from shared.world import World
 
@@ -46,7 +46,7 @@ class SensorKind:
         return self.build(world, config if config is not None else self.config(), seed)
 
 
-class SensorNode:
+class SensorNode(FollowsRun):
     """Drives a :class:`Sensor` from ``sim/pose`` messages."""
 
     inputs = (keys.POSE,)
@@ -62,15 +62,6 @@ class SensorNode:
         self.schedule = PeriodSchedule(sensor.period_s)
         self.wanted = wanted  # in one process: skip the work when no one would look
         self.watch = RunWatch() if live else None
-
-    @property
-    def restarts(self) -> int:
-        return 0 if self.watch is None else self.watch.restarts
-
-    @property
-    def foreign(self) -> int:
-        """Poses set aside: another run's, out of order, or a stray leap in time."""
-        return 0 if self.watch is None else self.watch.set_aside
 
     def wants_at(self, topic: Topic, t: float) -> bool:
         """Whether a pose at sim time ``t`` would be sensed from (its period's first)."""
