@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import os
+import re
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -37,12 +38,25 @@ def run_folder(parent: Path, run: str, now_s: float) -> Path:
     return folder
 
 
-def point_latest(parent: Path, folder: Path) -> None:
-    """Make ``parent/latest`` name ``folder`` (a relative symlink, swapped atomically)."""
-    tmp = parent / f".latest.tmp{os.getpid()}"
+def point_latest(parent: Path, folder: Path, link: str = "latest") -> None:
+    """Make ``parent/<link>`` name ``folder`` (a relative symlink, swapped atomically)."""
+    tmp = parent / f".{link}.tmp{os.getpid()}"
     tmp.unlink(missing_ok=True)
     tmp.symlink_to(folder.name)
-    os.replace(tmp, parent / "latest")
+    os.replace(tmp, parent / link)
+
+
+LOOPBACK = ("127.0.0.1", "localhost", "::1", "0.0.0.0", "")
+
+
+def stack_key(robot: str, endpoint: str) -> str:
+    """A stack's name among live results: its robot id and router port (``r0-7447``),
+    with the router's host when that is not this machine (``r0-router-7447``)."""
+    address = endpoint.split("#")[0].split("?")[0].rpartition("/")[2]
+    host, _, port = address.rpartition(":")
+    host = host.strip("[]")
+    where = port if host in LOOPBACK else f"{host}-{port}"
+    return re.sub(r"[^\w.-]", "_", f"{robot}-{where or 'peer'}")
 
 
 def write_csv_atomic(path: Path, rows: list[dict]) -> None:

@@ -21,7 +21,8 @@ import numpy as np
 
 from services.core.registry import TASKS
 from services.evaluator.journal import TrialJournal, journal_path, read_checkpoint
-from shared.bus import StopFlag
+from services.evaluator.latest import LatestClaim
+from shared.bus import StopFlag, options_from_args
 from shared.bus.service import add_world_args, run_service, serve, service_parser
 from shared.config import ConfigError
 from shared.floor_plan import with_caption
@@ -30,6 +31,7 @@ from shared.results import (
     encode_png,
     point_latest,
     run_folder,
+    stack_key,
     write_bytes_atomic,
     write_json_atomic,
 )
@@ -61,8 +63,8 @@ def evaluator_main(doc: str, argv: list[str] | None = None) -> int:
                              "%(default)s)")
     parser.add_argument("--out", default=env.get("ZENCOMP_RESULTS", "results/live"),
                         help="folder under which each trial gets a folder of its own, "
-                             "<UTC time>-<sim run>, and latest names the newest "
-                             "(env ZENCOMP_RESULTS)")
+                             "<UTC time>-<sim run>; latest-<robot>-<port> names this "
+                             "stack's newest, latest any stack's (env ZENCOMP_RESULTS)")
     parser.add_argument("--name", default=task.service, help="file name of the result")
     args = parser.parse_args(argv)
     return run_service(args.log_level, lambda stop: run(args, task, stop))
@@ -70,8 +72,14 @@ def evaluator_main(doc: str, argv: list[str] | None = None) -> int:
 
 def run(args: argparse.Namespace, task, stop: StopFlag) -> None:
     world = load_world(args.world)
-    journal = TrialJournal(journal_path(Path(args.out), args.name, args.robot))
+    stack = stack_key(args.robot, (options_from_args(args).connect or ("",))[0])
+    journal = TrialJournal(journal_path(Path(args.out), args.name, stack))
+    claim = LatestClaim(Path(args.out), stack)
     closed = []
+
+    def fed(topic, msg) -> None:
+        claim.begin()
+        journal.append(topic, msg)
 
     def close_invalid(cut: EvaluatorNode, reason: str) -> None:
         """A trial cut short (a sim restart, a lost run): written as invalid."""
@@ -83,11 +91,12 @@ def run(args: argparse.Namespace, task, stop: StopFlag) -> None:
             save(args, first.run, {
                 "world": args.world, "robot": args.robot, "complete": False,
                 "start": [first.x, first.y, first.yaw], **cut.result(), "valid": False,
-                "invalid_reason": reason}, cut.evaluator.artefacts(f"{args.world} (invalid)"))
+                "invalid_reason": reason}, cut.evaluator.artefacts(f"{args.world} (invalid)"),
+                 claim)
 
     node = EvaluatorNode(task.evaluator(world, args.duration), task.service,
                          restart=lambda: task.evaluator(world, args.duration),
-                         on_closed=close_invalid, on_fed=journal.append,
+                         on_closed=close_invalid, on_fed=fed,
                          on_decided=journal.restart_with)
     checkpoint = read_checkpoint(journal.path, node.inputs)
     if checkpoint is not None:
@@ -108,7 +117,7 @@ def run(args: argparse.Namespace, task, stop: StopFlag) -> None:
                        "inputs_dropped": report.dropped, "invalid_before": len(closed),
                        "foreign_poses": node.foreign, "run_clashes": node.watch.clashes,
                        "wall_s": round(time.monotonic() - wall0, 3)},
-         evaluator.artefacts(args.world))
+         evaluator.artefacts(args.world), claim)
     if evaluator.done:
         journal.end()
     else:  # stopped: a restart on the same run resumes it without writing it again
@@ -116,9 +125,12 @@ def run(args: argparse.Namespace, task, stop: StopFlag) -> None:
         journal.close()
 
 
-def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, bytes]) -> None:
+def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, bytes],
+         claim: LatestClaim | None = None) -> None:
     """One trial's JSON result and artefacts in a folder of its own (each file written
-    atomically), then ``latest`` pointed at it: no earlier result is ever replaced.
+    atomically), then ``latest`` pointed at it: no earlier result is ever replaced. With
+    a ``claim``, ``latest-<stack>`` is pointed too, and ``latest`` only if no other
+    stack's running trial holds it (:mod:`services.evaluator.latest`).
 
     A results folder that cannot be written is said once, and the result goes to a
     fallback folder this user owns instead; if that fails too, the service exits as on
@@ -128,14 +140,18 @@ def save(args: argparse.Namespace, run: str, result: dict, artefacts: dict[str, 
     result = {**result, "made_with": made_with()}
     if result.get("complete") is False:
         artefacts = label_partial(artefacts, result, args.duration)
+    links = ["latest"] if claim is None or claim.may_point() else []
+    if claim is not None:
+        links.append(f"latest-{claim.stack}")
+        claim.end()
     try:
-        folder = _save_under(Path(args.out), run, args.name, result, artefacts)
+        folder = _save_under(Path(args.out), run, args.name, result, artefacts, links)
     except OSError as exc:
         fallback = Path(tempfile.gettempdir()) / f"zencomp-results-{os.getuid()}"
         log.error("cannot write the result under %s (%s); writing it under %s instead",
                   args.out, exc.strerror or exc, fallback)
         try:
-            folder = _save_under(fallback, run, args.name, result, artefacts)
+            folder = _save_under(fallback, run, args.name, result, artefacts, links)
         except OSError as again:  # said as bad settings: exit 2, never restarted
             raise ConfigError(f"cannot write the result under {fallback} either "
                               f"({again.strerror or again}): it is lost; give --out "
@@ -163,10 +179,11 @@ def label_partial(artefacts: dict[str, bytes], result: dict,
 
 
 def _save_under(parent: Path, run: str, name: str, result: dict,
-                artefacts: dict[str, bytes]) -> Path:
+                artefacts: dict[str, bytes], links: list[str]) -> Path:
     folder = run_folder(parent, run, time.time())
     for suffix, data in artefacts.items():
         write_bytes_atomic(folder / f"{name}{suffix}", data)
     write_json_atomic(folder / f"{name}.json", result)
-    point_latest(parent, folder)
+    for link in links:
+        point_latest(parent, folder, link)
     return folder

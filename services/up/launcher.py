@@ -26,6 +26,7 @@ from services.up.supervisor import USAGE_ERROR, RestartPolicy, Restarts
 from shared.bus import PARENT_ENV
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
+from shared.results import stack_key
 from shared.world_loader import DEFAULT_WORLD
 
 log = logging.getLogger("zencomp.up")
@@ -222,8 +223,9 @@ class Launcher:
                 if code == 0:
                     self.status(f"{name} exited with code 0")
                     if name == evaluator and self.config.stays_up:
-                        self.status(f"trial finished, results in {self.config.results}/latest;"
-                                    " the robot stays up for the viewer, Ctrl-C to stop")
+                        self.status(f"trial finished, results in {self.config.results}/latest-"
+                                    f"{stack_key(self.config.robot, self.config.listen)}; the "
+                                    "robot stays up for the viewer, Ctrl-C to stop")
                         continue
                     return 0
                 time.sleep(0.05)  # let its pump take the last lines
