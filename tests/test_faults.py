@@ -17,11 +17,19 @@ from shared import messages as m
 from shared.bus import StopFlag
 from shared.bus.service import serve, service_parser
 from shared.faults import MARK, Faults
-from tests.conftest import FAULT_MARK, client_config
+from tests.conftest import check_no_errors, client_config
 
 
-def test_the_suite_looks_for_what_the_faults_log_says() -> None:
-    assert FAULT_MARK == MARK
+def test_what_a_raising_handler_logs_fails_a_test_that_did_not_expect_it(caplog,
+                                                                         request) -> None:
+    """The line a guarded handler logs is the one the suite's check fails a test for
+    (``check_no_errors``, run on every service's output), naming where and what."""
+    with caplog.at_level(logging.ERROR, "zencomp.faults"), Faults("toy").guard("value %d", 0):
+        _ = 10 // 0
+    logged = caplog.text
+    with pytest.raises(pytest.fail.Exception, match=r"toy \(log\): .*toy: .*\(value 0; 1 so far\)"):
+        check_no_errors(request, {"toy (log)": logged})
+    check_no_errors(request, {"toy (log)": "a log without a fault in it\n"})  # passes
 
 
 def test_a_raising_message_is_counted_logged_once_per_interval_and_dropped(caplog) -> None:
