@@ -81,13 +81,13 @@ class Replay:
 
 def test_the_rewards_sum_to_the_swept_floor_of_the_same_lockstep_trial(tmp_path) -> None:
     """The environment and ``zencomp trial`` with a controller sending the same commands
-    reach the same swept floor and contacts, and the rewards (no contact penalty) add up
-    to the swept area."""
+    reach the same swept floor and no contact, and the rewards of that contact-free
+    episode add up to the swept area the trial's result reports."""
     seed, duration_s = 3, 20.0
-    acts = np.tile(np.array([[0.6, 0.0, 0.0]] * 20 + [[0.0, 0.5, 0.3]] * 10, np.float32),
+    # slow enough to touch nothing from seed 3's start (0.9 m/s ahead has two contacts)
+    acts = np.tile(np.array([[0.3, 0.0, 0.0]] * 20 + [[0.0, 0.3, 0.4]] * 10, np.float32),
                    (8, 1))[: int(duration_s * 10)]
-    env = gym.make("zencomp/Coverage-v0", world="box1", duration_s=duration_s,
-                   contact_penalty=0.0)
+    env = gym.make("zencomp/Coverage-v0", world="box1", duration_s=duration_s)
     _, rewards, info = rollout(env, seed, acts)
     env.close()
     np.save(tmp_path / "acts.npy", acts)
@@ -96,12 +96,35 @@ def test_the_rewards_sum_to_the_swept_floor_of_the_same_lockstep_trial(tmp_path)
     result = run_trial(TrialSpec(world="box1", seed=seed, duration_s=duration_s,
                                  controller=f"{tmp_path / 'replay.py'}:Replay",
                                  controller_config=str(tmp_path / "replay.toml")))
-    assert result["contacts"] == info["contacts"]
+    assert result["contacts"] == info["contacts"] == 0
     assert result["swept_pct"] == round(info["swept_pct"], 4)   # the result's rounding
     assert result["tiles_pct"] == round(info["tiles_pct"], 4)
-    swept_m2 = info["swept_pct"] / 100 * result["reachable_floor_m2"]
-    assert sum(rewards) == pytest.approx(info["swept_m2"], rel=1e-9)
-    assert info["swept_m2"] == pytest.approx(swept_m2, rel=1e-6) and swept_m2 > 3.0
+    swept_m2 = result["swept_pct"] / 100 * result["reachable_floor_m2"]  # the trial's figures
+    assert swept_m2 > 2.0
+    assert sum(rewards) == pytest.approx(swept_m2, abs=1e-4)  # swept_pct has 4 decimals
+
+
+def test_a_robot_that_stands_still_earns_its_footprint_once_and_nothing_after() -> None:
+    env = gym.make("zencomp/Coverage-v0", world="box1", duration_s=3.0)
+    _, rewards, info = rollout(env, 3, np.zeros((30, 3), np.float32))
+    env.close()
+    assert len(rewards) == 30 and rewards[1:] == [0.0] * 29 and info["contacts"] == 0
+    assert rewards[0] == pytest.approx(0.46 * 0.44, rel=0.05)  # the body, on 5 cm cells
+
+
+def test_a_contact_costs_exactly_the_contact_penalty_once() -> None:
+    """Straight ahead into the wall from seed 3's start, and pressed against it: one
+    contact, and a penalty of 2.5 takes 2.5 off the reward of its step and no other."""
+    ahead = np.tile(np.array([[1.0, 0.0, 0.0]], np.float32), (60, 1))
+    runs = {}
+    for penalty in (0.0, 2.5):
+        env = gym.make("zencomp/Coverage-v0", world="box1", duration_s=6.0,
+                       contact_penalty=penalty)
+        _, runs[penalty], info = rollout(env, 3, ahead)
+        env.close()
+        assert info["contacts"] == 1
+    cost = np.array(runs[0.0]) - np.array(runs[2.5])
+    assert np.count_nonzero(cost) == 1 and cost.max() == pytest.approx(2.5, abs=1e-9)
 
 
 def test_a_vector_of_spawned_environments_equals_the_single_ones() -> None:
