@@ -56,14 +56,34 @@ def pair():
     listen = ZenohOptions(mode="peer", connect=(), listen=(f"tcp/127.0.0.1:{port}",))
     dial = ZenohOptions(mode="peer", connect=(f"tcp/127.0.0.1:{port}",))
     with open_session(listen) as a, open_session(dial) as b:
-        time.sleep(0.3)
+        deadline = time.monotonic() + 10
+        while b.zid() not in a.info.peers_zid():  # the two have met
+            assert time.monotonic() < deadline, "the peers never connected"
+            time.sleep(0.01)
         yield Bus(a, "r9"), Bus(b, "r9")
+
+
+def until_subscribed(pub: Bus, topic) -> None:
+    """Until ``pub``'s session knows a subscriber on ``topic`` (so nothing sent is lost)."""
+    probe = pub.session.declare_publisher(pub.key(topic))
+    deadline = time.monotonic() + 10
+    while not probe.matching_status.matching:
+        assert time.monotonic() < deadline, f"no subscriber on {pub.key(topic)} seen"
+        time.sleep(0.01)
+    probe.undeclare()
+
+
+def until(condition, what: str, timeout_s: float = 5.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.01)
 
 
 def test_typed_publish_and_receive(pair) -> None:
     pub, sub = pair
     inbox = sub.inbox(keys.CMD_AUTO, latest=False)
-    time.sleep(0.2)
+    until_subscribed(pub, keys.CMD_AUTO)
     sent = [m.VelocityCommand(t=i * 0.1, vx=0.1 * i, vy=0.0, wz=0.0) for i in range(20)]
     for msg in sent:
         pub.publish(keys.CMD_AUTO, msg)
@@ -81,28 +101,30 @@ def test_typed_publish_and_receive(pair) -> None:
 
 
 def test_an_inbox_that_falls_behind_says_so(pair, caplog) -> None:
+    """The callback counts each sample pushed out of a full queue; the loop's next poll
+    warns once, on the inbox module's logger, with the count and the queue's size."""
     pub, sub = pair
     inbox = Inbox(sub.session, sub.key(keys.POSE), m.Pose, latest=False, capacity=5)
-    time.sleep(0.2)
+    until_subscribed(pub, keys.POSE)
     for i in range(50):
         pub.publish(keys.POSE, m.Pose(t=float(i), x=0, y=0, yaw=0, vx=0, vy=0, wz=0))
-    deadline = time.monotonic() + 5
-    while inbox.overflowed < 45 and time.monotonic() < deadline:
-        time.sleep(0.05)
-    with caplog.at_level(logging.WARNING, logger="shared.bus"):
+    until(lambda: inbox.received == 50, f"{inbox.received} of 50 received")
+    assert inbox.overflowed == 45
+    with caplog.at_level(logging.WARNING, logger="shared.bus.inbox"):
         kept = [msg.t for msg in inbox.drain()]
     assert kept == [45.0, 46.0, 47.0, 48.0, 49.0]  # the oldest were dropped
-    assert inbox.overflowed == 45
-    assert "falls behind; 45 samples dropped" in caplog.text
+    warned = [(r.name, r.levelno, r.getMessage()) for r in caplog.records]
+    assert warned == [("shared.bus.inbox", logging.WARNING, "robot/r9/sim/pose: this loop "
+                       "falls behind; 45 samples dropped so far (queue of 5)")]
 
 
 def test_latest_inbox_keeps_only_the_newest(pair) -> None:
     pub, sub = pair
     inbox = sub.inbox(keys.POSE, latest=True)
-    time.sleep(0.2)
+    until_subscribed(pub, keys.POSE)
     for i in range(50):
         pub.publish(keys.POSE, m.Pose(t=float(i), x=0, y=0, yaw=0, vx=0, vy=0, wz=0))
-    time.sleep(0.5)
+    until(lambda: inbox.received == 50, f"{inbox.received} of 50 received")
     newest = inbox.poll()
     assert newest is not None and newest.t == 49.0
     assert inbox.poll() is None
@@ -111,7 +133,7 @@ def test_latest_inbox_keeps_only_the_newest(pair) -> None:
 def test_malformed_samples_are_counted_and_dropped(pair) -> None:
     pub, sub = pair
     inbox = sub.inbox(keys.CMD_TELEOP, latest=False)
-    time.sleep(0.2)
+    until_subscribed(pub, keys.CMD_TELEOP)
     key = pub.key(keys.CMD_TELEOP)
     pub.session.put(key, b"\x00\x01 not msgpack")
     pub.session.put(key, b"\x81\xa1x\x01")  # {"x": 1}
