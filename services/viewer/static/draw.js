@@ -48,10 +48,16 @@ function polygon(ctx, view, pts, fill, stroke) {
   if (stroke) { ctx.strokeStyle = stroke; ctx.stroke(); }
 }
 
+// the floor, below what is drawn on it (the swept floor, the tiles)
 function drawStatic(ctx, view, world) {
   ctx.fillStyle = "#fff";
   ctx.fillRect(0, 0, ctx.canvas.width, ctx.canvas.height);
   world.rooms.forEach(r => polygon(ctx, view, r.polygon, COLOURS.room, "#c5e1a5"));
+}
+
+// walls, boxes, patches and doors, over the swept floor and the tiles (inner walls cut rooms)
+function drawStructure(ctx, view, world) {
+  ctx.clearRect(0, 0, ctx.canvas.width, ctx.canvas.height);
   world.walls.forEach(w => polygon(ctx, view, w, COLOURS.wall));
   world.boxes.forEach(b => polygon(ctx, view, b, COLOURS.box));
   ctx.lineWidth = Math.max(3, 0.08 * view.scale);
@@ -69,6 +75,17 @@ function drawStatic(ctx, view, world) {
   });
   ctx.setLineDash([]);
   ctx.lineWidth = 1;
+}
+
+// clip what follows to the floor (rooms and door openings, one counter-clockwise polygon
+// each, so the nonzero rule unites them): the swept floor and the tiles stop at the walls
+function clipToFloor(ctx, view, world) {
+  ctx.beginPath();
+  for (const pts of world.floor) {
+    pts.forEach(([x, y], i) => { const [u, v] = view.px(x, y); i ? ctx.lineTo(u, v) : ctx.moveTo(u, v); });
+    ctx.closePath();
+  }
+  ctx.clip();
 }
 
 function segment(ctx, view, a, b, colour) {

@@ -8,6 +8,7 @@ const state = { world: null, grids: [], frame: null, scanXY: null, trail: [], sw
 const stats = { frames: 0, drawn: 0, fps: 0, messages: 0, sent: 0, drawTimes: [] };
 const view = new WorldView($("world"));
 const staticLayer = document.createElement("canvas"), sweptLayer = document.createElement("canvas");
+const structureLayer = document.createElement("canvas");
 let socket = null, dirty = false;
 
 // ---- connection ----------------------------------------------------------------------
@@ -49,8 +50,9 @@ function receive(msg) {
 function layout() {
   if (!state.world) return;
   view.fit(state.world.bounds);
-  for (const layer of [staticLayer, sweptLayer]) { layer.width = view.canvas.width; layer.height = view.canvas.height; }
+  for (const layer of [staticLayer, sweptLayer, structureLayer]) { layer.width = view.canvas.width; layer.height = view.canvas.height; }
   drawStatic(staticLayer.getContext("2d"), view, state.world);
+  drawStructure(structureLayer.getContext("2d"), view, state.world);
   state.swept = 0;
   dirty = true;
 }
@@ -71,8 +73,11 @@ function render() {
   const f = state.frame, ctx = view.canvas.getContext("2d");
   ctx.drawImage(staticLayer, 0, 0);
   extendSwept();
+  ctx.save(); clipToFloor(ctx, view, state.world);
   ctx.drawImage(sweptLayer, 0, 0);
   drawTiles(ctx, view, state.grids, f.tiles);
+  ctx.restore();
+  ctx.drawImage(structureLayer, 0, 0);
   if (state.trail.length > 1) {
     ctx.strokeStyle = COLOURS.trail; ctx.lineWidth = 1.5; ctx.beginPath();
     state.trail.forEach(([x, y], i) => { const [u, v] = view.px(x, y); i ? ctx.lineTo(u, v) : ctx.moveTo(u, v); });
