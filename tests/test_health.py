@@ -20,6 +20,14 @@ from tests.conftest import ROOT, client_config, free_port
 pytestmark = pytest.mark.integration
 
 
+def until(condition, what, timeout_s: float = 60.0) -> None:
+    """Until ``condition()`` holds; ``what()`` says what was missing if it never does."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, what()
+        time.sleep(0.05)
+
+
 def doctor(router: str, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "services", "doctor", "--connect", router,
                            "--listen-s", "2.5", *args], cwd=ROOT, capture_output=True,
@@ -35,19 +43,22 @@ def test_services_report_status_and_doctor_finds_what_is_missing(services, route
         sub = session.declare_subscriber("robot/r0/*/status", lambda s: statuses.setdefault(
             str(s.key_expr).split("/")[2], []).append(
                 m.ServiceStatus.from_bytes(s.payload.to_bytes())))
-        time.sleep(3.0)
+        until(lambda: {"sim", "lidar"} <= set(statuses) and json.loads(
+            statuses["lidar"][-1].inputs).get("sim/pose", 0) > 10, lambda: statuses)
         pub = session.declare_publisher(keys.CMD_AUTO.key("r0"))
+        until(lambda: pub.matching_status.matching, lambda: "the sim never subscribed")
         for _ in range(5):
             pub.put(b"\xc1 not msgpack")
         pub.put(msgpack.packb({"v": 1, "t": 0.0, "vx": "fast"}))
-        time.sleep(2.5)
+        until(lambda: statuses["sim"][-1].malformed >= 6 and statuses["sim"][-1].published
+              > 100 and len(statuses["lidar"]) >= 2,
+              lambda: (statuses["sim"][-1], len(statuses["lidar"])), timeout_s=20)
         sub.undeclare()
-    assert {"sim", "lidar"} <= set(statuses)
     sim = statuses["sim"][-1]
     assert sim.malformed == 6 and sim.received >= 6 and sim.published > 100
-    lidar = statuses["lidar"][-1]
+    first, lidar = statuses["lidar"][0], statuses["lidar"][-1]
     assert json.loads(lidar.inputs)["sim/pose"] > 10 and lidar.published > 10
-    assert len(statuses["lidar"]) >= 4  # about once a second over 5.5 s
+    assert lidar.published > first.published  # each status counts on from the last
 
     ok = doctor(router, "--require", "sim,lidar")
     assert ok.returncode == 0, ok.stdout + ok.stderr
@@ -67,8 +78,11 @@ def test_doctor_catches_a_live_service_whose_keys_stop_and_names_event_keys(serv
     common = ("--connect", router, "--world", "box1")
     services("sim", *common)
     lidar = services("lidar", *common)
-    time.sleep(4.0)
     with zenoh.open(client_config(router)) as session:
+        scans: list[int] = []
+        sub = session.declare_subscriber(keys.SCAN.key("r0"), lambda s: scans.append(1))
+        until(lambda: len(scans) >= 3, lambda: "the lidar never scanned")  # both are up
+        sub.undeclare()
         stop = threading.Event()
 
         def drive() -> None:  # someone driving by hand meanwhile: an event key
@@ -93,9 +107,15 @@ def test_doctor_catches_a_live_service_whose_keys_stop_and_names_event_keys(serv
 def test_echo_says_it_is_waiting_for_the_router() -> None:
     dead = f"tcp/127.0.0.1:{free_port()}"
     echo = subprocess.Popen([sys.executable, "-m", "services", "echo", "robot/r0/**",
-                             "--connect", dead], cwd=ROOT, stdout=subprocess.PIPE,
+                             "--connect", dead], cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)
-    echo.send_signal(signal.SIGINT)
-    _, err = echo.communicate(timeout=15)
-    assert f"waiting for the router at {dead}" in err
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(echo.stderr), daemon=True)
+    reader.start()
+    try:
+        until(lambda: any(f"waiting for the router at {dead}" in line for line in lines),
+              lambda: "".join(lines), timeout_s=30)
+    finally:
+        echo.send_signal(signal.SIGINT)
+        echo.wait(timeout=15)
+        reader.join(timeout=5)
