@@ -160,9 +160,12 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
             "logs", "--tail", "40", i["Config"]["Labels"]["com.docker.compose.service"],
             check=False).stdout[-4000:]) for i in infos if i.get("State", {}).get("ExitCode")}
         stack.run("down", check=False)
+        left = stack.run("ps", "-q", "-a", check=False).stdout.split()
     # every service stopped by itself on SIGTERM: none was left for Docker to SIGKILL (137);
     # one its own shutdown limit ended (exit 1) is a hang worth seeing, with its stacks
-    assert infos and all(not i.get("State", {}).get("Running") for i in infos)
+    states = {i.get("Name"): i.get("State", {}).get("Status") for i in infos}
+    assert states and set(states.values()) == {"exited"}, states
+    assert left == [], f"containers left after compose down: {left}"
     assert {name for name, (code, _) in ended.items() if code == 137} == set(), ended
     for name, (code, logs) in ended.items():
         warnings.warn(f"{name} ended with exit {code}:\n{logs}", stacklevel=1)
