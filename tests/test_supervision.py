@@ -24,12 +24,12 @@ from tests.conftest import ROOT, client_config, free_port
 
 def test_backoff_doubles_to_its_cap_and_the_limit_holds_per_minute() -> None:
     r = Restarts(RestartPolicy(max_per_minute=6))
-    assert [r.crashed(float(k), -9) for k in range(6)] == [0.5, 1.0, 2.0, 4.0, 8.0, 8.0]
-    assert r.crashed(6.0, -9) is None            # a seventh crash within the minute
-    assert r.crashed(63.0, 1) == 4.0  # those at 0-2 s left the minute; 3-5 s are in it
+    assert [r.delay_after_crash_s(float(k), -9) for k in range(6)] == [0.5, 1.0, 2.0, 4.0, 8.0, 8.0]
+    assert r.delay_after_crash_s(6.0, -9) is None            # a seventh crash within the minute
+    assert r.delay_after_crash_s(63.0, 1) == 4.0  # those at 0-2 s left the minute; 3-5 s are in it
     fresh = Restarts(RestartPolicy())
-    assert fresh.crashed(0.0, 2) is None         # a usage error would fail again
-    assert Restarts(RestartPolicy(mode="no")).crashed(0.0, -9) is None
+    assert fresh.delay_after_crash_s(0.0, 2) is None         # a usage error would fail again
+    assert Restarts(RestartPolicy(mode="no")).delay_after_crash_s(0.0, -9) is None
     with pytest.raises(ConfigError, match="on-failure or no"):
         RestartPolicy(mode="always")
 
@@ -227,5 +227,5 @@ def test_the_default_policy_is_the_documented_one() -> None:
     args = parser().parse_args(["up"])
     assert (args.restart, args.restart_limit) == ("on-failure", 5)
     r = Restarts(RestartPolicy(max_per_minute=args.restart_limit))
-    assert [r.crashed(float(k), 1) for k in range(5)] == [0.5, 1.0, 2.0, 4.0, 8.0]
-    assert r.crashed(5.0, 1) is None  # the sixth crash within the minute: given up
+    assert [r.delay_after_crash_s(float(k), 1) for k in range(5)] == [0.5, 1.0, 2.0, 4.0, 8.0]
+    assert r.delay_after_crash_s(5.0, 1) is None  # the sixth crash within the minute: given up

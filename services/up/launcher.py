@@ -231,7 +231,7 @@ class Launcher:
                 time.sleep(0.05)  # let its pump take the last lines
                 last = "".join(f"    {line}" for line in self.tails[name]) or "    (nothing)\n"
                 self.status(f"{name} crashed with code {code}; its last lines:\n{last.rstrip()}")
-                delay = self.restarts[name].crashed(now, code)
+                delay = self.restarts[name].delay_after_crash_s(now, code)
                 if delay is None:
                     why = ("a usage error" if code == USAGE_ERROR else
                            f"{self.restarts[name].recent} restarts in the last minute"

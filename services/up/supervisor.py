@@ -41,7 +41,7 @@ class Restarts:
     policy: RestartPolicy
     times: deque = field(default_factory=deque)
 
-    def crashed(self, now_s: float, code: int) -> float | None:
+    def delay_after_crash_s(self, now_s: float, code: int) -> float | None:
         """Seconds to wait before restarting after this crash, or None: give up."""
         if self.policy.mode == "no" or code == USAGE_ERROR:
             return None
