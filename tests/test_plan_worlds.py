@@ -99,7 +99,7 @@ def test_the_watchdog_skips_a_waypoint_the_robot_makes_no_progress_to(tmp_path):
     assert 2.9 <= report["no_progress_max_s"] < 3.5
     assert report["skipped_m2"] > 0.0
     assert result["contacts"] == 0
-    k_after = plan.k
+    k_after = plan.waypoint
     assert k_after > 5 and result["swept_pct"] > 40.0  # the trial went on
 
 
