@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 FAULT_MARK = "handling one message failed"  # what shared.faults logs for each such error
 # Property tests run on fixed examples (derandomized) unless ZENCOMP_HYPOTHESIS_SEED is set:
 # then on that seed's draws, printed in the header so a failure can be replayed. CI runs
-# them once more with a fresh seed (see .ci/run).
+# them on a fresh seed (see .ci/run).
 HYPOTHESIS_SEED = os.environ.get("ZENCOMP_HYPOTHESIS_SEED", "")
 settings.register_profile("zencomp", derandomize=not HYPOTHESIS_SEED, deadline=None,
                           max_examples=60, database=None)
@@ -37,6 +37,11 @@ def pytest_report_header(config) -> str:
         return (f"hypothesis: seed {HYPOTHESIS_SEED} (replay a failure with "
                 f"ZENCOMP_HYPOTHESIS_SEED={HYPOTHESIS_SEED})")
     return "hypothesis: fixed examples (derandomized)"
+
+
+def pytest_collection_modifyitems(config, items) -> None:
+    """The Docker tests run last: CI builds their image while the other tests run."""
+    items.sort(key=lambda item: item.get_closest_marker("docker") is not None)
 
 
 def live_results(parent: Path, name: str = "coverage") -> list[tuple[Path, dict]]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 from tests.conftest import free_port
@@ -34,6 +35,18 @@ def build_image() -> str:
     ``ZENCOMP_IMAGE``; otherwise the first Docker test builds it here.
     """
     built = os.environ.get("ZENCOMP_IMAGE")
+    rc_file = os.environ.get("ZENCOMP_IMAGE_BUILD_RC")
+    if rc_file:  # CI builds it beside the other tests: wait for that build, never an old image
+        rc = Path(rc_file)
+        deadline = time.monotonic() + 1800
+        while not rc.exists() and time.monotonic() < deadline:
+            time.sleep(1.0)
+        code = rc.read_text().strip() if rc.exists() else "timeout"
+        if code != "0":
+            log = Path(os.environ.get("ZENCOMP_IMAGE_BUILD_LOG", "/dev/null"))
+            tail = "\n".join(log.read_text(errors="replace").splitlines()[-60:]) \
+                if log.is_file() else ""
+            raise RuntimeError(f"the image build ended with {code}:\n{tail}")
     if built and subprocess.run(["docker", "image", "inspect", built],
                                 capture_output=True).returncode == 0:
         return built
