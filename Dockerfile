@@ -59,10 +59,11 @@ from scipy.linalg import solve; solve(np.eye(3), np.ones(3)); cv2.imencode('.png
 
 # byte-compile what the services import (and only that, about 8 MB): a container then starts
 # without compiling numpy, scipy and the rest on each start (the image never writes bytecode)
-RUN /opt/zencomp/bin/python -c "import importlib, importlib.util, pkgutil, services; \
+# (the services with a __main__.py; services/gym needs the gym extra, not in the image)
+RUN /opt/zencomp/bin/python -c "import importlib, pathlib, services; \
 from services.core.registry import TASKS; \
-[importlib.import_module(f'services.{m.name}.__main__') for m in pkgutil.iter_modules(services.__path__) \
- if m.ispkg and importlib.util.find_spec(f'services.{m.name}.__main__')]; \
+[importlib.import_module(f'services.{p.parent.name}.__main__') \
+ for p in sorted(pathlib.Path(services.__path__[0]).glob('*/__main__.py'))]; \
 [TASKS.get(name) for name in TASKS.names()]; \
 import services.cli.main, services.trials.lockstep, services.trials.campaign, services.trials.executors"
 
