@@ -59,11 +59,12 @@ from scipy.linalg import solve; solve(np.eye(3), np.ones(3)); cv2.imencode('.png
 
 # byte-compile what the services import (and only that, about 8 MB): a container then starts
 # without compiling numpy, scipy and the rest on each start (the image never writes bytecode)
-# (the services with a __main__.py; services/gym needs the gym extra, not in the image)
+# (the services with a __main__.py but ros2, whose extra the image does not carry yet)
 RUN /opt/zencomp/bin/python -c "import importlib, pathlib, services; \
 from services.core.registry import TASKS; \
 [importlib.import_module(f'services.{p.parent.name}.__main__') \
- for p in sorted(pathlib.Path(services.__path__[0]).glob('*/__main__.py'))]; \
+ for p in sorted(pathlib.Path(services.__path__[0]).glob('*/__main__.py')) \
+ if p.parent.name != 'ros2']; \
 [TASKS.get(name) for name in TASKS.names()]; \
 import services.cli.main, services.trials.lockstep, services.trials.campaign, services.trials.executors"
 

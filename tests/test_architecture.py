@@ -57,6 +57,7 @@ FOLDERS = {
     "services.viewer": _f(PARTS, "shells"),
     "services.foxglove": _f(PARTS, "shells"),
     "services.router": _f(PARTS, "all"),
+    "services.ros2": _f(PARTS, "shells"),    # rmw_zenoh's keys and tokens
     "services.trials": _f(3, "shells", parts="services.sim services.record"),
     "services.gym": _f(4, parts="services.sim"),
     "services.up": _f(5, "all", parts="*"),

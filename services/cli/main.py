@@ -25,7 +25,12 @@ COMMANDS = (  # in the order of ``zencomp --help``
     "services.cli.worlds",            # world list, world generate
     "services.record.commands",   # record, replay, info
     "services.foxglove.__main__",  # foxglove
+    "services.ros2.__main__",  # ros2
 )
+
+
+# the service commands that are the service itself, with the service's own flags
+OWN_PARSERS = {"foxglove": "services.foxglove.__main__", "ros2": "services.ros2.__main__"}
 
 
 def parser() -> CommandParser:
@@ -57,9 +62,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def dispatch(argv: list[str]) -> int:
-    if argv[:1] == ["foxglove"]:  # its own parser, flags and --help included
-        from services.foxglove.__main__ import main as foxglove_main
-        return foxglove_main(argv[1:])
+    if argv[:1] and argv[0] in OWN_PARSERS:  # its own parser, flags and --help included
+        return importlib.import_module(OWN_PARSERS[argv[0]]).main(argv[1:])
     args = parser().parse_args(argv)
     args.argv = argv
     try:

@@ -1,0 +1,161 @@
+"""What the ROS 2 bridge publishes and takes, and how zencomp's messages become ROS 2's.
+
+A pure core: :class:`Translator` turns one zencomp message into the ROS 2 messages it
+makes (``/odom`` and ``/tf`` from odometry, ``/scan`` and ``/points`` from one scan, ...);
+:func:`static_messages` makes the transient-local ones (``/tf_static``, ``/map``) from
+the world and the sensors' mounts. The shell (:mod:`services.ros2.bridge`) puts them on
+rmw_zenoh's keys.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from shared import keys
+from shared import messages as m
+from shared.config import check_numbers, doc
+from shared.keys import Topic
+from shared.ros2 import convert as c
+from shared.ros2.names import DEFAULT_QOS, LATCHED_QOS, SENSOR_QOS, Qos
+from shared.world import World
+
+
+@dataclass(frozen=True)
+class RosTopic:
+    name: str          # relative to the bridge's namespace
+    ros_type: str
+    qos: Qos
+
+
+ODOM = RosTopic("odom", "nav_msgs/msg/Odometry", DEFAULT_QOS)
+TF = RosTopic("tf", "tf2_msgs/msg/TFMessage", Qos(depth=100))
+TF_STATIC = RosTopic("tf_static", "tf2_msgs/msg/TFMessage", LATCHED_QOS)
+SCAN = RosTopic("scan", "sensor_msgs/msg/LaserScan", SENSOR_QOS)
+POINTS = RosTopic("points", "sensor_msgs/msg/PointCloud2", SENSOR_QOS)
+TRUTH = RosTopic("ground_truth/pose", "geometry_msgs/msg/PoseStamped", DEFAULT_QOS)
+ESTIMATE = RosTopic("localiser/pose", "geometry_msgs/msg/PoseWithCovarianceStamped",
+                    DEFAULT_QOS)
+IMAGE = RosTopic("camera/image/compressed", "sensor_msgs/msg/CompressedImage", SENSOR_QOS)
+MAP = RosTopic("map", "nav_msgs/msg/OccupancyGrid", LATCHED_QOS)
+CLOCK = RosTopic("clock", "rosgraph_msgs/msg/Clock", Qos(depth=1))
+PUBLISHED = (ODOM, TF, TF_STATIC, SCAN, POINTS, TRUTH, ESTIMATE, IMAGE, MAP, CLOCK)
+# /cmd_vel as Twist, and as TwistStamped (what newer Nav2 sends)
+CMD_VEL = (RosTopic("cmd_vel", "geometry_msgs/msg/Twist", DEFAULT_QOS),
+           RosTopic("cmd_vel", "geometry_msgs/msg/TwistStamped", DEFAULT_QOS))
+SOURCES: tuple[Topic, ...] = (keys.CLOCK, keys.POSE, keys.ODOM, keys.SCAN, keys.CAMERA_IMAGE,
+                              keys.LOCALISER_POSE)
+
+
+@dataclass(frozen=True)
+class BridgeConfig:
+    """How zencomp's messages are cut into ROS 2's."""
+
+    map_resolution_m: float = doc(0.05, "cell size of /map")
+    estimate_sigma_m: float = doc(0.05, "position spread given with a valid /localiser/pose")
+    estimate_sigma_rad: float = doc(0.05, "heading spread given with a valid /localiser/pose")
+    lost_sigma_m: float = doc(10.0, "position spread given while the localiser is not valid")
+
+    def __post_init__(self) -> None:
+        check_numbers(self)
+
+
+@dataclass(frozen=True)
+class Mounts:
+    """Where the sensors sit on ``base_link``, and the LiDAR's layers."""
+
+    lidar_z_m: float
+    lidar_elevations_rad: tuple[float, ...]   # the layers', lowest first
+    lidar_samples: int                        # rays per layer over the full turn
+    lidar_range_min_m: float
+    lidar_range_max_m: float
+    lidar_period_s: float
+    camera_z_m: float
+
+    def scan_shape(self) -> c.ScanShape:
+        """The layer nearest the horizontal (its points lie within half a layer's spacing
+        of its elevation), one reading per ray; layer k's rays start k / layers of a
+        ray's spacing after -pi, as the LiDAR model staggers them."""
+        e = np.asarray(self.lidar_elevations_rad)
+        k = int(np.argmin(np.abs(e)))
+        gap = float(np.min(np.diff(e))) if len(e) > 1 else 0.0
+        step = 2 * math.pi / self.lidar_samples
+        return c.ScanShape(self.lidar_z_m, float(e[k]), gap / 2 if gap > 0 else 0.02,
+                           self.lidar_samples, self.lidar_range_min_m, self.lidar_range_max_m,
+                           -math.pi + k / len(e) * step)
+
+
+Out = tuple[RosTopic, object]
+
+
+class Translator:
+    """zencomp messages in, ROS 2 messages out (keeps the latest odometry for map -> odom)."""
+
+    def __init__(self, config: BridgeConfig, mounts: Mounts) -> None:
+        self.config, self.mounts = config, mounts
+        self.shape = mounts.scan_shape()
+        self.odom: m.Odometry | None = None
+
+    def take(self, topic: Topic, msg: m.Message) -> list[Out]:
+        if topic is keys.ODOM:
+            self.odom = msg
+            tf = c.transform(msg.t, c.ODOM, c.BASE, msg.x, msg.y, msg.yaw)
+            return [(ODOM, c.odometry(msg)), (TF, c.tf_message([tf]))]
+        if topic is keys.POSE:
+            return [(TRUTH, c.ground_truth(msg))]
+        if topic is keys.SCAN:
+            return [(SCAN, c.laser_scan(msg, self.shape, self.mounts.lidar_period_s)),
+                    (POINTS, c.point_cloud(msg))]
+        if topic is keys.CLOCK:
+            return [(CLOCK, c.clock(msg.t))]
+        if topic is keys.CAMERA_IMAGE:
+            return [(IMAGE, c.compressed_image(msg.t, jpeg_of(msg)))]
+        if topic is keys.LOCALISER_POSE:
+            return self._estimate(msg)
+        return []
+
+    def _estimate(self, est: m.LocaliserPose) -> list[Out]:
+        cfg = self.config
+        sigma_m, sigma_rad = (cfg.estimate_sigma_m, cfg.estimate_sigma_rad) if est.valid \
+            else (cfg.lost_sigma_m, math.pi)
+        out: list[Out] = [(ESTIMATE, c.estimate(est, sigma_m, sigma_rad))]
+        if est.valid and self.odom is not None:
+            x, y, yaw = c.map_to_odom(est, self.odom)
+            out.append((TF, c.tf_message([c.transform(est.t, c.MAP, c.ODOM, x, y, yaw)])))
+        return out
+
+
+def jpeg_of(img: m.CameraImage) -> bytes:
+    """The panorama as JPEG (it usually is one already)."""
+    if img.encoding == "jpeg":
+        return img.data
+    pixels = np.frombuffer(img.data, np.uint8).reshape(img.height, img.width, 3)
+    ok, data = cv2.imencode(".jpg", pixels)
+    if not ok:
+        raise ValueError("the camera image does not encode as JPEG")
+    return data.tobytes()
+
+
+def occupied_cells(world: World, resolution_m: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """Every wall and box filled into a grid around the world; the grid's lower-left corner."""
+    corners = np.concatenate([np.asarray(poly) for _, poly in world.obstacles()])
+    lo = np.floor(corners.min(axis=0) / resolution_m) * resolution_m - resolution_m
+    hi = corners.max(axis=0) + resolution_m
+    cols, rows = np.ceil((hi - lo) / resolution_m).astype(int)
+    grid = np.zeros((rows, cols), np.uint8)
+    for _, poly in world.obstacles():
+        cells = np.round((np.asarray(poly) - lo) / resolution_m - 0.5).astype(np.int32)
+        cv2.fillPoly(grid, [cells], 1)
+    return grid.astype(bool), (float(lo[0]), float(lo[1]))
+
+
+def static_messages(world: World, config: BridgeConfig, mounts: Mounts) -> list[Out]:
+    """``/tf_static`` (base_link -> laser, camera) and ``/map``, stamped at t = 0."""
+    tfs = [c.transform(0.0, c.BASE, c.LASER, 0.0, 0.0, 0.0, mounts.lidar_z_m),
+           c.transform(0.0, c.BASE, c.CAMERA, 0.0, 0.0, 0.0, mounts.camera_z_m)]
+    grid, origin = occupied_cells(world, config.map_resolution_m)
+    return [(TF_STATIC, c.tf_message(tfs)),
+            (MAP, c.occupancy_grid(grid, config.map_resolution_m, origin))]

@@ -1,0 +1,165 @@
+"""ROS 2 on the wire, byte for byte: rmw_zenoh's keys, tokens, QoS strings, attachments and
+type hashes against what rmw_zenoh documents and publishes, and every message's CDR read
+back by a second, independent decoder (mcap-ros2-support's)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from mcap_ros2._dynamic import generate_dynamic
+
+from shared import messages as m
+from shared.config import ConfigError
+from shared.ros2 import convert as c
+from shared.ros2.attachment import Attachment, AttachmentError, gid_of
+from shared.ros2.names import (
+    DEFAULT_QOS,
+    LATCHED_QOS,
+    SENSOR_QOS,
+    SUBSCRIPTION,
+    NodeName,
+    Qos,
+    check_namespace,
+    data_key,
+    fully_qualified,
+)
+from tests.conftest import ROOT
+
+FIX = json.loads((ROOT / "tests" / "fixtures" / "rmw_zenoh.json").read_text())
+STRING = "std_msgs/msg/String"
+
+
+def test_data_keys_are_rmw_zenohs() -> None:
+    h = FIX["jazzy_type_hashes"][STRING]
+    assert data_key(0, "/chatter", STRING, h) == FIX["design_data_key"]
+    assert data_key(0, fully_qualified("/robot1", "chatter"), STRING, h) == \
+        FIX["design_namespaced_key"]
+
+
+def test_tokens_are_rmw_zenohs() -> None:
+    h = FIX["jazzy_type_hashes"][STRING]
+    listener = NodeName(2, "aac3178e146ba6f1fc6e6a4085e77f21", 0, "/", "listener")
+    assert listener.token() == FIX["design_node_token"]
+    assert listener.endpoint_token(10, SUBSCRIPTION, "/chatter", STRING, h, DEFAULT_QOS) == \
+        FIX["design_subscription_token"]
+    static = NodeName(87, "35014fbe89d585c32f08f47d73e62323", 0, "/",
+                      "static_transform_publisher_QjRTOJWJVsBx8onc")
+    assert static.endpoint_token(11, "MP", "/tf_static", "tf2_msgs/msg/TFMessage",
+                                 FIX["jazzy_type_hashes"]["tf2_msgs/msg/TFMessage"],
+                                 LATCHED_QOS) == FIX["captured_tf_static_token"]
+    spaced = NodeName(0, "z", 3, "/robot1", "drive")
+    assert spaced.token() == "@ros2_lv/0/z/3/3/NN/%/%robot1/drive"
+
+
+@pytest.mark.parametrize(("qos", "text"), [
+    (DEFAULT_QOS, "::,10:,:,:,,"), (SENSOR_QOS, "2::,5:,:,:,,"), (LATCHED_QOS, ":1:,1:,:,:,,"),
+    (Qos(depth=42), "::,:,:,:,,"), (Qos(depth=7), "::,7:,:,:,,"),
+])
+def test_qos_strings_leave_rmw_zenohs_defaults_empty(qos, text) -> None:
+    assert qos.token() == text
+
+
+def test_the_attachment_is_the_one_a_ros_2_talker_sent() -> None:
+    captured = bytes.fromhex(FIX["captured_talker_attachment"])
+    gid = gid_of(FIX["captured_talker_token"])  # XXH3-128 of the token, as rmw_zenoh makes it
+    ours = Attachment(3, 1794873813091001820, gid).to_bytes()
+    assert ours == captured and len(ours) == 33
+    assert Attachment.from_bytes(captured) == Attachment(3, 1794873813091001820, gid)
+    for bad in (captured[:-1], captured + b"\0", captured[:16] + b"\x0f" + captured[17:], b""):
+        with pytest.raises(AttachmentError):
+            Attachment.from_bytes(bad)
+
+
+def test_type_hashes_are_ros_2_jazzys() -> None:
+    for ros_type, published in FIX["jazzy_type_hashes"].items():
+        assert c.type_hash(ros_type) == published, ros_type
+
+
+def test_a_string_serialises_as_a_ros_2_talker_sent_it() -> None:
+    msg = c.store().types[STRING](data="Hello World: 3")
+    assert c.to_cdr(msg, STRING).hex() == FIX["captured_hello_world_3_cdr"]
+
+
+def second_decoder(ros_type: str, data: bytes):
+    """mcap-ros2-support's decoder, built from the ROS 2 message definition text."""
+    text, _ = c.store().generate_msgdef(ros_type, ros_version=2)
+    return generate_dynamic(ros_type, text)[ros_type](data)
+
+
+POINTS = np.array([[1.0, 0.0, 0.45], [0.0, 2.0, 0.45], [-3.0, -0.1, 0.45],
+                   [1.0, 0.0, 0.6]], dtype=np.float32)
+SHAPE = c.ScanShape(mount_z_m=0.45, elevation_rad=0.0, tolerance_rad=0.05, bins=360,
+                    range_min_m=0.1, range_max_m=12.0)
+
+
+def test_every_bridged_message_reads_back_through_the_second_decoder() -> None:
+    odom = m.Odometry(t=12.25, x=1.0, y=-2.0, yaw=0.5, vx=0.3, vy=-0.1, wz=0.2)
+    scan = m.LidarScan(t=3.1, n=len(POINTS), points=POINTS, layers=3, range_max=12.0)
+    est = m.LocaliserPose(t=4.0, x=1.0, y=2.0, yaw=-1.0, valid=1, ambiguous=0,
+                          alternatives=np.zeros((0, 3), np.float32), matches=4,
+                          max_match_error_m=0.01, residual_m=0.005, solve_ms=1.0)
+    cases = {
+        "nav_msgs/msg/Odometry": c.odometry(odom),
+        "geometry_msgs/msg/PoseStamped": c.ground_truth(
+            m.Pose(t=2.0, x=1.0, y=2.0, yaw=3.0, vx=0, vy=0, wz=0)),
+        "geometry_msgs/msg/PoseWithCovarianceStamped": c.estimate(est, 0.05, 0.02),
+        "tf2_msgs/msg/TFMessage": c.tf_message([c.transform(1.0, "odom", "base_link", 1, 2, 3)]),
+        "sensor_msgs/msg/LaserScan": c.laser_scan(scan, SHAPE, 0.1),
+        "sensor_msgs/msg/PointCloud2": c.point_cloud(scan),
+        "sensor_msgs/msg/CompressedImage": c.compressed_image(5.0, b"\xff\xd8jpeg\xff\xd9"),
+        "nav_msgs/msg/OccupancyGrid": c.occupancy_grid(np.eye(3, 4, dtype=bool), 0.05,
+                                                        (-1.0, -2.0)),
+        "rosgraph_msgs/msg/Clock": c.clock(7.5),
+    }
+    for ros_type, msg in cases.items():
+        data = c.to_cdr(msg, ros_type)
+        assert data[:4] == b"\x00\x01\x00\x00"
+        other = second_decoder(ros_type, data)
+        if hasattr(other, "header"):
+            assert other.header.stamp.sec + other.header.stamp.nanosec * 1e-9 == \
+                pytest.approx(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            assert other.header.frame_id == msg.header.frame_id
+    decoded = second_decoder("nav_msgs/msg/Odometry", c.to_cdr(c.odometry(odom),
+                                                               "nav_msgs/msg/Odometry"))
+    assert (decoded.header.stamp.sec, decoded.header.stamp.nanosec) == (12, 250_000_000)
+    assert decoded.child_frame_id == "base_link"
+    q = decoded.pose.pose.orientation
+    assert 2 * math.atan2(q.z, q.w) == pytest.approx(0.5)
+    assert decoded.twist.twist.linear.y == pytest.approx(-0.1)
+    grid = second_decoder("nav_msgs/msg/OccupancyGrid", c.to_cdr(
+        cases["nav_msgs/msg/OccupancyGrid"], "nav_msgs/msg/OccupancyGrid"))
+    assert (grid.info.width, grid.info.height) == (4, 3)
+    assert list(grid.data[:5]) == [100, 0, 0, 0, 0]
+
+
+def test_the_scan_is_the_horizontal_layer_binned_from_minus_pi() -> None:
+    scan = m.LidarScan(t=3.1, n=len(POINTS), points=POINTS, layers=3, range_max=12.0)
+    ls = c.laser_scan(scan, SHAPE, 0.1)
+    r = np.asarray(ls.ranges)
+    assert np.isfinite(r).sum() == 3            # the point 0.15 m above the layer is left out
+    assert r[180] == pytest.approx(1.0)        # straight ahead: bin of azimuth 0
+    assert r[270] == pytest.approx(2.0)        # left: +pi/2
+    assert r[2] == pytest.approx(math.hypot(3.0, 0.1), rel=1e-6)  # behind, 0.033 rad past -pi
+
+
+def test_map_to_odom_puts_the_robot_at_the_estimate() -> None:
+    odom = m.Odometry(t=1.0, x=2.0, y=1.0, yaw=0.7, vx=0, vy=0, wz=0)
+    est = m.LocaliserPose(t=1.0, x=-1.0, y=3.0, yaw=2.0, valid=1, ambiguous=0,
+                          alternatives=np.zeros((0, 3), np.float32), matches=1,
+                          max_match_error_m=0.0, residual_m=0.0, solve_ms=0.0)
+    x, y, yaw = c.map_to_odom(est, odom)
+    # compose map_T_odom with odom_T_base: the estimate again
+    bx = x + math.cos(yaw) * odom.x - math.sin(yaw) * odom.y
+    by = y + math.sin(yaw) * odom.x + math.cos(yaw) * odom.y
+    assert (bx, by) == pytest.approx((est.x, est.y))
+    assert math.remainder(yaw + odom.yaw - est.yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_namespaces_are_checked() -> None:
+    assert check_namespace("/") == "/" and check_namespace("/robot1/") == "/robot1"
+    for bad in ("robot1", "/1robot", "/a b", "/a//b"):
+        with pytest.raises(ConfigError):
+            check_namespace(bad)
