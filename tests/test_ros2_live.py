@@ -18,6 +18,7 @@ import zenoh.ext
 from mcap_ros2._dynamic import generate_dynamic
 from rosbags.typesys import Stores, get_typestore
 
+from shared.messages import EmergencyStop
 from tests.conftest import ROOT, client_config
 
 pytestmark = pytest.mark.integration
@@ -205,5 +206,17 @@ def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(services, router) 
             poses = [p for p in ours["robot/r0/sim/pose"]]
         moved = math.hypot(poses[-1]["x"] - poses[0]["x"], poses[-1]["y"] - poses[0]["y"])
         assert moved > 0.2 and max(p["vx"] for p in poses) > 0.3
+
+        # the e-stop wins over /cmd_vel, as over every teleop source
+        session.put("robot/r0/cmd/estop", EmergencyStop(t=0.0, engaged=1).to_bytes())
+        time.sleep(1.0)  # braked to a stop
+        with lock:
+            mark = len(ours["robot/r0/sim/pose"])
+        for seq in range(33, 53):
+            session.put(cmd_key, twist(0.4), attachment=cmd_attachment(seq))
+            time.sleep(0.05)
+        with lock:
+            held = ours["robot/r0/sim/pose"][mark:]
+        assert held and max(abs(p["vx"]) for p in held) < 0.02
         for sub in (*live, mine, status):
             sub.undeclare()
