@@ -122,7 +122,8 @@ fi
 rm -f wheelhouse/zencomp-*.whl
 python3 -m pip wheel --quiet -c constraints.txt -w wheelhouse '.[cluster]' >&2
 previous=$(docker image inspect --format '{{.Id}}' "$image_tag" 2>/dev/null || true)
-docker build --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \
+# --force-rm: a failed step's container goes too, or it would pin its stage against the prune
+docker build --force-rm --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \
     -t "$image_tag" . >&2
 # the build stage (1.3 GB with the legacy builder) is left untagged: remove it and any
 # earlier build's, which carry the stage's label; and the image this one replaced under

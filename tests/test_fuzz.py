@@ -19,7 +19,7 @@ import time
 
 import pytest
 
-from tests.conftest import ROOT, free_port, live_results
+from tests.conftest import ROOT, client_config, free_port, live_results
 
 pytestmark = pytest.mark.integration
 LISTENERS = {"sim", "lidar", "camera", "localiser", "controller", "crossing", "viewer",
@@ -34,6 +34,21 @@ def feed_fifo(path, stop: threading.Event) -> int:
             fifo.write(bytes(rng.getrandbits(8) for _ in range(8 * 16)))
             sent += 16
     return sent
+
+
+def wait_alive(endpoint: str, names: set[str], timeout_s: float = 60.0) -> None:
+    """Until every service in ``names`` has its liveliness token on the bus."""
+    import zenoh
+
+    deadline = time.monotonic() + timeout_s
+    with zenoh.open(client_config(endpoint)) as session:
+        while True:
+            seen = {str(r.ok.key_expr).rsplit("/", 1)[1] for r in session.liveliness().get(
+                "zencomp/alive/r0/*", timeout=2.0) if r.ok}
+            if names <= seen:
+                return
+            assert time.monotonic() < deadline, f"never alive: {sorted(names - seen)}"
+            time.sleep(0.2)
 
 
 def bench(script: str, *args: str) -> dict:
@@ -65,7 +80,8 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
     feeder = threading.Thread(target=feed_fifo, args=(fifo, stop), daemon=True)
     feeder.start()
     try:
-        time.sleep(12.0)  # everything up; the door trial running
+        wait_alive(up.endpoint, LISTENERS)  # everything up
+        time.sleep(2.0)  # the door trial running
         web = threading.Thread(target=lambda: results.append(bench(
             "fuzz_web.py", "--viewer", f"127.0.0.1:{viewer_port}", "--foxglove",
             f"127.0.0.1:{fox_port}", "--messages", "1500", "--churn", "100", "--http", "60")))

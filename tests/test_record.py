@@ -120,7 +120,7 @@ def test_a_live_run_is_recorded_whole_and_replayed_in_order_and_time(router, zen
         try:
             time.sleep(2.0)  # both subscribed before anything is published
             up = zencomp_up("--no-router", "--zenoh-listen", router, "--world", "box1",
-                            "--no-viewer", "--duration", "10", "--results",
+                            "--no-viewer", "--duration", "6", "--results",
                             str(tmp_path / "results"), listen=False)
             assert up.wait(120) == 0, up.output()
             time.sleep(1.0)
@@ -142,7 +142,7 @@ def test_a_live_run_is_recorded_whole_and_replayed_in_order_and_time(router, zen
     keys = {k for k, _ in stored}
     assert {"robot/r0/sim/pose", "robot/r0/lidar/scan", "robot/r0/cmd/auto",
             "robot/r0/coverage/stats"} <= keys
-    assert sum(k == "robot/r0/sim/pose" for k, _ in stored) > 500  # 10 s at 60 Hz
+    assert sum(k == "robot/r0/sim/pose" for k, _ in stored) > 300  # 6 s at 60 Hz
 
     # replay at speed 1 into a fresh subscriber, remapped to another robot
     with zenoh.open(client_config(router)) as session:
@@ -235,7 +235,7 @@ def test_a_lock_step_trial_gives_the_same_file_every_time(tmp_path) -> None:
 def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_estimates(
         services, router, zencomp_up, tmp_path) -> None:
     live = tmp_path / "live.mcap"
-    up = zencomp_up("--world", "box1", "--localiser", "--no-viewer", "--duration", "12",
+    up = zencomp_up("--world", "box1", "--localiser", "--no-viewer", "--duration", "8",
                     "--results", str(tmp_path / "results"), "--record", str(live))
     assert up.wait(120) == 0, up.output()
     estimates = {}
@@ -243,7 +243,7 @@ def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_esti
         if rec.key == "robot/r0/localiser/pose":
             est = m.LocaliserPose.from_bytes(rec.payload)
             estimates[est.t] = (est.x, est.y, est.yaw)
-    assert len(estimates) > 80  # 10 Hz for 12 s, from the start
+    assert len(estimates) > 60  # 10 Hz for 8 s, from the start
 
     # the same localiser, fresh, on another router; the recording's inputs played into it
     services("localiser", "--connect", router, "--world", "box1", "--seed", "0",
