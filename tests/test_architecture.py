@@ -24,8 +24,8 @@ class Folder:
     """A folder's rules.
 
     ``bus``: ``"none"``, no module reaches Zenoh (``__main__`` modules excepted);
-    ``"shells"``, a module reaches Zenoh only if it imports it or ``shared.bus`` itself,
-    and no other module imports it; ``"all"``, any module may.
+    ``"shells"``, a module reaches Zenoh only if it imports it or ``shared.bus`` itself (so
+    a pure module that imports a shell fails); ``"all"``, any module may.
     ``physics``: its modules may import PyBullet. ``parts``: the part folders it may import
     directly (``"*"`` for all)."""
 
@@ -130,12 +130,6 @@ def bus_offences(g: dict[str, set[str]]) -> dict[str, str]:
             bad[m] = " -> ".join(chain)
         elif not imports_the_bus(m, g):
             bad[m] = "reaches the bus through " + " -> ".join(chain)
-    for m in g:  # in a "shells" folder, nothing but a shell imports a shell
-        for i in project_imports(g, m):
-            if FOLDERS[folder_of(i)].bus == "shells" and imports_the_bus(i, g) \
-                    and not imports_the_bus(m, g) and not m.endswith(".__main__") \
-                    and FOLDERS[folder_of(m)].bus != "all":
-                bad[m] = f"imports the shell {i}"
     return bad
 
 
@@ -147,7 +141,7 @@ def layer_offences(g: dict[str, set[str]]) -> set[tuple[str, str]]:
         own = FOLDERS[fm]
         for i in project_imports(g, m):
             fi = folder_of(i)
-            if fi == fm or fi.startswith(fm + ".") or fm.startswith(fi + "."):
+            if fi == fm:
                 continue
             to = FOLDERS[fi]
             upward = to.layer > own.layer or (to.layer == own.layer and own.layer != 0)

@@ -48,3 +48,14 @@ def test_a_reader_that_leaves_early_gets_no_traceback() -> None:
         timeout=60)
     assert shell.stdout.strip() and shell.stdout.count("\n") == 1
     assert "Traceback" not in shell.stderr and shell.returncode in (0, SIGPIPE_EXIT)
+
+
+def test_every_command_but_ros2_runs_without_the_ros2_extra() -> None:
+    """The image and a plain install carry no rosbags: the CLI must not need it."""
+    code = ("import sys; sys.modules['rosbags'] = None; sys.modules['xxhash'] = None; "
+            "from services.cli.main import main; "
+            "print('world list:', main(['world', 'list'])); main(['ros2', '--help'])")
+    run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=60)
+    assert "box1" in run.stdout and "world list: 0" in run.stdout, run.stderr[-2000:]
+    assert run.returncode == 2 and "needs the ros2 extra" in run.stderr  # said why

@@ -26,7 +26,8 @@ from services.trials.lockstep import deterministic_part
 from tests.conftest import client_config, free_port
 from tests.dockerstack import Stack, build_image, engine_available, image_size_mb
 
-pytestmark = pytest.mark.docker
+# the first one may wait for CI's image build (30 min at most, .ci/run): beyond pytest's 600 s
+pytestmark = [pytest.mark.docker, pytest.mark.timeout(2400)]
 
 if not engine_available():
     if os.environ.get("ZENCOMP_REQUIRE_DOCKER") == "1":

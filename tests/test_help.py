@@ -46,3 +46,13 @@ def test_the_foxglove_flags_too(capsys) -> None:
         foxglove_main(["--help"])
     entries = flag_entries(capsys.readouterr().out)
     assert entries and all(entry.count("(default:") <= 1 for entry in entries)
+
+
+def test_the_ros2_flags_too(capsys) -> None:
+    from services.ros2.__main__ import main as ros2_main
+
+    with pytest.raises(SystemExit):
+        ros2_main(["--help"])
+    entries = flag_entries(capsys.readouterr().out)
+    assert any("--namespace" in e for e in entries)
+    assert entries and all(entry.count("(default:") <= 1 for entry in entries)

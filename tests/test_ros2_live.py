@@ -151,7 +151,8 @@ def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(services, router) 
         assert {m.header.frame_id for m in truth} == {"map"}
         scan = decode(TOPICS["scan"], window["scan"][-1][0])
         finite = [r for r in scan.ranges if math.isfinite(r)]
-        assert scan.header.frame_id == "laser" and len(finite) > 0.9 * len(scan.ranges)
+        # every ray of the layer hits one of box1's walls: a reading each (none lost)
+        assert scan.header.frame_id == "laser" and len(finite) >= 0.99 * len(scan.ranges)
         assert min(finite) > 0.1 and max(finite) < 6.0  # box1's walls, all round
         cloud = decode(TOPICS["points"], window["points"][-1][0])
         assert cloud.point_step == 12 and cloud.width > len(finite)
@@ -172,7 +173,10 @@ def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(services, router) 
                 session, key(topic, TOPICS[topic]),
                 history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=1),
                 handler=zenoh.handlers.FifoChannel(8))
-            sample = sub.recv()
+            deadline = time.monotonic() + 20
+            while (sample := sub.try_recv()) is None:
+                assert time.monotonic() < deadline, f"no cached {topic} for a late joiner"
+                time.sleep(0.05)
             late[topic] = decode(TOPICS[topic], sample.payload.to_bytes())
             sub.undeclare()
         assert {(t.header.frame_id, t.child_frame_id) for t in late["tf_static"].transforms} == \

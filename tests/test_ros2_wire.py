@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from mcap_ros2._dynamic import generate_dynamic
 
+from shared import keys
 from shared import messages as m
 from shared.config import ConfigError
 from shared.ros2 import convert as c
@@ -163,3 +164,48 @@ def test_namespaces_are_checked() -> None:
     for bad in ("robot1", "/1robot", "/a b", "/a//b"):
         with pytest.raises(ConfigError):
             check_namespace(bad)
+
+
+def test_the_scan_has_one_reading_per_ray_of_the_lidar_in_its_order() -> None:
+    """On the LiDAR model's own scan: each reading is the horizontal layer's ray at that
+    azimuth, its range measured from the sensor (not from base_link)."""
+    from services.lidar.model import LidarConfig, LidarModel
+    from services.ros2.__main__ import mounts
+    from shared.world_loader import load_world
+
+    world, cfg = load_world("box1"), LidarConfig()
+    with LidarModel(world, cfg, seed=1) as lidar:
+        pts = lidar.scan(world.start.pose)
+    scan = m.LidarScan(t=0.0, n=len(pts), points=pts, layers=cfg.layers,
+                       range_max=cfg.range_max_m)
+    ls = c.laser_scan(scan, mounts().scan_shape(), 0.1)
+    rel = pts - (cfg.mount_x_m, 0.0, cfg.mount_z_m)
+    planar = np.hypot(rel[:, 0], rel[:, 1])
+    layer = np.abs(np.arctan2(rel[:, 2], planar)) < 0.05  # the horizontal layer's hits
+    assert layer.sum() == cfg.horizontal_samples == len(ls.ranges)  # box1: every ray hits
+    az = np.arctan2(rel[layer, 1], rel[layer, 0])
+    reading = np.round((az - ls.angle_min) / ls.angle_increment)
+    # each hit lies on its reading's azimuth (to float32 rounding), one hit per reading
+    assert np.allclose(reading * ls.angle_increment + ls.angle_min, az, atol=1e-5) or \
+        np.allclose(np.angle(np.exp(1j * (reading * ls.angle_increment + ls.angle_min - az))),
+                    0.0, atol=1e-5)
+    index = reading.astype(int) % len(ls.ranges)
+    assert sorted(index) == list(range(len(ls.ranges)))
+    assert np.allclose(np.asarray(ls.ranges)[index], planar[layer], atol=1e-5)
+
+
+def test_map_to_odom_pairs_the_estimate_with_the_odometry_of_its_own_time() -> None:
+    from services.ros2.__main__ import mounts
+    from services.ros2.topics import TF, BridgeConfig, Translator
+
+    tr = Translator(BridgeConfig(), mounts())
+    for k in range(10):  # driving along x at 1 m/s, odometry at 10 Hz
+        tr.take(keys.ODOM, m.Odometry(t=k * 0.1, x=k * 0.1, y=0.0, yaw=0.0, vx=1.0, vy=0.0,
+                                      wz=0.0))
+    # an estimate of the scan at t = 0.5 arrives late (the odometry is at 0.9 by now)
+    est = m.LocaliserPose(t=0.5, x=2.5, y=1.0, yaw=0.0, valid=1, ambiguous=0,
+                          alternatives=np.zeros((0, 3), np.float32), matches=4,
+                          max_match_error_m=0.0, residual_m=0.0, solve_ms=0.0)
+    (tf,) = [msg for topic, msg in tr.take(keys.LOCALISER_POSE, est) if topic is TF]
+    move = tf.transforms[0].transform.translation
+    assert (move.x, move.y) == pytest.approx((2.0, 1.0))  # 2.5 - 0.5, not 2.5 - 0.9

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import select
 import sys
 
 from shared.config import CommandParser, ConfigError
@@ -45,6 +46,16 @@ def parser() -> CommandParser:
 SIGPIPE_EXIT = 141  # 128 + SIGPIPE: what a shell reports for a program a closed pipe ended
 
 
+def _stdout_closed() -> bool:
+    """Whether standard output is a pipe whose reader has gone (POLLERR on its end)."""
+    try:
+        poll = select.poll()
+        poll.register(sys.stdout.fileno(), select.POLLOUT)
+        return any(events & select.POLLERR for _, events in poll.poll(0))
+    except (OSError, ValueError, AttributeError):  # no fd (a captured stream), or no poll
+        return True
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one command; a reader that stops early (``| head``) ends it quietly, exit 141."""
     try:
@@ -53,6 +64,8 @@ def main(argv: list[str] | None = None) -> int:
         finally:  # --help exits too: a closed pipe shows here, not at exit past this handler
             sys.stdout.flush()
     except BrokenPipeError:
+        if not _stdout_closed():
+            raise  # another pipe (a socket, a child's): a real error, with its traceback
         # Nobody reads standard output any more: point it at /dev/null so that Python's
         # own flush at exit finds nothing to complain about, and stop.
         devnull = os.open(os.devnull, os.O_WRONLY)

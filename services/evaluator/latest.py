@@ -87,10 +87,13 @@ class LatestClaim:
 
     def _beat(self) -> None:
         self._beat_s = time.monotonic()
+        if self._read() != self.me:  # taken over as stale meanwhile: the claim is lost
+            self.held = False
+            return
         try:
             os.utime(self.path)
         except OSError:
-            self.held = False  # taken from us as stale: the claim is lost
+            self.held = False
 
 
 def _alive(pid: str) -> bool:

@@ -15,27 +15,34 @@ import os
 import numpy as np
 
 from services.core.registry import SENSORS
-from services.ros2.bridge import RosSide, serve_ros2
-from services.ros2.topics import BridgeConfig, Mounts, Translator, static_messages
 from shared.bus import StopFlag, ZenohOptions, open_session
 from shared.bus.service import add_world_args, on_bus, run_service, service_parser
 from shared.config import ConfigError, add_config_flags, config_from_flags
-from shared.ros2.names import check_namespace
 from shared.world_loader import load_world
+
+# the bridge and its messages need the ros2 extra (rosbags, xxhash): imported when it runs,
+# so every other zencomp command works without it
 
 DOMAIN_MAX = 232  # ROS 2's largest domain id
 
 
-def mounts() -> Mounts:
+def mounts():
     """The built-in LiDAR's and camera's mounts and layers, from their configs."""
+    from services.ros2.topics import Mounts
+
     lidar, camera = SENSORS.get("lidar").config(), SENSORS.get("camera").config()
     elevations = tuple(float(e) for e in np.linspace(lidar.elevation_min_rad,
                                                      lidar.elevation_max_rad, lidar.layers))
-    return Mounts(lidar.mount_z_m, elevations, lidar.horizontal_samples, lidar.range_min_m,
-                  lidar.range_max_m, 1.0 / lidar.rate_hz, camera.mount_z_m)
+    return Mounts(lidar.mount_x_m, lidar.mount_z_m, elevations, lidar.horizontal_samples,
+                  lidar.range_min_m, lidar.range_max_m, 1.0 / lidar.rate_hz, camera.mount_x_m,
+                  camera.mount_z_m)
 
 
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
+    from services.ros2.bridge import RosSide, serve_ros2
+    from services.ros2.topics import BridgeConfig, Translator, static_messages
+    from shared.ros2.names import check_namespace
+
     if not 0 <= args.domain <= DOMAIN_MAX:
         raise ConfigError(f"--domain {args.domain}: ROS 2 domain ids are 0 to {DOMAIN_MAX}")
     side = RosSide(args.domain, check_namespace(args.namespace),
@@ -51,6 +58,11 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
 
 
 def add_ros2_args(parser: argparse.ArgumentParser) -> None:
+    try:
+        from services.ros2.topics import BridgeConfig
+    except ModuleNotFoundError as exc:
+        raise ConfigError(f"zencomp ros2 needs the ros2 extra ({exc.name} is missing): "
+                          "pip install -e '.[ros2]'") from exc
     env = os.environ
     parser.add_argument("--domain", type=int, default=int(env.get("ROS_DOMAIN_ID", "0")),
                         help="ROS 2 domain id (env ROS_DOMAIN_ID; default %(default)s)")
@@ -68,7 +80,10 @@ def add_ros2_args(parser: argparse.ArgumentParser) -> None:
 def main(argv: list[str] | None = None) -> int:
     parser = service_parser("python -m services.ros2", __doc__)
     add_world_args(parser, "unused")
-    add_ros2_args(parser)
+    try:
+        add_ros2_args(parser)
+    except ConfigError as exc:
+        parser.exit(2, f"{exc}\n")
     args = parser.parse_args(argv)
     return run_service(args.log_level, lambda stop: run(args, stop))
 

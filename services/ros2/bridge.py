@@ -35,6 +35,7 @@ from shared.ros2 import convert as c
 from shared.ros2.attachment import Attachment, AttachmentError, gid_of
 from shared.ros2.names import (
     PUBLISHER,
+    RELIABLE,
     SUBSCRIPTION,
     TRANSIENT_LOCAL,
     NodeName,
@@ -69,14 +70,17 @@ class Endpoint:
                                     topic.qos)
         self.gid, self.sequence, self.published = gid_of(token), itertools.count(1), 0
         self.token = session.liveliness().declare_token(token)
+        reliable = topic.qos.reliability == RELIABLE
+        reliability = zenoh.Reliability.RELIABLE if reliable else zenoh.Reliability.BEST_EFFORT
         if topic.qos.durability == TRANSIENT_LOCAL:  # late joiners get the last samples
+            # as rmw_zenoh: a cache of depth samples, and miss detection for reliable ones
             self.pub = zenoh.ext.declare_advanced_publisher(
                 session, self.key, cache=zenoh.ext.CacheConfig(max_samples=topic.qos.depth),
                 sample_miss_detection=zenoh.ext.MissDetectionConfig(
-                    sporadic_heartbeat=HEARTBEAT_S),
-                publisher_detection=True)
+                    sporadic_heartbeat=HEARTBEAT_S) if reliable else None,
+                publisher_detection=True, reliability=reliability)
         else:
-            self.pub = session.declare_publisher(self.key)
+            self.pub = session.declare_publisher(self.key, reliability=reliability)
 
     def put(self, msg: object) -> None:
         att = Attachment(next(self.sequence), time.time_ns(), self.gid).to_bytes()

@@ -9,7 +9,9 @@ rmw_zenoh's keys.
 
 from __future__ import annotations
 
+import bisect
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -67,12 +69,14 @@ class BridgeConfig:
 class Mounts:
     """Where the sensors sit on ``base_link``, and the LiDAR's layers."""
 
+    lidar_x_m: float
     lidar_z_m: float
     lidar_elevations_rad: tuple[float, ...]   # the layers', lowest first
     lidar_samples: int                        # rays per layer over the full turn
     lidar_range_min_m: float
     lidar_range_max_m: float
     lidar_period_s: float
+    camera_x_m: float
     camera_z_m: float
 
     def scan_shape(self) -> c.ScanShape:
@@ -85,23 +89,34 @@ class Mounts:
         step = 2 * math.pi / self.lidar_samples
         return c.ScanShape(self.lidar_z_m, float(e[k]), gap / 2 if gap > 0 else 0.02,
                            self.lidar_samples, self.lidar_range_min_m, self.lidar_range_max_m,
-                           -math.pi + k / len(e) * step)
+                           -math.pi + k / len(e) * step, self.lidar_x_m)
 
 
 Out = tuple[RosTopic, object]
 
 
+ODOM_KEPT = 600  # odometry messages kept to pair an estimate with its own time (10 s at 60 Hz)
+
+
 class Translator:
-    """zencomp messages in, ROS 2 messages out (keeps the latest odometry for map -> odom)."""
+    """zencomp messages in, ROS 2 messages out (keeps recent odometry for map -> odom)."""
 
     def __init__(self, config: BridgeConfig, mounts: Mounts) -> None:
         self.config, self.mounts = config, mounts
         self.shape = mounts.scan_shape()
-        self.odom: m.Odometry | None = None
+        self.odoms: deque[m.Odometry] = deque(maxlen=ODOM_KEPT)
+
+    def odom_at(self, t: float) -> m.Odometry | None:
+        """The newest odometry at or before sim time ``t`` (what the estimate saw)."""
+        times = [o.t for o in self.odoms]
+        i = bisect.bisect_right(times, t + 1e-9)
+        return self.odoms[i - 1] if i else None
 
     def take(self, topic: Topic, msg: m.Message) -> list[Out]:
         if topic is keys.ODOM:
-            self.odom = msg
+            if self.odoms and msg.t < self.odoms[-1].t:  # a new sim run: time starts again
+                self.odoms.clear()
+            self.odoms.append(msg)
             tf = c.transform(msg.t, c.ODOM, c.BASE, msg.x, msg.y, msg.yaw)
             return [(ODOM, c.odometry(msg)), (TF, c.tf_message([tf]))]
         if topic is keys.POSE:
@@ -122,8 +137,9 @@ class Translator:
         sigma_m, sigma_rad = (cfg.estimate_sigma_m, cfg.estimate_sigma_rad) if est.valid \
             else (cfg.lost_sigma_m, math.pi)
         out: list[Out] = [(ESTIMATE, c.estimate(est, sigma_m, sigma_rad))]
-        if est.valid and self.odom is not None:
-            x, y, yaw = c.map_to_odom(est, self.odom)
+        odom = self.odom_at(est.t)
+        if est.valid and odom is not None:
+            x, y, yaw = c.map_to_odom(est, odom)
             out.append((TF, c.tf_message([c.transform(est.t, c.MAP, c.ODOM, x, y, yaw)])))
         return out
 
@@ -154,8 +170,8 @@ def occupied_cells(world: World, resolution_m: float) -> tuple[np.ndarray, tuple
 
 def static_messages(world: World, config: BridgeConfig, mounts: Mounts) -> list[Out]:
     """``/tf_static`` (base_link -> laser, camera) and ``/map``, stamped at t = 0."""
-    tfs = [c.transform(0.0, c.BASE, c.LASER, 0.0, 0.0, 0.0, mounts.lidar_z_m),
-           c.transform(0.0, c.BASE, c.CAMERA, 0.0, 0.0, 0.0, mounts.camera_z_m)]
+    tfs = [c.transform(0.0, c.BASE, c.LASER, mounts.lidar_x_m, 0.0, 0.0, mounts.lidar_z_m),
+           c.transform(0.0, c.BASE, c.CAMERA, mounts.camera_x_m, 0.0, 0.0, mounts.camera_z_m)]
     grid, origin = occupied_cells(world, config.map_resolution_m)
     return [(TF_STATIC, c.tf_message(tfs)),
             (MAP, c.occupancy_grid(grid, config.map_resolution_m, origin))]

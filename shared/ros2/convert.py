@@ -125,7 +125,8 @@ def clock(t_s: float):
 
 @dataclass(frozen=True)
 class ScanShape:
-    """How the 3-D scan is cut into a ``LaserScan``: the layer nearest the horizontal."""
+    """How the 3-D scan is cut into a ``LaserScan``: the layer nearest the horizontal, seen
+    from the sensor (``mount_x_m`` ahead of ``base_link``, ``mount_z_m`` up)."""
 
     mount_z_m: float
     elevation_rad: float      # the slice's elevation
@@ -134,13 +135,15 @@ class ScanShape:
     range_min_m: float
     range_max_m: float
     angle_min_rad: float = -math.pi  # the azimuth of the layer's first ray
+    mount_x_m: float = 0.0
 
 
 def laser_scan(scan: m.LidarScan, shape: ScanShape, period_s: float):
     """``/scan`` in ``laser``: per reading (one per ray of the layer, the first at
     ``angle_min_rad``) the nearest planar range of the slice's points near its azimuth
     (``inf`` where it saw nothing)."""
-    pts = np.asarray(scan.points, dtype=np.float64).reshape(-1, 3)
+    pts = np.asarray(scan.points, dtype=np.float64).reshape(-1, 3) - \
+        (shape.mount_x_m, 0.0, 0.0)  # base_link -> the sensor's own origin
     planar = np.hypot(pts[:, 0], pts[:, 1])
     elevation = np.arctan2(pts[:, 2] - shape.mount_z_m, planar)
     keep = (np.abs(elevation - shape.elevation_rad) <= shape.tolerance_rad) & \

@@ -5,7 +5,7 @@ Kilted and Rolling write the same): a topic's data travel on
 ``<domain>/<topic without its outer slashes>/<DDS type>/<type hash>``; every node and
 endpoint declares a liveliness token under ``@ros2_lv/<domain>/<session id>/...`` whose
 name parts have each ``/`` written ``%``; the token's last part is the QoS, each field
-left empty where it is rmw_zenoh's default. The fixtures in ``tests/test_ros2_names.py``
+left empty where it is rmw_zenoh's default. The fixtures in ``tests/test_ros2_wire.py``
 hold these strings to the ones rmw_zenoh documents and publishes.
 """
 
