@@ -131,7 +131,7 @@ def test_every_command_is_dispatched_to_its_module() -> None:
     from services.cli.main import parser
     sub = next(a for a in parser()._actions if a.dest == "command")
     assert {"up", "keys", "echo", "teleop", "doctor", "health", "new", "trial", "campaign",
-            "worker", "world", "record", "replay", "info", "foxglove"} == set(sub.choices)
+            "worker", "world", "record", "replay", "info", "foxglove", "ros2"} == set(sub.choices)
     for name, command in sub.choices.items():
         assert callable(command.get_default("run")), f"{name} has no run function"
 

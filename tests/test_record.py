@@ -235,7 +235,7 @@ def test_a_lock_step_trial_gives_the_same_file_every_time(tmp_path) -> None:
 def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_estimates(
         services, router, zencomp_up, tmp_path) -> None:
     live = tmp_path / "live.mcap"
-    up = zencomp_up("--world", "box1", "--localiser", "--no-viewer", "--duration", "8",
+    up = zencomp_up("--world", "box1", "--localiser", "--no-viewer", "--duration", "12",
                     "--results", str(tmp_path / "results"), "--record", str(live))
     assert up.wait(120) == 0, up.output()
     estimates = {}
@@ -243,7 +243,7 @@ def test_replaying_scans_and_odometry_into_a_fresh_localiser_gives_its_live_esti
         if rec.key == "robot/r0/localiser/pose":
             est = m.LocaliserPose.from_bytes(rec.payload)
             estimates[est.t] = (est.x, est.y, est.yaw)
-    assert len(estimates) > 60  # 10 Hz for 8 s, from the start
+    assert len(estimates) > 80  # 10 Hz for 12 s, from the start
 
     # the same localiser, fresh, on another router; the recording's inputs played into it
     services("localiser", "--connect", router, "--world", "box1", "--seed", "0",

@@ -196,7 +196,7 @@ def test_the_scan_has_one_reading_per_ray_of_the_lidar_in_its_order() -> None:
 
 def test_map_to_odom_pairs_the_estimate_with_the_odometry_of_its_own_time() -> None:
     from services.ros2.__main__ import mounts
-    from services.ros2.topics import TF, BridgeConfig, Translator
+    from shared.ros2.topics import TF, BridgeConfig, Translator
 
     tr = Translator(BridgeConfig(), mounts())
     for k in range(10):  # driving along x at 1 m/s, odometry at 10 Hz

@@ -32,6 +32,12 @@ def add_record_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--foxglove", action="store_true",
                         help="also write Foxglove's schemas beside the raw channels (the "
                              "world's walls and boxes need --world)")
+    parser.add_argument("--ros2", action="store_true",
+                        help="write the file in ROS 2's own profile instead: the ROS 2 "
+                             "bridge's topics as CDR, for ros2 bag play and Foxglove (needs "
+                             "the ros2 extra; /map needs --world)")
+    parser.add_argument("--ros-namespace", default="/",
+                        help="with --ros2: the topics' namespace, e.g. /robot1")
     parser.add_argument("--log-level", default="INFO")
     add_zenoh_args(parser)
 
@@ -65,6 +71,19 @@ def foxglove_view(world: str):
     return FoxgloveView(load_world(world) if world else None)
 
 
+def ros2_target(args: argparse.Namespace):
+    """``(world or None, namespace)`` for ``--ros2``, or None."""
+    if not getattr(args, "ros2", False):
+        return None
+    from shared.world_loader import load_world
+    try:
+        import rosbags  # noqa: F401 - only to say what is missing, before anything starts
+    except ModuleNotFoundError as exc:
+        raise ConfigError("--ros2 needs the ros2 extra: pip install -e '.[ros2]'") from exc
+    from shared.ros2.names import check_namespace
+    return (load_world(args.world) if args.world else None, check_namespace(args.ros_namespace))
+
+
 def run_record(args: argparse.Namespace, argv: list[str] | None = None) -> int:
     """Record until Ctrl-C or ``--duration``; ``argv`` (from ``record`` on) goes in the file."""
     import logging
@@ -79,7 +98,7 @@ def run_record(args: argparse.Namespace, argv: list[str] | None = None) -> int:
                 "keys": " ".join(key_exprs),
                 "command": shlex.join(["zencomp", *(argv or sys.argv[1:])])}
     recorder = Recorder(args.out, metadata, foxglove=foxglove_view(args.world)
-                        if args.foxglove else None)
+                        if args.foxglove else None, ros2=ros2_target(args))
     try:
         samples = record_bus(options_from_args(args), key_exprs, recorder, stop,
                              args.duration, robot=args.robot)

@@ -43,15 +43,23 @@ class Recorder:
     """Writes validated payloads to one MCAP file; malformed ones are counted, not written."""
 
     def __init__(self, path: Path, metadata: dict[str, str], flush_interval_s: float = 1.0,
-                 chunk_size: int = 512 * 1024, foxglove: Any = None) -> None:
+                 chunk_size: int = 512 * 1024, foxglove: Any = None,
+                 ros2: tuple[Any, str] | None = None) -> None:
         """``foxglove``: a :class:`shared.foxglove_view.FoxgloveView` to also write
-        Foxglove's schemas beside the raw channels (``/<key>``, ``/tf``, ``/world``)."""
+        Foxglove's schemas beside the raw channels (``/<key>``, ``/tf``, ``/world``).
+        ``ros2``: ``(world or None, namespace)`` to write, instead of the raw channels,
+        the ROS 2 bridge's topics in ROS 2's own profile (:mod:`services.record.ros2file`)."""
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = self.path.open("wb")
         self._writer = Writer(self._file, chunk_size=chunk_size,
                               compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library=f"zencomp {version('zencomp')}")
+        self._ros2 = None
+        if ros2 is not None:
+            from services.record.ros2file import PROFILE, Ros2Channels
+            self._ros2 = Ros2Channels(self._writer, *ros2)
+        self._writer.start(profile=PROFILE if ros2 is not None else "",
+                           library=f"zencomp {version('zencomp')}")
         self._writer.add_metadata(METADATA_NAME, {**library_versions(), **metadata})
         self._schemas: dict[type[Message], int] = {}
         self._channels: dict[str, int] = {}
@@ -92,6 +100,10 @@ class Recorder:
     def add_message(self, key: str, msg: Message, payload: bytes, log_time_ns: int,
                     seq: int | None = None) -> None:
         """Write a message known to be valid, with ``payload`` its wire form (no decoding)."""
+        if self._ros2 is not None:
+            self._ros2.write(keys.topic_for_key(key), msg, log_time_ns)
+            self.written[key] += 1
+            return
         self._writer.add_message(self._channel(key, type(msg)), log_time=log_time_ns,
                                  data=payload, publish_time=round(msg.t * NS_PER_S),
                                  sequence=(msg.seq if seq is None else seq) & 0xFFFFFFFF)

@@ -12,8 +12,6 @@ import argparse
 import contextlib
 import os
 
-import numpy as np
-
 from services.core.registry import SENSORS
 from shared.bus import StopFlag, ZenohOptions, open_session
 from shared.bus.service import add_world_args, on_bus, run_service, service_parser
@@ -28,20 +26,15 @@ DOMAIN_MAX = 232  # ROS 2's largest domain id
 
 def mounts():
     """The built-in LiDAR's and camera's mounts and layers, from their configs."""
-    from services.ros2.topics import Mounts
+    from shared.ros2.topics import mounts_from
 
-    lidar, camera = SENSORS.get("lidar").config(), SENSORS.get("camera").config()
-    elevations = tuple(float(e) for e in np.linspace(lidar.elevation_min_rad,
-                                                     lidar.elevation_max_rad, lidar.layers))
-    return Mounts(lidar.mount_x_m, lidar.mount_z_m, elevations, lidar.horizontal_samples,
-                  lidar.range_min_m, lidar.range_max_m, 1.0 / lidar.rate_hz, camera.mount_x_m,
-                  camera.mount_z_m)
+    return mounts_from(SENSORS.get("lidar").config(), SENSORS.get("camera").config())
 
 
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
     from services.ros2.bridge import RosSide, serve_ros2
-    from services.ros2.topics import BridgeConfig, Translator, static_messages
     from shared.ros2.names import check_namespace
+    from shared.ros2.topics import BridgeConfig, Translator, static_messages
 
     if not 0 <= args.domain <= DOMAIN_MAX:
         raise ConfigError(f"--domain {args.domain}: ROS 2 domain ids are 0 to {DOMAIN_MAX}")
@@ -59,7 +52,7 @@ def run(args: argparse.Namespace, stop: StopFlag) -> None:
 
 def add_ros2_args(parser: argparse.ArgumentParser) -> None:
     try:
-        from services.ros2.topics import BridgeConfig
+        from shared.ros2.topics import BridgeConfig
     except ModuleNotFoundError as exc:
         raise ConfigError(f"zencomp ros2 needs the ros2 extra ({exc.name} is missing): "
                           "pip install -e '.[ros2]'") from exc

@@ -24,7 +24,6 @@ import zenoh
 import zenoh.ext
 from rosbags.serde import SerdeError
 
-from services.ros2.topics import CMD_VEL, PUBLISHED, SOURCES, RosTopic, Translator
 from shared import keys
 from shared.bus import Bus
 from shared.bus.inbox import Inbox
@@ -42,6 +41,7 @@ from shared.ros2.names import (
     data_key,
     fully_qualified,
 )
+from shared.ros2.topics import CMD_VEL, PUBLISHED, SOURCES, RosTopic, Translator
 
 log = logging.getLogger(__name__)
 CMD_QUEUE = 256          # /cmd_vel samples waiting for the loop; beyond it the oldest go

@@ -92,6 +92,16 @@ class Mounts:
                            -math.pi + k / len(e) * step, self.lidar_x_m)
 
 
+def mounts_from(lidar, camera) -> Mounts:
+    """The mounts of a LiDAR and a camera config (``services.lidar``'s and
+    ``services.camera``'s, as the registry gives them)."""
+    elevations = tuple(float(e) for e in np.linspace(lidar.elevation_min_rad,
+                                                     lidar.elevation_max_rad, lidar.layers))
+    return Mounts(lidar.mount_x_m, lidar.mount_z_m, elevations, lidar.horizontal_samples,
+                  lidar.range_min_m, lidar.range_max_m, 1.0 / lidar.rate_hz, camera.mount_x_m,
+                  camera.mount_z_m)
+
+
 Out = tuple[RosTopic, object]
 
 
@@ -168,10 +178,12 @@ def occupied_cells(world: World, resolution_m: float) -> tuple[np.ndarray, tuple
     return grid.astype(bool), (float(lo[0]), float(lo[1]))
 
 
-def static_messages(world: World, config: BridgeConfig, mounts: Mounts) -> list[Out]:
-    """``/tf_static`` (base_link -> laser, camera) and ``/map``, stamped at t = 0."""
+def static_messages(world: World | None, config: BridgeConfig, mounts: Mounts) -> list[Out]:
+    """``/tf_static`` (base_link -> laser, camera) and, given a world, ``/map``; at t = 0."""
     tfs = [c.transform(0.0, c.BASE, c.LASER, mounts.lidar_x_m, 0.0, 0.0, mounts.lidar_z_m),
            c.transform(0.0, c.BASE, c.CAMERA, mounts.camera_x_m, 0.0, 0.0, mounts.camera_z_m)]
-    grid, origin = occupied_cells(world, config.map_resolution_m)
-    return [(TF_STATIC, c.tf_message(tfs)),
-            (MAP, c.occupancy_grid(grid, config.map_resolution_m, origin))]
+    out: list[Out] = [(TF_STATIC, c.tf_message(tfs))]
+    if world is not None:
+        grid, origin = occupied_cells(world, config.map_resolution_m)
+        out.append((MAP, c.occupancy_grid(grid, config.map_resolution_m, origin)))
+    return out
