@@ -10,7 +10,13 @@ import argparse
 
 from services.foxglove.bridge import serve_bridge
 from shared.bus import StopFlag
-from shared.bus.service import add_world_args, on_bus, run_service, service_parser
+from shared.bus.service import (
+    add_service_command,
+    add_world_args,
+    on_bus,
+    run_service,
+    service_parser,
+)
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.foxglove_view import FoxgloveConfig, FoxgloveView
 from shared.world_loader import load_world
@@ -40,12 +46,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """``zencomp foxglove``: the flags are this module's own (``--help`` lists them)."""
-    foxglove = sub.add_parser("foxglove", add_help=False,
-                              help="serve the robot live to Foxglove or Lichtblick on "
-                                   "ws://127.0.0.1:8765 (--help for its flags)")
-    foxglove.add_argument("args", nargs=argparse.REMAINDER)
-    foxglove.set_defaults(run=lambda args: main(args.args))
+    add_service_command(sub, "foxglove", "serve the robot live to Foxglove or Lichtblick on "
+                        "ws://127.0.0.1:8765", main)
 
 
 if __name__ == "__main__":

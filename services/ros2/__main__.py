@@ -14,7 +14,13 @@ import os
 
 from services.core.registry import SENSORS
 from shared.bus import StopFlag, ZenohOptions, open_session
-from shared.bus.service import add_world_args, on_bus, run_service, service_parser
+from shared.bus.service import (
+    add_service_command,
+    add_world_args,
+    on_bus,
+    run_service,
+    service_parser,
+)
 from shared.config import ConfigError, add_config_flags, config_from_flags
 from shared.world_loader import load_world
 
@@ -82,12 +88,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
-    """``zencomp ros2``: the flags are this module's own (``--help`` lists them)."""
-    ros2 = sub.add_parser("ros2", add_help=False,
-                          help="the robot as a ROS 2 node on rmw_zenoh's keys (--help for "
-                               "its flags; docs/ros2.md)")
-    ros2.add_argument("args", nargs=argparse.REMAINDER)
-    ros2.set_defaults(run=lambda args: main(args.args))
+    add_service_command(sub, "ros2", "the robot as a ROS 2 node on rmw_zenoh's keys "
+                        "(docs/ros2.md)", main)
 
 
 if __name__ == "__main__":

@@ -57,6 +57,15 @@ def service_parser(prog: str, description: str, default_mode: str = "client"
     return parser
 
 
+def add_service_command(sub: argparse._SubParsersAction, name: str, summary: str,
+                        main: Callable[[list[str]], int]) -> None:
+    """``zencomp <name>`` as the service itself: its flags are the service's own parser's
+    (``--help`` lists them), handed on whole."""
+    command = sub.add_parser(name, add_help=False, help=f"{summary} (--help for its flags)")
+    command.add_argument("args", nargs=argparse.REMAINDER)
+    command.set_defaults(run=lambda args: main(args.args))
+
+
 def add_world_args(parser: argparse.ArgumentParser, seed_help: str) -> None:
     """--world and --seed, defaulting to ZENCOMP_WORLD and ZENCOMP_SEED."""
     env = os.environ
