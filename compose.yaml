@@ -5,7 +5,7 @@
 # Profiles add the rest of the product:
 #   doors      the camera, for the two-room door task:
 #              ZENCOMP_TASK=doors ZENCOMP_WORLD=two_rooms docker compose --profile doors up
-#   localiser  the corner localiser (ZENCOMP_TASK=localise-static for its evaluator)
+#   localiser  the LiDAR localiser (ZENCOMP_TASK=localise-static for its evaluator)
 #   joystick   a Linux joystick at /dev/input/js0 drives the robot
 #   foxglove   the Foxglove / Lichtblick bridge on ws://127.0.0.1:8765
 #   record     records robot/** into ./results/recording.mcap
