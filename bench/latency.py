@@ -10,8 +10,6 @@ from the router. ``--compare`` also runs the LiDAR with PyBullet's ray test.
 from __future__ import annotations
 
 import argparse
-import json
-import socket
 import subprocess
 import sys
 import threading
@@ -24,32 +22,13 @@ import zenoh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench.report import emit, percentile  # noqa: E402
+from bench.report import client_config, emit, free_port, latency_stats  # noqa: E402
 
 KEYS = {"robot/r0/sim/pose": "pose", "robot/r0/lidar/scan": "scan",
         "robot/r0/cmd/auto": "command"}
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
-
-def _client(endpoint: str) -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "-1")
-    return conf
-
-
-def _stats(values: list[float]) -> dict:
-    if not values:
-        return {"n": 0}
-    return {"n": len(values), "p50_ms": round(percentile(values, 50), 3),
-            "p99_ms": round(percentile(values, 99), 3), "max_ms": round(max(values), 3)}
 
 
 def measure(world: str, seconds: float, caster: str) -> dict:
@@ -76,7 +55,7 @@ def measure(world: str, seconds: float, caster: str) -> dict:
                 got[kind].append((now - pose_at[t]) * 1e3)
 
     try:
-        with zenoh.open(_client(endpoint)) as session:
+        with zenoh.open(client_config(endpoint)) as session:
             subs = [session.declare_subscriber(k, on_sample) for k in KEYS]
             deadline = time.monotonic() + 60
             while not got["command"] and time.monotonic() < deadline:
@@ -94,8 +73,8 @@ def measure(world: str, seconds: float, caster: str) -> dict:
         for p in procs:
             p.wait(timeout=10)
     with lock:
-        return {"caster": caster, "pose_to_scan": _stats(got["scan"]),
-                "pose_to_command": _stats(got["command"])}
+        return {"caster": caster, "pose_to_scan": latency_stats(got["scan"]),
+                "pose_to_command": latency_stats(got["command"])}
 
 
 def main() -> None:

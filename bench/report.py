@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import socket
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -37,3 +38,31 @@ def emit(name: str, results: dict, out: str | None = None) -> None:
         Path(out).parent.mkdir(parents=True, exist_ok=True)
         Path(out).write_text(doc + "\n")
     sys.stdout.flush()
+
+
+def free_port() -> int:
+    """A free loopback port for a benchmark's own router."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def client_config(endpoint: str):
+    """A plain Zenoh client of ``endpoint`` (multicast off) that waits for the router."""
+    import zenoh
+
+    conf = zenoh.Config()
+    conf.insert_json5("mode", '"client"')
+    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("connect/timeout_ms", "-1")
+    return conf
+
+
+def latency_stats(values_ms: list[float]) -> dict:
+    """n, p50, p99 and max of latencies in ms."""
+    if not values_ms:
+        return {"n": 0}
+    return {"n": len(values_ms), "p50_ms": round(percentile(values_ms, 50), 3),
+            "p99_ms": round(percentile(values_ms, 99), 3), "max_ms": round(max(values_ms), 3)}
+

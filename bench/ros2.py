@@ -11,9 +11,7 @@ The bridge's CPU is its process's user + system time over the window, from /proc
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import socket
 import struct
 import subprocess
 import sys
@@ -27,7 +25,7 @@ import zenoh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench.report import emit, percentile  # noqa: E402
+from bench.report import client_config, emit, free_port, latency_stats  # noqa: E402
 from shared.ros2.convert import type_hash  # noqa: E402
 from shared.ros2.names import data_key  # noqa: E402
 
@@ -40,31 +38,12 @@ PAIRS = {  # source leaf -> (ROS 2 topic, type)
 }
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def client(endpoint: str) -> zenoh.Config:
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "-1")  # the router is still starting
-    return conf
 
 
 def cpu_s(pid: int) -> float:
     fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
-
-def stats(values: list[float]) -> dict:
-    if not values:
-        return {"n": 0}
-    return {"n": len(values), "p50_ms": round(percentile(values, 50), 3),
-            "p99_ms": round(percentile(values, 99), 3), "max_ms": round(max(values), 3)}
 
 
 def measure(world: str, seconds: float) -> dict:
@@ -101,7 +80,7 @@ def measure(world: str, seconds: float) -> dict:
         return on
 
     try:
-        with zenoh.open(client(endpoint)) as session:
+        with zenoh.open(client_config(endpoint)) as session:
             subs = [session.declare_subscriber(f"robot/r0/{leaf}", on_source(leaf))
                     for leaf in PAIRS]
             subs += [session.declare_subscriber(data_key(0, topic, ros_type,
@@ -129,7 +108,7 @@ def measure(world: str, seconds: float) -> dict:
     with lock:
         return {"world": world, "wall_s": round(wall1 - wall0, 2),
                 "bridge_cpu_pct_of_one_core": round(100 * (cpu1 - cpu0) / (wall1 - wall0), 1),
-                "latency": {leaf: stats(v) for leaf, v in lags.items()},
+                "latency": {leaf: latency_stats(v) for leaf, v in lags.items()},
                 "delivered_pct": {leaf: round(100 * counts["ros2"][leaf] / max(1, n), 1)
                                   for leaf, n in counts["source"].items()}}
 
