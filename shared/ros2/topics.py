@@ -20,6 +20,7 @@ import numpy as np
 from shared import keys
 from shared import messages as m
 from shared.config import check_numbers, doc
+from shared.floor_grid import FloorGrid, obstacle_mask
 from shared.keys import Topic
 from shared.ros2 import convert as c
 from shared.ros2.names import DEFAULT_QOS, LATCHED_QOS, SENSOR_QOS, Qos
@@ -166,16 +167,10 @@ def jpeg_of(img: m.CameraImage) -> bytes:
 
 
 def occupied_cells(world: World, resolution_m: float) -> tuple[np.ndarray, tuple[float, float]]:
-    """Every wall and box filled into a grid around the world; the grid's lower-left corner."""
-    corners = np.concatenate([np.asarray(poly) for _, poly in world.obstacles()])
-    lo = np.floor(corners.min(axis=0) / resolution_m) * resolution_m - resolution_m
-    hi = corners.max(axis=0) + resolution_m
-    cols, rows = np.ceil((hi - lo) / resolution_m).astype(int)
-    grid = np.zeros((rows, cols), np.uint8)
-    for _, poly in world.obstacles():
-        cells = np.round((np.asarray(poly) - lo) / resolution_m - 0.5).astype(np.int32)
-        cv2.fillPoly(grid, [cells], 1)
-    return grid.astype(bool), (float(lo[0]), float(lo[1]))
+    """Every wall and box on the coverage evaluator's own raster of the world
+    (:class:`~shared.floor_grid.FloorGrid`); the grid's lower-left corner."""
+    grid = FloorGrid.around(world, resolution_m)
+    return obstacle_mask(world, grid).astype(bool), (grid.x0_m, grid.y0_m)
 
 
 def static_messages(world: World | None, config: BridgeConfig, mounts: Mounts) -> list[Out]:
