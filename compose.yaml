@@ -8,6 +8,8 @@
 #   localiser  the LiDAR localiser (ZENCOMP_TASK=localise-static for its evaluator)
 #   joystick   a Linux joystick at /dev/input/js0 drives the robot
 #   foxglove   the Foxglove / Lichtblick bridge on ws://127.0.0.1:8765
+#   ros2       the robot as a ROS 2 node (rmw_zenoh's keys) on the router at 7447;
+#              ROS_DOMAIN_ID and ZENCOMP_ROS_NAMESPACE set its domain and namespace
 #   record     records robot/** into ./results/recording.mcap
 #   cluster    a Dask scheduler (dashboard on http://127.0.0.1:8787/) and campaign workers:
 #     docker compose --profile cluster up -d --scale worker=2
@@ -177,6 +179,18 @@ services:
       ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/operator.json5
     ports:
       - "${ZENCOMP_FOXGLOVE_BIND:-127.0.0.1}:${ZENCOMP_FOXGLOVE_PORT:-8765}:8765"
+
+  ros2:
+    <<: *service
+    depends_on: *after_router
+    profiles: ["ros2"]
+    command: ["python", "-m", "services.ros2"]
+    environment:
+      <<: *env
+      ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
+      ZENCOMP_ROS_NAMESPACE: ${ZENCOMP_ROS_NAMESPACE:-/}
+      ZENCOMP_SERVICE: ros2
+      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/ros2.json5
 
   record:
     <<: *service

@@ -121,6 +121,8 @@ fi
 # and every dependency's (pip reuses its cache for those)
 rm -f wheelhouse/zencomp-*.whl
 python3 -m pip wheel --quiet -c constraints.txt -w wheelhouse '.[cluster]' >&2
+# the ROS 2 bridge's two, without rosbags' bag-file dependencies (the image drops those parts)
+python3 -m pip wheel --quiet --no-deps -c constraints.txt -w wheelhouse rosbags xxhash >&2
 previous=$(docker image inspect --format '{{.Id}}' "$image_tag" 2>/dev/null || true)
 # --force-rm: a failed step's container goes too, or it would pin its stage against the prune
 docker build --force-rm --build-arg BASE_IMAGE="$base_tag" --build-arg RUNTIME_IMAGE="$runtime_tag" \

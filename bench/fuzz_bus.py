@@ -24,6 +24,9 @@ from pathlib import Path
 import msgpack
 import zenoh
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report import client_config  # noqa: E402  (standard library only, like this script)
+
 TABLE = Path(__file__).resolve().parent.parent / "docs" / "keys.md"
 MAX_PAYLOAD_BYTES = 4 * 1024 * 1024  # the documented size limit
 NOMINAL_HZ = {"sim/pose": 60.0, "lidar/scan": 10.0}
@@ -255,11 +258,7 @@ def main():
     fields = contract(TABLE)
     status_fields = fields.pop("<service>/status")
     leaves = {**fields, **{f"{s}/status": status_fields for s in ("sim", "lidar", "coverage")}}
-    conf = zenoh.Config()
-    conf.insert_json5("mode", '"client"')
-    conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
-    conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "10000")
+    conf = client_config(args.connect, timeout_ms=10000)
     rng = random.Random(args.seed)
     sent = dict.fromkeys(KINDS + RARE_KINDS, 0)
     with zenoh.open(conf) as session:

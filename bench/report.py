@@ -47,15 +47,16 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def client_config(endpoint: str):
-    """A plain Zenoh client of ``endpoint`` (multicast off) that waits for the router."""
+def client_config(endpoint: str, timeout_ms: int = -1):
+    """A plain Zenoh client of ``endpoint`` (multicast off) that waits for the router
+    (``timeout_ms``, -1: for ever)."""
     import zenoh
 
     conf = zenoh.Config()
     conf.insert_json5("mode", '"client"')
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
-    conf.insert_json5("connect/timeout_ms", "-1")
+    conf.insert_json5("connect/timeout_ms", str(timeout_ms))
     return conf
 
 

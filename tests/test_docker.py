@@ -43,7 +43,7 @@ def image() -> str:
 
 def test_the_image_is_no_larger_than_documented(image) -> None:
     size = image_size_mb(image)
-    assert size <= 500.0, f"the image is {size:.0f} MB; docs/performance.md says 496 (target 500)"
+    assert size <= 500.0, f"the image is {size:.0f} MB; docs/performance.md says 497 (target 500)"
     assert size >= 400.0, f"the image is {size:.0f} MB: update the figure in docs/performance.md"
     # the offline build leaves no untagged build stage behind (1.3 GB each time otherwise)
     left = subprocess.run(["docker", "images", "-q", "-f", "dangling=true", "-f",
@@ -256,11 +256,19 @@ def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(
     stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_ZENOH_PROFILE="acl",
                   ZENCOMP_HEALTH_INTERVAL="2s")
     try:
-        stack.run("up", "-d", "router", "sim", "lidar")
+        stack.run("--profile", "ros2", "up", "-d", "router", "sim", "lidar", "ros2")
         with zenoh.open(client_config(endpoint, "viewer", timeout_ms=60000)) as session:
+            scans: list[bytes] = []  # the ROS 2 bridge, logged in as ros2, may put its topics
+            ros = session.declare_subscriber("0/scan/**", lambda s: scans.append(
+                s.payload.to_bytes()))
             listen = Listener(session)
             for leaf in ("lidar/scan", "sim/pose"):  # both logged in with their own users
                 listen.wait(leaf, 90)
+            deadline = time.monotonic() + 60
+            while not scans and time.monotonic() < deadline:
+                time.sleep(0.1)
+            ros.undeclare()
+            assert scans and scans[-1][:4] == b"\x00\x01\x00\x00"
             deadline = time.monotonic() + 60  # Docker's own health check, on the token
             while health_status(stack, "lidar") != "healthy" and time.monotonic() < deadline:
                 time.sleep(0.5)
@@ -295,18 +303,34 @@ def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(
 
 def test_the_doors_profile_runs_the_door_task_with_its_camera_and_evaluator(image,
                                                                              tmp_path) -> None:
-    """ZENCOMP_TASK picks the controller and the evaluator; the profile adds the camera."""
+    """ZENCOMP_TASK picks the controller and the evaluator; the profile adds the camera.
+    The ros2 profile beside it puts the robot on rmw_zenoh's keys, in the domain and
+    namespace the environment gives."""
     port = free_port()
     stack = Stack(f"zd{port}", port, tmp_path / "results", ZENCOMP_WORLD="two_rooms",
-                  ZENCOMP_TASK="doors")
+                  ZENCOMP_TASK="doors", ROS_DOMAIN_ID="3", ZENCOMP_ROS_NAMESPACE="/robot1")
     try:
-        stack.run("--profile", "doors", "up", "-d")
+        stack.run("--profile", "doors", "--profile", "ros2", "up", "-d")
         with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
+            images: list[tuple[bytes, bytes]] = []
+            ros = session.declare_subscriber(
+                "3/robot1/camera/image/compressed/sensor_msgs::msg::dds_::CompressedImage_/*",
+                lambda s: images.append((s.payload.to_bytes(), s.attachment.to_bytes()
+                                         if s.attachment is not None else b"")))
             listen = Listener(session)
             for leaf in ("camera/image", "controller/markers", "crossing/status"):
                 listen.wait(leaf, 90)
             states = {d["state"] for _, d in listen.of("controller/state")}
             assert states and not states & {"SPIRAL", "TURN", "FORWARD", "FOLLOW_WALL"}, states
+            deadline = time.monotonic() + 60
+            while not images and time.monotonic() < deadline:
+                time.sleep(0.1)
+            ros.undeclare()
+            data, att = images[-1]
+            assert data[:4] == b"\x00\x01\x00\x00" and b"jpeg" in data and len(att) == 33
+            nodes = [str(r.ok.key_expr) for r in session.liveliness().get(
+                "@ros2_lv/3/*/*/*/NN/**", timeout=3.0) if r.ok]
+            assert len(nodes) == 1 and nodes[0].endswith("/%robot1/zencomp_r0"), nodes
         assert "evaluator" in stack.run("ps", "--services").stdout.split()
     finally:
         stack.run("down", "-t", "3", check=False)

@@ -1,10 +1,11 @@
 """Hostile input on every listening surface at once, from outside clients: nothing falls over.
 
-A short run of ``bench/fuzz_bus.py`` (only zenoh and msgpack) and ``bench/fuzz_web.py``
-against one live stack holding every service that listens: the router, sim, LiDAR,
-camera, localiser, door controller and crossing evaluator (the doors task), the
-coverage and accuracy evaluators, the viewer, the Foxglove bridge, the recorder, and
-the joystick bridge on a FIFO fed random event records.
+A short run of ``bench/fuzz_bus.py`` (only zenoh and msgpack), ``bench/fuzz_ros2.py`` (on
+the ROS 2 bridge's ``/cmd_vel``) and ``bench/fuzz_web.py`` against one live stack holding
+every service that listens: the router, sim, LiDAR, camera, localiser, door controller
+and crossing evaluator (the doors task), the coverage and accuracy evaluators, the
+viewer, the Foxglove bridge, the recorder, the ROS 2 bridge, and the joystick bridge on
+a FIFO fed random event records.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from tests.conftest import ROOT, client_config, free_port, live_results
 
 pytestmark = pytest.mark.integration
 LISTENERS = {"sim", "lidar", "camera", "localiser", "controller", "crossing", "viewer",
-             "coverage", "accuracy", "foxglove", "record"}  # the joystick is on robot js
+             "coverage", "accuracy", "foxglove", "record", "ros2"}  # the joystick: robot js
 
 
 def feed_fifo(path, stop: threading.Event) -> int:
@@ -64,7 +65,7 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
     viewer_port, fox_port = free_port(), free_port()
     up = zencomp_up("--world", "two_rooms", "--behaviour", "doors", "--localiser",
                     "--viewer-port", str(viewer_port), "--results", str(tmp_path / "doors"),
-                    "--record", str(tmp_path / "fuzzed.mcap"))
+                    "--record", str(tmp_path / "fuzzed.mcap"), "--ros2")
     common = ("--connect", up.endpoint, "--world", "two_rooms")
     services("evaluator", "--task", "coverage", *common,
              "--out", str(tmp_path / "coverage"), "--duration", "600")
@@ -86,20 +87,27 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
             "fuzz_web.py", "--viewer", f"127.0.0.1:{viewer_port}", "--foxglove",
             f"127.0.0.1:{fox_port}", "--messages", "1500", "--churn", "100", "--http", "60")))
         results: list[dict] = []
+        ros: list[dict] = []
+        ros2 = threading.Thread(target=lambda: ros.append(bench(
+            "fuzz_ros2.py", "--connect", up.endpoint, "--per-kind", "300", "--rate", "2000",
+            "--others-drive")))  # the viewer's page fuzz drives too
         web.start()
+        ros2.start()
         bus = bench("fuzz_bus.py", "--connect", up.endpoint, "--per-key", "400",
                     "--size-every", "200", "--rate", "8000", "--after-s", "4")
         web.join(timeout=300)
+        ros2.join(timeout=300)
     finally:
         stop.set()
     assert results and results[0]["viewer"]["answers_after"] == 200
+    assert ros and ros[0]["sent"] == 3600 and ros[0]["bridge_counts"]["malformed"] >= 3600
     assert set(bus["alive_before"]) >= LISTENERS, bus["alive_before"]
     assert bus["alive_after"] == bus["alive_before"] and not bus["tokens_lost_during"]
     assert bus["errors"] == 0
     assert min(bus["rate_after"].values()) >= 0.8, bus["rate_after"]
     counts = bus["service_counts"]
     for service in ("sim", "lidar", "camera", "localiser", "controller", "crossing",
-                    "coverage", "accuracy", "foxglove", "record"):
+                    "coverage", "accuracy", "foxglove", "record", "ros2"):
         assert counts[service]["malformed"] > 0, (service, counts[service])
         assert counts[service]["restarts"] == 0, (service, counts[service])
     assert counts["viewer"]["received"] > 0 and up.proc.poll() is None

@@ -118,3 +118,11 @@ def test_compose_s_start_step_hands_docker_s_fresh_results_folder_to_the_service
     shared.mkdir()
     shared.chmod(0o777)
     assert prepare(shared, 10001, 10001) is None and shared.stat().st_uid == 0  # untouched
+
+
+def test_a_bad_ros2_domain_or_namespace_is_refused_before_starting() -> None:
+    done = up("--ros2", "--ros-domain", "300", "--ros-namespace", "robot 1",
+              "--zenoh-listen", f"tcp/127.0.0.1:{free_port()}", "--no-viewer")
+    assert done.returncode == 2, done.stderr
+    assert "domain id 300" in done.stderr and "'robot 1'" in done.stderr
+    assert "started" not in done.stdout

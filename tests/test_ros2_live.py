@@ -7,6 +7,8 @@ from __future__ import annotations
 import json
 import math
 import struct
+import subprocess
+import sys
 import threading
 import time
 from collections import defaultdict
@@ -72,11 +74,10 @@ def wait(condition, what: str, timeout_s: float = 60.0) -> None:
         time.sleep(0.05)
 
 
-def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(services, router) -> None:
-    common = ("--connect", router, "--world", "box1")
-    for name, *extra in (("sim", "--speed", "1"), ("lidar",), ("camera",),
-                         ("localiser", "--initial=start"), ("ros2",)):
-        services(name, *common, *extra)
+def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(zencomp_up) -> None:
+    # the door task's sensors (LiDAR and camera), the localiser and the bridge; no controller
+    router = zencomp_up("--ros2", "--task", "doors", "--behaviour", "none", "--localiser",
+                        "--no-viewer", "--world", "box1").endpoint
     got: dict[str, list] = defaultdict(list)
     ours: dict[str, list] = defaultdict(list)
     lock = threading.Lock()
@@ -198,6 +199,14 @@ def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(services, router) 
         status = session.declare_subscriber("robot/r0/ros2/status", lambda s: statuses.append(
             msgpack.unpackb(s.payload.to_bytes())))
         wait(lambda: statuses and statuses[-1]["malformed"] >= 4, "the bad commands counted")
+        # then a flood of every kind of bad /cmd_vel (bench/fuzz_ros2.py, only zenoh): each
+        # one counted, none relayed to cmd/teleop, no error, every token still there
+        flood = subprocess.run([sys.executable, "-I", str(ROOT / "bench" / "fuzz_ros2.py"),
+                                "--connect", router, "--per-kind", "200"], cwd="/",
+                               capture_output=True, text=True, timeout=120)
+        report = json.loads(flood.stdout)
+        assert flood.returncode == 0 and report["survived"], flood.stdout[-3000:]
+        assert report["bridge_counts"]["malformed"] >= report["sent"] == 2400
         with lock:
             x1 = ours["robot/r0/sim/pose"][-1]["x"]
         assert abs(x1 - x0) < 0.02

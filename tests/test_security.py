@@ -16,7 +16,8 @@ from tests.conftest import ROOT, client_config, free_port
 pytestmark = pytest.mark.integration
 PROFILES = ROOT / "docs" / "zenoh"
 ACL = PROFILES / "acl"
-ROLES = ("sim", "sensor", "controller", "localiser", "evaluator", "operator", "viewer", "trials")
+ROLES = ("sim", "sensor", "controller", "localiser", "evaluator", "operator", "viewer", "trials",
+         "ros2")
 
 
 def health(*args: str) -> int:
@@ -71,8 +72,13 @@ OWN = {  # what each user may put, as the profile documents it
     "evaluator": ["robot/*/coverage/**", "robot/*/accuracy/**", "robot/*/crossing/**"],
     "operator": ["robot/*/cmd/teleop", "robot/*/cmd/estop"],
     "trials": ["trials/**", "robot/*/sync/**"],
+    "ros2": ["robot/*/ros2/**", "robot/*/cmd/teleop", "*/**/$*::msg::dds_::$*/RIHS01_$*"],
     "viewer": [],
 }
+RELAYED = {"robot/r0/cmd/teleop": {"operator", "ros2"}}  # the bridge relays /cmd_vel as teleop
+ROS_KEYS = ["0/odom/nav_msgs::msg::dds_::Odometry_/RIHS01_" + "3" * 64,
+            "7/robot1/scan/sensor_msgs::msg::dds_::LaserScan_/RIHS01_" + "0" * 64,
+            "0/cmd_vel/geometry_msgs::msg::dds_::Twist_/RIHS01_" + "9" * 64]
 KEYS = ["robot/r0/sim/pose", "robot/r0/sim/clock", "robot/r0/sim/contact", "robot/r0/sim/status",
         "robot/r0/odom", "robot/r0/lidar/scan", "robot/r0/lidar/status", "robot/r0/camera/image",
         "robot/r0/camera/status", "robot/r0/cmd/auto", "robot/r0/controller/state",
@@ -81,7 +87,8 @@ KEYS = ["robot/r0/sim/pose", "robot/r0/sim/clock", "robot/r0/sim/contact", "robo
         "robot/r0/accuracy/status", "robot/r0/crossing/status", "robot/r0/cmd/teleop",
         "robot/r0/cmd/estop", "robot/r0/sync/trial", "robot/r1/odom", "robot/r0/viewer/status",
         "robot/r0/record/status", "robot/r0/foxglove/status", "robot/r0/anything/else",
-        "trials/c/progress", "trials/c/t/robot/r0/sim/pose", "somewhere/else"]
+        "trials/c/progress", "trials/c/t/robot/r0/sim/pose", "somewhere/else", *ROS_KEYS,
+        "0/odom", "robot/r0/ros2/status"]
 
 
 def allowed(user: str, key: str) -> bool:
@@ -90,8 +97,14 @@ def allowed(user: str, key: str) -> bool:
 
 def test_the_ownership_table_gives_each_key_family_one_owner() -> None:
     for key in KEYS[:22]:  # every key of the robot's table has exactly one owner
-        assert sum(allowed(user, key) for user in OWN) == 1, key
-    assert not any(allowed(user, key) for user in OWN for key in KEYS[23:27] + KEYS[29:])
+        owners = {user for user in OWN if allowed(user, key)}
+        assert owners == RELAYED.get(key, owners) and len(owners) == len(
+            RELAYED.get(key, "x")), key
+    for key in [*ROS_KEYS, "robot/r0/ros2/status"]:  # ROS 2 topics: the bridge's alone
+        assert {user for user in OWN if allowed(user, key)} == {"ros2"}, key
+    nobody = ["robot/r0/viewer/status", "robot/r0/record/status", "robot/r0/foxglove/status",
+              "robot/r0/anything/else", "somewhere/else", "0/odom"]
+    assert not any(allowed(user, key) for user in OWN for key in nobody)
 
 
 def test_access_control_lets_each_user_put_exactly_its_own_keys(acl_router) -> None:

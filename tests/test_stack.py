@@ -91,3 +91,14 @@ def test_up_runs_the_task_s_controller_unless_told_otherwise(flags, controller,
              .services()}
     assert f"--behaviour={controller}" in specs["controller"].args
     assert specs[evaluator].module == "evaluator"
+
+
+def test_up_with_ros2_adds_the_bridge_on_its_domain_and_namespace() -> None:
+    from services.cli.main import parser
+    from services.up.command import config_from_args
+    plain = config_from_args(parser().parse_args(["up"])).services()
+    assert "ros2" not in {s.name for s in plain}
+    specs = {s.name: s for s in config_from_args(parser().parse_args(
+        ["up", "--ros2", "--ros-domain", "7", "--ros-namespace", "/robot1"])).services()}
+    assert specs["ros2"].module == "ros2"
+    assert {"--domain=7", "--namespace=/robot1", "--robot=r0"} <= set(specs["ros2"].args)

@@ -27,8 +27,6 @@ from shared.world_loader import load_world
 # the bridge and its messages need the ros2 extra (rosbags, xxhash): imported when it runs,
 # so every other zencomp command works without it
 
-DOMAIN_MAX = 232  # ROS 2's largest domain id
-
 
 def mounts():
     """The built-in LiDAR's and camera's mounts and layers, from their configs."""
@@ -39,12 +37,10 @@ def mounts():
 
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
     from services.ros2.bridge import RosSide, serve_ros2
-    from shared.ros2.names import check_namespace
+    from shared.ros2.names import check_domain, check_namespace
     from shared.ros2.topics import BridgeConfig, Translator, static_messages
 
-    if not 0 <= args.domain <= DOMAIN_MAX:
-        raise ConfigError(f"--domain {args.domain}: ROS 2 domain ids are 0 to {DOMAIN_MAX}")
-    side = RosSide(args.domain, check_namespace(args.namespace),
+    side = RosSide(check_domain(args.domain), check_namespace(args.namespace),
                    args.node or f"zencomp_{args.robot}")
     config, parts = config_from_flags(args, BridgeConfig), mounts()
     static = static_messages(load_world(args.world), config, parts)

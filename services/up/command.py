@@ -57,6 +57,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     help="where the evaluator's result files go")
     up.add_argument("--record", default="", metavar="FILE.mcap",
                     help="record robot/** into this MCAP file while the stack runs")
+    up.add_argument("--ros2", action="store_true",
+                    help="also run the ROS 2 bridge: the robot on rmw_zenoh's keys "
+                         "(docs/ros2.md; needs the ros2 extra)")
+    up.add_argument("--ros-domain", type=int, default=env.get("ROS_DOMAIN_ID", "0"),
+                    help="the bridge's ROS 2 domain id (env ROS_DOMAIN_ID)")
+    up.add_argument("--ros-namespace", default=env.get("ZENCOMP_ROS_NAMESPACE", "/"),
+                    help="the bridge's ROS 2 namespace, e.g. /robot1")
     up.add_argument("--restart", choices=["on-failure", "no"], default="on-failure",
                     help="restart a crashed service (backoff 0.5 s doubling to 8 s)")
     up.add_argument("--restart-limit", type=int, default=5,
@@ -85,7 +92,9 @@ def config_from_args(args: argparse.Namespace) -> UpConfig:
                     restart=RestartPolicy(mode=args.restart, max_per_minute=args.restart_limit),
                     controller_config=str(Path(args.controller_config).resolve())
                     if args.controller_config else "",
-                    viewer_bind=args.viewer_bind, viewer_port=args.viewer_port)
+                    viewer_bind=args.viewer_bind, viewer_port=args.viewer_port,
+                    ros2=args.ros2, ros_domain=args.ros_domain,
+                    ros_namespace=args.ros_namespace)
 
 
 def run(args: argparse.Namespace) -> int:

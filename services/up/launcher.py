@@ -71,6 +71,9 @@ class UpConfig:
     viewer_port: int = 8080
     results: str = "results/live"
     record: str = ""  # an MCAP file to record robot/** into while the stack runs
+    ros2: bool = False  # also run the ROS 2 bridge (services.ros2)
+    ros_domain: int = 0
+    ros_namespace: str = "/"
     grace_s: float = 3.0
     restart: RestartPolicy = field(default_factory=RestartPolicy)
     extra: dict[str, tuple[str, ...]] = field(default_factory=dict)
@@ -125,7 +128,7 @@ class UpConfig:
         for service, name in task_services(self.task, autonomous=self.behaviour is not None,
                                            localiser=self.localiser or self.needs_localiser,
                                            viewer=self.viewer,
-                                           record=bool(self.record)):
+                                           record=bool(self.record), ros2=self.ros2):
             if name == "router" and not self.router:
                 continue  # one is already running at --zenoh-listen
             settings = service.settings if name == "router" else (*COMMON, *service.settings)

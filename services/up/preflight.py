@@ -9,11 +9,13 @@ problem is said once, with its fix.
 
 from __future__ import annotations
 
+import importlib.util
 import socket
 import tempfile
 from pathlib import Path
 
 from shared.config import ConfigError
+from shared.ros2.names import check_domain, check_namespace
 from shared.world_loader import load_world
 
 ROUTER_TIMEOUT_MS = 2000
@@ -108,4 +110,19 @@ def problems(config) -> list[str]:
                                                                      config.viewer_port)):
         found.append(f"the viewer port {config.viewer_bind}:{config.viewer_port} is taken "
                      f"({why}): give --viewer-port another port, or --no-viewer")
+    if config.ros2:
+        found += ros2_problems(config)
+    return found
+
+
+def ros2_problems(config) -> list[str]:
+    """Why the ROS 2 bridge could not start: the extra missing or a bad domain or namespace."""
+    found = [] if importlib.util.find_spec("rosbags") and importlib.util.find_spec("xxhash") \
+        else ["--ros2 needs the ros2 extra (rosbags, xxhash): pip install -e '.[ros2]'"]
+    for check, value in ((check_domain, config.ros_domain),
+                         (check_namespace, config.ros_namespace)):
+        try:
+            check(value)
+        except ConfigError as exc:
+            found.append(f"--ros2: {exc}")
     return found

@@ -75,12 +75,16 @@ STACK = (
                                                        "ZENCOMP_JOYSTICK"),)),
     StackService("foxglove", "foxglove", "the robot live to Foxglove or Lichtblick",
                  profile="foxglove"),
+    StackService("ros2", "ros2", "the robot as a ROS 2 node on rmw_zenoh's keys",
+                 profile="ros2", settings=(Setting("--domain", "ros_domain", "ROS_DOMAIN_ID"),
+                                           Setting("--namespace", "ros_namespace",
+                                                   "ZENCOMP_ROS_NAMESPACE"))),
 )
 BY_NAME = {service.name: service for service in STACK}
 
 
 def task_services(task_name: str, *, autonomous: bool, localiser: bool, viewer: bool,
-                  record: bool) -> list[tuple[StackService, str]]:
+                  record: bool, ros2: bool = False) -> list[tuple[StackService, str]]:
     """The services a run of ``task_name`` starts, in start order, each with the name it
     runs under (the evaluator takes its task's)."""
     task = TASKS.get(task_name)
@@ -89,4 +93,5 @@ def task_services(task_name: str, *, autonomous: bool, localiser: bool, viewer: 
                                                                    else set()))
     names += ["controller", "evaluator"] if autonomous else []
     names += ["viewer"] if viewer else []
+    names += ["ros2"] if ros2 else []
     return [(BY_NAME[n], task.service if n == "evaluator" else n) for n in names]

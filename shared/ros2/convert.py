@@ -28,7 +28,11 @@ def store():
 
 
 def type_hash(ros_type: str) -> str:
-    """The type's RIHS01 hash, as ROS 2 computes it from the definition."""
+    """The type's RIHS01 hash, as ROS 2 computes it from the definition.
+
+    Also builds the type's CDR code now (rosbags generates it on first use, up to tens of
+    milliseconds), so that the first message of each type is not the slow one."""
+    store().get_msgdef(ros_type)
     return store().hash_rihs01(ros_type)
 
 

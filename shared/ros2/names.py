@@ -20,6 +20,7 @@ NODE, PUBLISHER, SUBSCRIPTION = "NN", "MP", "MS"
 DEFAULT_DEPTH = 42  # rmw_zenoh's own default history depth: a depth of 42 is written empty
 RELIABLE, BEST_EFFORT = 1, 2        # rmw_qos_reliability_policy_e
 TRANSIENT_LOCAL, VOLATILE = 1, 2    # rmw_qos_durability_policy_e
+DOMAIN_MAX = 232  # ROS 2's largest domain id
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,13 @@ def fully_qualified(namespace: str, name: str) -> str:
         return name
     ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
     return f"{ns}/{name}"
+
+
+def check_domain(domain: int) -> int:
+    """A ROS 2 domain id, 0 to :data:`DOMAIN_MAX`."""
+    if not 0 <= domain <= DOMAIN_MAX:
+        raise ConfigError(f"ROS 2 domain id {domain}: give 0 to {DOMAIN_MAX}")
+    return domain
 
 
 def check_namespace(namespace: str) -> str:
