@@ -169,11 +169,15 @@ def cmd_vel_reach(session: zenoh.Session, timings: Timings) -> dict:
     return {"starts": STARTS, "moved": len(reach), **latency_stats(reach)}
 
 
-def measure(world: str, seconds: float) -> dict:
+LOAD = ("lidar", "camera", "localiser")  # besides the router, the sim and the bridge
+
+
+def measure(world: str, seconds: float, load: tuple[str, ...] = LOAD) -> dict:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     common = ["--connect", endpoint, "--world", world]
-    cmds = [["router", "--listen", endpoint], ["sim", *common], ["lidar", *common],
-            ["camera", *common], ["localiser", *common, "--initial=start"], ["ros2", *common]]
+    cmds = [["router", "--listen", endpoint], ["sim", *common],
+            *([name, *common, *(["--initial=start"] if name == "localiser" else [])]
+              for name in load), ["ros2", *common]]
     procs = [subprocess.Popen([sys.executable, "-m", f"services.{c[0]}", *c[1:]], cwd=ROOT,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
              for c in cmds]
@@ -193,7 +197,8 @@ def measure(world: str, seconds: float) -> dict:
                                                 timings.on_ros(leaf))
                      for leaf, (topic, ros_type) in PAIRS.items()]
             deadline = time.monotonic() + 60
-            while not timings.lags["ros2"]["localiser/pose"] and time.monotonic() < deadline:
+            last = "localiser/pose" if "localiser" in load else "sim/pose"
+            while not timings.lags["ros2"][last] and time.monotonic() < deadline:
                 time.sleep(0.1)
             time.sleep(2.0)  # past every service's start-up
             timings.reset()
@@ -210,7 +215,8 @@ def measure(world: str, seconds: float) -> dict:
             p.wait(timeout=10)
     with timings.lock:
         counts = timings.counts
-        return {"world": world, "wall_s": round(wall1 - wall0, 2),
+        return {"world": world, "services": ["router", "sim", *load, "ros2"],
+                "wall_s": round(wall1 - wall0, 2),
                 "bridge_cpu_pct_of_one_core": round(100 * (cpu1 - cpu0) / (wall1 - wall0), 1),
                 "latency": {leaf: latency_stats(v) for leaf, v in timings.lags["ros2"].items()},
                 "relay_latency": {leaf: latency_stats(v)
@@ -227,12 +233,15 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=30.0, help="wall seconds to sample")
     parser.add_argument("--world", default="box1")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--load", default=",".join(LOAD),
+                        help="services run beside the router, the sim and the bridge")
     parser.add_argument("--relay", default="", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.relay:
         relay(args.relay)
         return
-    emit("ros2_bridge", measure(args.world, args.seconds), args.out)
+    load = tuple(n for n in args.load.split(",") if n)
+    emit("ros2_bridge", measure(args.world, args.seconds, load), args.out)
 
 
 if __name__ == "__main__":

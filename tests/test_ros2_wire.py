@@ -209,3 +209,46 @@ def test_map_to_odom_pairs_the_estimate_with_the_odometry_of_its_own_time() -> N
     (tf,) = [msg for topic, msg in tr.take(keys.LOCALISER_POSE, est) if topic is TF]
     move = tf.transforms[0].transform.translation
     assert (move.x, move.y) == pytest.approx((2.0, 1.0))  # 2.5 - 0.5, not 2.5 - 0.9
+
+
+RVIZ_TYPES = {  # RViz 2's display classes and the one message type each shows
+    "rviz_default_plugins/Map": "nav_msgs/msg/OccupancyGrid",
+    "rviz_default_plugins/LaserScan": "sensor_msgs/msg/LaserScan",
+    "rviz_default_plugins/PointCloud2": "sensor_msgs/msg/PointCloud2",
+    "rviz_default_plugins/Odometry": "nav_msgs/msg/Odometry",
+    "rviz_default_plugins/Pose": "geometry_msgs/msg/PoseStamped",
+    "rviz_default_plugins/PoseWithCovariance": "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "rviz_default_plugins/Image": "sensor_msgs/msg/CompressedImage",  # image_transport
+}
+
+
+def test_the_saved_rviz_config_subscribes_to_what_the_bridge_publishes_with_matching_qos():
+    """A reliable subscription to a best-effort publisher, or a transient-local one to a
+    volatile publisher, gets nothing in ROS 2: each display must be one the bridge can feed,
+    and /map's must ask for the cached sample."""
+    import yaml
+
+    from shared.ros2.names import BEST_EFFORT, RELIABLE, TRANSIENT_LOCAL, VOLATILE
+    from shared.ros2.topics import PUBLISHED
+
+    config = yaml.safe_load((ROOT / "docs" / "rviz" / "zencomp.rviz").read_text())
+    manager = config["Visualization Manager"]
+    assert manager["Global Options"]["Fixed Frame"] in (c.MAP, c.ODOM)
+    by_name = {"/" + t.name: t for t in PUBLISHED}
+    shown = set()
+    for display in manager["Displays"]:
+        if "Topic" not in display:
+            continue
+        topic = by_name[display["Topic"]["Value"]]
+        assert RVIZ_TYPES[display["Class"]] == topic.ros_type, display["Name"]
+        reliability = {"Reliable": RELIABLE, "Best Effort": BEST_EFFORT}[
+            display["Topic"]["Reliability Policy"]]
+        durability = {"Transient Local": TRANSIENT_LOCAL, "Volatile": VOLATILE}[
+            display["Topic"]["Durability Policy"]]
+        assert reliability == BEST_EFFORT or topic.qos.reliability == RELIABLE, topic.name
+        assert durability == VOLATILE or topic.qos.durability == TRANSIENT_LOCAL, topic.name
+        if topic.qos.durability == TRANSIENT_LOCAL:
+            assert durability == TRANSIENT_LOCAL, f"{topic.name}: a late RViz gets no map"
+        shown.add(topic.name)
+    assert {"map", "scan", "points", "odom", "ground_truth/pose", "localiser/pose",
+            "camera/image/compressed"} <= shown
