@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 import subprocess
 import sys
@@ -24,8 +26,11 @@ from tests.conftest import ROOT, live_results
 BOX1 = load_world("box1")
 
 
+NUMBER = itertools.count()  # as a bus numbers each key's messages: in the order made
+
+
 def pose(t: float, x: float, y: float = 0.0, run: str = "a") -> m.Pose:
-    return m.Pose(t=t, x=x, y=y, yaw=0.0, vx=0.0, vy=0.0, wz=0.0, run=run)
+    return m.Pose(t=t, x=x, y=y, yaw=0.0, vx=0.0, vy=0.0, wz=0.0, run=run, seq=next(NUMBER))
 
 
 def drive(ev: CoverageEvaluator, path: list[tuple[float, float, float]]) -> None:
@@ -219,6 +224,69 @@ def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_u
     assert result["invalid_before"] == 0
     assert result["foreign_poses"] >= 600 and result["run_clashes"] >= 60, result
     assert "two simulator runs publish at once" in up.output()
+
+
+def test_a_second_stream_of_the_followed_run_is_found_and_marks_the_trial() -> None:
+    """A client copying the run's identity numbers its own messages: interleaved with the
+    simulator's, one of the two goes back in seq, and the trial says so."""
+    make = lambda: CoverageTrial(BOX1, CoverageConfig(duration_s=60))  # noqa: E731
+    node = EvaluatorNode(make(), "coverage", restart=make)
+    for k in range(30):  # the simulator alone: numbered 0, 1, 2, ...
+        node.receive(keys.POSE, dataclasses.replace(pose(0.1 * k, -4.0 + 0.01 * k), seq=k))
+    assert node.watch.doubled == 0 and "valid" not in node.result()
+    for k in range(30, 60):  # a forger at 10x the rate, numbering from 1000
+        node.receive(keys.POSE, dataclasses.replace(pose(0.1 * k, -4.0 + 0.01 * k), seq=k))
+        for j in range(10):
+            node.receive(keys.POSE, dataclasses.replace(
+                pose(0.1 * k + 0.01 * j, -3.0 + 0.01 * j), seq=1000 + 10 * k + j))
+    result = node.result()
+    assert result["valid"] is False and "two publishers of sim/pose" in result["invalid_reason"]
+    assert result["second_stream"] >= 29  # every simulator pose after the forger's first
+    # a new run of the simulator is a fresh start: its own numbering, no mark carried over
+    watch = RunWatch()
+    admitted_ts(watch, [dataclasses.replace(pose(10 + 0.1 * k, 0), seq=k % 10)
+                        for k in range(20)])  # numbered 0..9 twice: two streams
+    assert watch.doubled == 10 and watch.doubled_reason is not None
+    admitted_ts(watch, [dataclasses.replace(pose(0.1 * k, 0, run="b"), seq=k)
+                        for k in range(20)])
+    assert watch.run == "b" and watch.doubled_reason is None and watch.doubled == 10
+
+
+@pytest.mark.integration
+def test_a_client_speaking_as_the_simulator_marks_the_live_trial(zencomp_up, tmp_path) -> None:
+    """On the open bus: a client copies the run and puts poses along a lawnmower path at ten
+    times the sim's rate, numbered its own way. The trial is written, marked invalid."""
+    import msgpack
+    import zenoh
+
+    from tests.conftest import client_config
+    results = tmp_path / "live"
+    up = zencomp_up("--no-viewer", "--duration", "8", "--results", str(results))
+    latest: list[dict] = []
+    with zenoh.open(client_config(up.endpoint)) as session:
+        sub = session.declare_subscriber("robot/r0/sim/pose", lambda s: latest.append(
+            msgpack.unpackb(s.payload.to_bytes())) if not latest or msgpack.unpackb(
+                s.payload.to_bytes())["run"] == latest[0]["run"] else None)
+        deadline = time.monotonic() + 60
+        while len(latest) < 30:
+            assert time.monotonic() < deadline, up.output()
+            time.sleep(0.05)
+        for k in itertools.count():  # about 600 a second, each just ahead of the sim's newest
+            if up.proc.poll() is not None or k > 20000:
+                break
+            real = latest[-1]
+            lane = (k // 100) % 8
+            session.put("robot/r0/sim/pose", m.Pose(
+                t=real["t"] + 0.001, x=-3.5 + 0.07 * (k % 100), y=-3.5 + lane, yaw=0.0, vx=0.3,
+                vy=0.0, wz=0.0, run=real["run"]).to_bytes(seq=k))
+            time.sleep(1 / 600)
+        sub.undeclare()
+    assert up.wait(60) == 0, up.output()
+    (_, result), = live_results(results)
+    assert result["valid"] is False, result
+    assert "two publishers of sim/pose" in result["invalid_reason"], result
+    assert result["second_stream"] > 100
+    assert "another client speaks as the simulator" in up.output()
 
 
 def test_a_would_be_restart_must_look_like_a_simulator_starting_again() -> None:

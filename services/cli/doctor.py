@@ -31,6 +31,7 @@ from shared.bus import SessionAbortedError, add_zenoh_args, open_session, option
 from shared.bus.service import STATUS_PERIOD_S
 from shared.keys import DEFAULT_ROBOT_ID
 from shared.schedule import CONTROL_PERIOD_S, TICK_HZ
+from shared.terminal import shown
 
 SLOW_FRACTION = 0.5  # a key below half its nominal rate is reported as slow
 CAMERA_HZ = 5.0      # the camera's default images per sim second
@@ -104,24 +105,25 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
                           if r.ok is not None)
         sub.undeclare()
         span, now = time.monotonic() - t0, time.monotonic()
-    problems = [f"required service {s!r} is not on the bus" for s in args.require if
+    problems = [f"required service {shown(s)!r} is not on the bus" for s in args.require if
                 s not in alive]
-    problems += [f"zencomp up gave up on {s!r} after too many crashes (the rest runs on)"
-                 for s in given_up]
+    problems += [f"zencomp up gave up on {shown(s)!r} after too many crashes (the rest runs "
+                 "on)" for s in given_up]
     with listen.lock:
         counts, last = dict(listen.count), dict(listen.last)
     clock = _decode(keys.CLOCK, last.get(keys.CLOCK.key(robot), (0, b""))[1])
     speed = clock.speed if clock is not None else 1.0
-    out.write(f"robot {robot}: services alive: {', '.join(alive) or 'none'}\n")
+    out.write(f"robot {shown(robot)}: services alive: {shown(', '.join(alive)) or 'none'}\n")
     if clock is not None:
-        out.write(f"sim: t={clock.t:.1f} s, speed {clock.speed:g}, run {clock.run or '-'}\n")
+        out.write(f"sim: t={clock.t:.1f} s, speed {clock.speed:g}, run "
+                  f"{shown(clock.run) or '-'}\n")
     out.write(f"{'key':<34} {'Hz':>8} {'nominal':>8} {'last (s ago)':>12}\n")
     nominal = nominal_hz(speed)
     expected = {keys.robot_key(robot, t.leaf) for s in alive for t in PUBLISHES.get(s, ())}
     expected |= {keys.status_topic(s).key(robot) for s in alive if s not in NO_STATUS}
     unchecked: dict[str, str] = {}
     for key in sorted(set(counts) | expected):
-        leaf = "/".join(key.split("/")[2:])
+        leaf = shown("/".join(key.split("/")[2:]))
         rate, want = counts.get(key, 0) / span, nominal.get(leaf) or status_hz(leaf)
         flag = ""
         if want and rate < SLOW_FRACTION * want:
@@ -141,7 +143,7 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
         out.write(f"{'service':<12} {'busy %':>7} {'in':>8} {'out':>8} {'malformed':>9} "
                   f"{'dropped':>8} {'oversized':>9} {'restarts':>8}\n")
     for s in statuses:
-        out.write(f"{s.service:<12} {s.busy_pct:7.1f} {s.received:8d} {s.published:8d} "
+        out.write(f"{shown(s.service):<12} {s.busy_pct:7.1f} {s.received:8d} {s.published:8d} "
                   f"{s.malformed:9d} {s.dropped:8d} {s.oversized:9d} {s.restarts:8d}\n")
     for problem in problems:
         out.write(f"PROBLEM: {problem}\n")

@@ -10,6 +10,7 @@ from typing import Any, TextIO
 from shared import keys
 from shared.bus import add_zenoh_args, open_session, options_from_args, until_signalled
 from shared.messages import Message, MessageError
+from shared.terminal import shown
 
 
 def print_keys(markdown: bool, out: TextIO = sys.stdout) -> None:
@@ -60,14 +61,14 @@ def echo(args: argparse.Namespace, stop: threading.Event, out: TextIO = sys.stdo
         sub = session.declare_subscriber(args.key, sink.on_sample)
         while not stop.is_set() and (args.count == 0 or printed < args.count):
             for key, payload in sink.take(0.2):
-                topic = keys.topic_for_key(key)
+                topic, name = keys.topic_for_key(key), shown(key)
                 if topic is None:
-                    out.write(f"{key}: {len(payload)} bytes (not a zencomp key)\n")
+                    out.write(f"{name}: {len(payload)} bytes (not a zencomp key)\n")
                 else:
                     try:
-                        out.write(f"{key}: {summarize(topic.message.from_bytes(payload))}\n")
+                        out.write(f"{name}: {summarize(topic.message.from_bytes(payload))}\n")
                     except MessageError as exc:
-                        out.write(f"{key}: MALFORMED ({exc})\n")
+                        out.write(f"{name}: MALFORMED ({shown(exc)})\n")
                 out.flush()
                 printed += 1
                 if args.count and printed >= args.count:

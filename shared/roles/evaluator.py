@@ -183,7 +183,10 @@ class EvaluatorNode(FollowsRun):
                   "undriven": self.drive.result()}
         if self.resumed is not None:
             result["resumed"] = self.resumed
-        reason = self.gaps.reason or self.drive.reason
+        doubled = self.watch.doubled_reason
+        if doubled is not None:
+            result["second_stream"] = self.watch.doubled
+        reason = doubled or self.gaps.reason or self.drive.reason
         if reason is not None and result.get("valid", True):
             result |= {"valid": False, "invalid_reason": reason}
         return result

@@ -14,6 +14,7 @@ from typing import Protocol
 from shared.keys import Topic
 from shared.log_limit import LogLimit
 from shared.messages import Message
+from shared.terminal import shown
 
 Output = tuple[Topic, Message]
 log = logging.getLogger(__name__)
@@ -77,8 +78,15 @@ class RunWatch:
     followed run speaks meanwhile, two runs publish at once (a second simulator, a
     recording replayed onto the live keys): the other run's messages are dropped and
     counted as ``foreign``, the clash is counted and warned about, and the followed
-    run stays. A message of the followed run older than its newest is out of order
-    (``stale``, dropped); one that leaps more than ``LEAP_S`` ahead is held until the
+    run stays. A message of the followed run (one that carries its ``run``) whose ``seq``
+    does not go past the newest of its key was not sent by the simulator that sent that one:
+    one publisher numbers each key's messages in order, so two streams of one run (a client
+    copying the run's identity) are found at the first message that repeats or goes back.
+    Such messages are counted (``doubled``) and the first is said (:attr:`doubled_reason`):
+    a trial that saw one is not valid. What is handed on is still decided by time alone,
+    so a forger cannot make the watch drop the simulator's own messages.
+    A message of the followed run older than its newest is out of order (``stale``,
+    dropped); one that leaps more than ``LEAP_S`` ahead is held until the
     next message shows whether time really went on from there (within ``takeover_s``
     of the leap). So no single foreign, malformed or mistimed message can end or cut a
     trial: one of another run costs nothing, and one of the followed run stamped up to
@@ -95,6 +103,9 @@ class RunWatch:
         self.restarts = 0    # restarts recognised (each reset the node once)
         self.restarted = False  # whether the latest check recognised a restart
         self.reason: str | None = None  # why the latest restart was recognised
+        self.doubled = 0     # messages of the followed run out of its per-key sequence (kept)
+        self.doubled_reason: str | None = None  # the first of them in the followed run
+        self._seqs: dict[str, int] = {}  # the followed run's newest seq per key
         self._pending: Admitted = []
         self._pending_run: str | None = None
         self._leap: tuple[Topic, Message] | None = None
@@ -135,9 +146,12 @@ class RunWatch:
         run = getattr(msg, "run", None)
         if self.last_t is None:
             self.run, self.last_t = run, msg.t
+            self._seqs = {topic.leaf: msg.seq}
             return [(topic, msg)]
         if not self._ours(run, msg.t):
             return self._other(topic, msg, run)
+        if run is not None:
+            self._check_sequence(topic, msg)
         if msg.t < self.last_t - TIME_SLACK_S:
             self.stale += 1
             return []
@@ -187,7 +201,25 @@ class RunWatch:
         self.run, self.last_t, self._leap = self._pending_run, msg.t, None
         self.restarted = True
         pending, self._pending = self._pending, []
+        self._seqs, self.doubled_reason = {}, None  # a new run: its own sequences
+        for held_topic, held in pending:
+            self._seqs[held_topic.leaf] = max(held.seq, self._seqs.get(held_topic.leaf, -1))
         return pending
+
+    def _check_sequence(self, topic: Topic, msg: Message) -> None:
+        """Count ``msg`` of the followed run if it repeats or goes back in its key's sequence."""
+        newest = self._seqs.get(topic.leaf)
+        if newest is None or msg.seq > newest:
+            self._seqs[topic.leaf] = msg.seq
+            return
+        self.doubled += 1
+        if self.doubled_reason is None:
+            run = shown(self.run or "-")
+            self.doubled_reason = (f"two publishers of {topic.leaf} in run {run} (seq "
+                                   f"{msg.seq} after {newest}): another client speaks as the "
+                                   "simulator")
+        if self._log.ready():
+            log.warning("%s (%d such messages so far)", self.doubled_reason, self.doubled)
 
     def _ours(self, run: str | None, t: float) -> bool:
         if run is not None and self.run is not None:
@@ -201,4 +233,4 @@ class RunWatch:
         if self._log.ready():
             log.warning("two simulator runs publish at once: following run %s and setting the "
                         "other aside (%d foreign messages, %d clashes so far)",
-                        self.run or "-", self.foreign, self.clashes)
+                        shown(self.run or "-"), self.foreign, self.clashes)
