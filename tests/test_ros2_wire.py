@@ -166,6 +166,19 @@ def test_namespaces_are_checked() -> None:
             check_namespace(bad)
 
 
+def test_node_names_hold_one_token_chunk_whatever_the_robot_id() -> None:
+    """A ``/`` or ``%`` in a node name would split or unmangle its token's chunk, so
+    rmw_zenoh would drop the token: names are checked, and a robot id's other characters
+    become ``_`` in the default name."""
+    from shared.ros2.names import check_node_name, node_name_for
+    assert node_name_for("r0") == "zencomp_r0" and node_name_for("r-1.b%") == "zencomp_r_1_b_"
+    for bad in ("", "1node", "a/b", "a%b", "a-b", "nödé"):
+        with pytest.raises(ConfigError):
+            check_node_name(bad)
+    token = NodeName(0, "aa" * 16, 0, "/", node_name_for("x/y.z")).token()
+    assert len(token.split("/")) == len(FIX["design_node_token"].split("/"))
+
+
 def test_the_scan_has_one_reading_per_ray_of_the_lidar_in_its_order() -> None:
     """On the LiDAR model's own scan: each reading is the horizontal layer's ray at that
     azimuth, its range measured from the sensor (not from base_link)."""
@@ -223,9 +236,10 @@ RVIZ_TYPES = {  # RViz 2's display classes and the one message type each shows
 
 
 def test_the_saved_rviz_config_subscribes_to_what_the_bridge_publishes_with_matching_qos():
-    """A reliable subscription to a best-effort publisher, or a transient-local one to a
-    volatile publisher, gets nothing in ROS 2: each display must be one the bridge can feed,
-    and /map's must ask for the cached sample."""
+    """Each display is of a topic and type the bridge publishes, with the QoS a ROS 2 user
+    would pick for it: no stricter than the publisher's (rmw_zenoh matches any QoS, but
+    on DDS a reliable reader of a best-effort writer gets nothing), and /map's
+    transient local, or a late RViz never asks for the cached map."""
     import yaml
 
     from shared.ros2.names import BEST_EFFORT, RELIABLE, TRANSIENT_LOCAL, VOLATILE

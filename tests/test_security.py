@@ -132,3 +132,41 @@ def test_access_control_lets_each_user_put_exactly_its_own_keys(acl_router) -> N
              if ((user, key) in delivered) != allowed(user, key)]
     assert not wrong, wrong
     assert len(delivered) == sum(allowed(u, k) for u in OWN for k in KEYS)
+
+
+def test_under_acl_the_ros2_graph_and_the_cached_map_reach_a_read_only_client(
+        acl_router, services) -> None:
+    """Wildcards never match `@` chunks: the profile names the ROS 2 graph and the advanced
+    publishers' caches, so `ros2 node list` and a late /map work for any user."""
+    import json as json_
+
+    import zenoh.ext
+
+    fix = json_.loads((ROOT / "tests" / "fixtures" / "rmw_zenoh.json").read_text())
+    grid = "nav_msgs/msg/OccupancyGrid"
+    services("ros2", "--zenoh-config", str(ACL / "ros2.json5"), "--connect", acl_router)
+    with zenoh.open(client_config(acl_router, "viewer")) as session:
+        deadline = time.monotonic() + 30
+        while not (nodes := [r for r in session.liveliness().get("@ros2_lv/0/**", timeout=2.0)
+                             if r.ok is not None and "/NN/" in str(r.ok.key_expr)]):
+            assert time.monotonic() < deadline, "the bridge's node never showed"
+            time.sleep(0.2)
+        assert str(nodes[0].ok.key_expr).endswith("/NN/%/%/zencomp_r0")
+        late = zenoh.ext.declare_advanced_subscriber(
+            session, f"0/map/nav_msgs::msg::dds_::OccupancyGrid_/{fix['jazzy_type_hashes'][grid]}",
+            history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=1),
+            handler=zenoh.handlers.FifoChannel(4))
+        deadline = time.monotonic() + 20
+        while (sample := late.try_recv()) is None:
+            assert time.monotonic() < deadline, "no cached /map under acl"
+            time.sleep(0.05)
+        late.undeclare()
+        assert sample.payload.to_bytes()[:4] == b"\x00\x01\x00\x00"
+        # a read-only user may not stand in the ROS 2 graph
+        fake = session.liveliness().declare_token("@ros2_lv/0/" + "ab" * 16 + "/0/0/NN/%/%/fake")
+        time.sleep(0.5)
+        with zenoh.open(client_config(acl_router, "ros2")) as other:
+            seen = [str(r.ok.key_expr) for r in other.liveliness().get("@ros2_lv/0/**",
+                                                                          timeout=2.0) if r.ok]
+        fake.undeclare()
+        assert not any(k.endswith("/fake") for k in seen) and any("/NN/" in k for k in seen)

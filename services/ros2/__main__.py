@@ -37,11 +37,11 @@ def mounts():
 
 def run(args: argparse.Namespace, stop: StopFlag) -> None:
     from services.ros2.bridge import RosSide, serve_ros2
-    from shared.ros2.names import check_domain, check_namespace
+    from shared.ros2.names import check_domain, check_namespace, check_node_name, node_name_for
     from shared.ros2.topics import BridgeConfig, Translator, static_messages
 
     side = RosSide(check_domain(args.domain), check_namespace(args.namespace),
-                   args.node or f"zencomp_{args.robot}")
+                   check_node_name(args.node) if args.node else node_name_for(args.robot))
     config, parts = config_from_flags(args, BridgeConfig), mounts()
     static = static_messages(load_world(args.world), config, parts)
     with on_bus("ros2", args, stop) as bus, contextlib.ExitStack() as more:

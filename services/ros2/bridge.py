@@ -108,8 +108,9 @@ class CmdVel:
         self.samples: deque[tuple[str, bytes, bytes | None]] = deque(maxlen=CMD_QUEUE)
         self.received = self.malformed = self.dropped = 0
         self.ready = wake
-        # every type and hash under the name: a sample of another one is seen and counted
-        self.sub = session.declare_subscriber(f"{side.domain}/{name.strip('/')}/**",
+        # every type and hash of the name (two chunks after it, not a topic nested under
+        # it): a sample of another type or hash is seen and counted
+        self.sub = session.declare_subscriber(f"{side.domain}/{name.strip('/')}/*/*",
                                               self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:

@@ -71,6 +71,22 @@ def check_domain(domain: int) -> int:
     return domain
 
 
+def check_node_name(name: str) -> str:
+    """A ROS 2 node name: a letter or ``_``, then letters, digits and ``_`` (no ``/``)."""
+    if not name or not (name[0].isalpha() or name[0] == "_") or \
+            not name.replace("_", "").isalnum() or not name.isascii():
+        raise ConfigError(f"ROS 2 node name {name!r}: letters, digits and _, not starting "
+                          "with a digit")
+    return name
+
+
+def node_name_for(robot: str) -> str:
+    """The bridge's default node name for a robot id: ``zencomp_<id>``, every character a
+    ROS 2 name cannot hold written ``_``."""
+    return "zencomp_" + "".join(ch if ch.isascii() and (ch.isalnum() or ch == "_") else "_"
+                                for ch in robot)
+
+
 def check_namespace(namespace: str) -> str:
     """A ROS 2 namespace: ``/`` or ``/a/b``, each part letters, digits and underscores."""
     parts = namespace.strip("/").split("/") if namespace.strip("/") else []
