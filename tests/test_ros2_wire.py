@@ -222,6 +222,10 @@ def test_map_to_odom_pairs_the_estimate_with_the_odometry_of_its_own_time() -> N
     (tf,) = [msg for topic, msg in tr.take(keys.LOCALISER_POSE, est) if topic is TF]
     move = tf.transforms[0].transform.translation
     assert (move.x, move.y) == pytest.approx((2.0, 1.0))  # 2.5 - 0.5, not 2.5 - 0.9
+    # stamped ahead of its estimate, as AMCL does: map-frame lookups up to that time need
+    # not wait for the next estimate (an estimate as late as this one still leaves a gap)
+    stamp = tf.transforms[0].header.stamp
+    assert stamp.sec + stamp.nanosec * 1e-9 == pytest.approx(0.5 + BridgeConfig().map_tf_ahead_s)
 
 
 RVIZ_TYPES = {  # RViz 2's display classes and the one message type each shows

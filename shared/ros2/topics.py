@@ -61,6 +61,9 @@ class BridgeConfig:
     estimate_sigma_m: float = doc(0.05, "position spread given with a valid /localiser/pose")
     estimate_sigma_rad: float = doc(0.05, "heading spread given with a valid /localiser/pose")
     lost_sigma_m: float = doc(10.0, "position spread given while the localiser is not valid")
+    map_tf_ahead_s: float = doc(0.1, "map -> odom is stamped this far past its estimate's "
+                                "time, as AMCL's transform_tolerance, so that lookups in "
+                                "map at the newest odometry succeed until the next estimate")
 
     def __post_init__(self) -> None:
         check_numbers(self)
@@ -151,7 +154,8 @@ class Translator:
         odom = self.odom_at(est.t)
         if est.valid and odom is not None:
             x, y, yaw = c.map_to_odom(est, odom)
-            out.append((TF, c.tf_message([c.transform(est.t, c.MAP, c.ODOM, x, y, yaw)])))
+            out.append((TF, c.tf_message([c.transform(est.t + cfg.map_tf_ahead_s, c.MAP,
+                                                      c.ODOM, x, y, yaw)])))
         return out
 
 
