@@ -2,11 +2,15 @@
 
 Every warning that hostile or broken input can trigger (a message whose handling raised,
 malformed samples, two simulators at once, refused web requests) goes through one
-:class:`LogLimit`; the counts it reports still include every occurrence.
+:class:`LogLimit`; the counts it reports still include every occurrence. A library that
+logs a line per bad client message itself (the Foxglove SDK) is held to the same rule by
+:class:`ThrottledLogs`, per kind of line.
 """
 
 from __future__ import annotations
 
+import logging
+import re
 import time
 from collections.abc import Callable
 
@@ -29,3 +33,42 @@ class LogLimit:
             return True
         self.held += 1
         return False
+
+
+KINDS_MAX = 256  # kinds of line told apart; beyond them every new kind shares one limit
+
+
+class ThrottledLogs(logging.Filter):
+    """Lets through, of the records of loggers under ``prefix``, the first of each kind
+    (its text with every number written ``#``) and then one per interval, saying how many
+    like it were held back."""
+
+    def __init__(self, prefix: str, interval_s: float = LOG_INTERVAL_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__()
+        self.prefix, self.interval_s, self.clock = prefix, interval_s, clock
+        self.limits: dict[str, LogLimit] = {}
+        self.held = 0  # every record held back, of every kind
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if record.name != self.prefix and not record.name.startswith(self.prefix + "."):
+            return True
+        kind = re.sub(r"\d+", "#", record.getMessage()[:300])
+        if kind not in self.limits and len(self.limits) >= KINDS_MAX:
+            kind = "(other)"
+        limit = self.limits.setdefault(kind, LogLimit(self.interval_s, self.clock))
+        held = limit.held
+        if limit.ready():
+            if held:
+                record.msg, record.args = f"{record.getMessage()} ({held} like it held back)", ()
+            return True
+        self.held += 1
+        return False
+
+    @classmethod
+    def install(cls, prefix: str) -> ThrottledLogs:
+        """One filter on every handler of the root logger (where records end up)."""
+        throttle = cls(prefix)
+        for handler in logging.getLogger().handlers:
+            handler.addFilter(throttle)
+        return throttle

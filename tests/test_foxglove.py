@@ -25,6 +25,7 @@ from services.trials.lockstep import run_trial
 from services.trials.spec import TrialSpec
 from shared import messages as m
 from shared.foxglove_view import FoxgloveView
+from shared.teleop_gate import TeleopLimits
 from shared.world_loader import load_world
 from tests.conftest import ROOT, client_config, free_port
 
@@ -208,16 +209,35 @@ def test_the_live_bridge_advertises_streams_and_takes_teleop(zencomp_up) -> None
                 time.sleep(0.1)
             client.ws.send(b"\x01" + struct.pack("<I", 7) + b"{not json")
             time.sleep(0.3)
+            with lock:
+                fastest = max((p["vx"] for p in poses), default=0.0)
+                mark = len(poses)
+            # 10 m/s and 20 rad/s, within the bus's ranges: clamped to what a page may ask
+            wild = json.dumps({"linear": {"x": 10.0, "y": 0.0, "z": 0.0},
+                               "angular": {"x": 0.0, "y": 0.0, "z": 20.0}}).encode()
+            for _ in range(25):
+                client.ws.send(b"\x01" + struct.pack("<I", 7) + wild)
+                time.sleep(0.1)
+            # one 100 KB subscribe message: the SDK's line per unknown channel, held back
+            client.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": 900 + i, "channelId": 100000 + i} for i in range(4000)]}))
+            time.sleep(1.0)
             sub.undeclare()
         with lock:
-            fastest = max((p["vx"] for p in poses), default=0.0)
+            wild_poses = poses[mark:]
         assert fastest == pytest.approx(0.4, abs=0.02), "the teleop panel did not drive"
+        limits = TeleopLimits()
+        assert max(math.hypot(p["vx"], p["vy"]) for p in wild_poses) <= \
+            limits.max_linear_mps + 0.02
+        assert max(abs(p["wz"]) for p in wild_poses) == pytest.approx(
+            limits.max_angular_radps, abs=0.05)
         client.close()
     finally:
         bridge.terminate()
         out, _ = bridge.communicate(timeout=20)
     assert bridge.returncode == 0, out
     assert "Traceback" not in out
+    assert 1 <= out.count("unknown channel") <= 3, out[-3000:]
 
 
 def test_the_layout_names_only_topics_the_view_makes() -> None:

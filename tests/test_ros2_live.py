@@ -219,13 +219,22 @@ def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(zencomp_up) -> Non
             poses = [p for p in ours["robot/r0/sim/pose"]]
         moved = math.hypot(poses[-1]["x"] - poses[0]["x"], poses[-1]["y"] - poses[0]["y"])
         assert moved > 0.2 and max(p["vx"] for p in poses) > 0.3
+        # 5 m/s is within the bus's range, but no remote driver may ask more than a page
+        with lock:
+            mark = len(ours["robot/r0/sim/pose"])
+        for seq in range(100, 120):
+            session.put(cmd_key, twist(5.0), attachment=cmd_attachment(seq))
+            time.sleep(0.05)
+        with lock:
+            fast = ours["robot/r0/sim/pose"][mark:]
+        assert 0.5 < max(math.hypot(p["vx"], p["vy"]) for p in fast) <= 0.82
 
         # the e-stop wins over /cmd_vel, as over every teleop source
         session.put("robot/r0/cmd/estop", EmergencyStop(t=0.0, engaged=1).to_bytes())
         time.sleep(1.0)  # braked to a stop
         with lock:
             mark = len(ours["robot/r0/sim/pose"])
-        for seq in range(33, 53):
+        for seq in range(133, 153):
             session.put(cmd_key, twist(0.4), attachment=cmd_attachment(seq))
             time.sleep(0.05)
         with lock:

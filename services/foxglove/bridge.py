@@ -3,7 +3,10 @@
 Samples are taken from Zenoh's threads into a queue and converted in the bridge's own
 loop (:class:`shared.foxglove_view.FoxgloveView`), then logged on the Foxglove SDK's
 server. A Teleop panel publishing ``geometry_msgs/Twist`` JSON on a topic ending in
-``cmd_vel`` or ``cmd/teleop`` drives the robot through ``cmd/teleop``.
+``cmd_vel`` or ``cmd/teleop`` drives the robot through ``cmd/teleop``, by the same gate as
+the web view's pages (:class:`shared.teleop_gate.TeleopGate`: clamped to the same speeds,
+stopped when a panel goes quiet or away). The SDK's own line per bad client message is
+held to one per kind of line per interval (:class:`shared.log_limit.ThrottledLogs`).
 """
 
 from __future__ import annotations
@@ -24,10 +27,12 @@ from foxglove.websocket import Capability, ChannelView, Client, ClientChannel, S
 
 from shared import keys
 from shared.bus import Bus
-from shared.bus.service import StatusBeat
+from shared.bus.service import StatusBeat, drive
 from shared.faults import Faults
 from shared.foxglove_view import FoxgloveView, JsonFields
+from shared.log_limit import ThrottledLogs
 from shared.messages import MessageError, VelocityCommand
+from shared.teleop_gate import TeleopGate, TeleopLimits
 from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger(__name__)
@@ -56,7 +61,9 @@ class TeleopListener(ServerListener):
 
     def __init__(self) -> None:
         self.channels: set[tuple[int, int]] = set()
-        self.commands: queue.SimpleQueue[tuple[float, float, float]] = queue.SimpleQueue()
+        # (client, channel) and its velocity; None for "that panel went away"
+        self.commands: queue.SimpleQueue[tuple[tuple[int, int], tuple[float, float, float]
+                                               | None]] = queue.SimpleQueue()
         self.malformed = 0
         self.subscribed: set[str] = set()
         self.faults = Faults("foxglove client messages")
@@ -67,7 +74,7 @@ class TeleopListener(ServerListener):
 
     def on_client_unadvertise(self, client: Client, client_channel_id: int) -> None:
         self.channels.discard((client.id, client_channel_id))
-        self.commands.put((0.0, 0.0, 0.0))  # the panel went away: stop now
+        self.commands.put(((client.id, client_channel_id), None))  # went away: stop if driving
 
     def on_message_data(self, client: Client, client_channel_id: int, data: bytes) -> None:
         with self.faults.guard("a message of client %s", client.id):
@@ -77,7 +84,7 @@ class TeleopListener(ServerListener):
             if twist is None:
                 self.malformed += 1
             else:
-                self.commands.put(twist)
+                self.commands.put(((client.id, client_channel_id), twist))
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
         self.subscribed.add(channel.topic)
@@ -123,11 +130,12 @@ class Bridge:
         self.log_all(self.view.convert(key, msg), log_time_ns)
 
 
-def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int,
-                 stop: threading.Event) -> None:
+def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int, stop: threading.Event,
+                 limits: TeleopLimits | None = None) -> None:
     """Serve until ``stop``: Zenoh samples in, Foxglove messages out, teleop back."""
+    ThrottledLogs.install("foxglove")
     context = foxglove.Context()
-    listener = TeleopListener()
+    listener, gate = TeleopListener(), TeleopGate(limits or TeleopLimits())
     server = foxglove.start_server(name="zencomp", host=host, port=port, context=context,
                                    capabilities=[Capability.ClientPublish],
                                    supported_encodings=["json"], server_listener=listener)
@@ -161,12 +169,17 @@ def serve_bridge(bus: Bus, view: FoxgloveView, host: str, port: int,
                 key, payload, log_time_ns = samples.popleft()
                 with faults.guard("a sample on %s", key):
                     bridge.take(key, payload, log_time_ns)
+            now = time.monotonic()
             while not listener.commands.empty():
-                vx, vy, wz = listener.commands.get()
-                bus.publish(keys.CMD_TELEOP, VelocityCommand(t=0.0, vx=vx, vy=vy, wz=wz))
+                source, velocity = listener.commands.get()
+                drive(bus, gate.disconnect(source) if velocity is None else
+                      gate.command(source, *velocity, now))
+            drive(bus, gate.tick(now))
             beat.maybe_publish(bus, received=bridge.received,
                                malformed=bridge.malformed + listener.malformed,
                                errors=faults.errors + listener.faults.errors, **counts)
     finally:
+        drive(bus, gate.disconnect_all())
         sub.undeclare()
         server.stop()
+

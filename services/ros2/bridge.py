@@ -7,7 +7,9 @@ transient-local topics (``/tf_static``, ``/map``) through zenoh-ext's advanced p
 with a history cache, as rmw_zenoh does, so late joiners get them. ``/cmd_vel`` samples
 (``Twist`` or ``TwistStamped``) are queued by the callback and judged in the loop: one
 without rmw_zenoh's attachment, of another type hash, or not decoding is dropped and
-counted; the newest good one each turn goes to ``cmd/teleop``.
+counted; the newest good one each turn goes to ``cmd/teleop`` through the gate every
+remote driver passes (:class:`shared.teleop_gate.TeleopGate`: the web view's speed limits,
+and a stop when ``/cmd_vel`` goes quiet while driving).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from rosbags.serde import SerdeError
 from shared import keys
 from shared.bus import Bus
 from shared.bus.inbox import Inbox
-from shared.bus.service import StatusBeat
+from shared.bus.service import StatusBeat, drive
 from shared.faults import Faults
 from shared.messages import MessageError, VelocityCommand
 from shared.ros2 import convert as c
@@ -42,6 +44,7 @@ from shared.ros2.names import (
     fully_qualified,
 )
 from shared.ros2.topics import CMD_VEL, PUBLISHED, SOURCES, RosTopic, Translator
+from shared.teleop_gate import TeleopGate, TeleopLimits
 
 log = logging.getLogger(__name__)
 CMD_QUEUE = 256          # /cmd_vel samples waiting for the loop; beyond it the oldest go
@@ -158,8 +161,9 @@ def serve_ros2(bus: Bus, ros: zenoh.Session, side: RosSide, translator: Translat
                                                 for t in SOURCES]
     endpoints = {t.name: Endpoint(ros, node, next(ids), t, side.namespace, side.domain)
                  for t in PUBLISHED}
-    cmd = CmdVel(ros, node, ids, side, wake)
+    cmd, gate = CmdVel(ros, node, ids, side, wake), TeleopGate(TeleopLimits())
     faults, beat = Faults("ros2"), StatusBeat("ros2")
+
     log.info("ROS 2 node %s in namespace %s on domain %d: %d topics, /cmd_vel taken",
              side.node, side.namespace, side.domain, len(endpoints))
     try:
@@ -173,15 +177,17 @@ def serve_ros2(bus: Bus, ros: zenoh.Session, side: RosSide, translator: Translat
                     with faults.guard("%s at t=%.3f", topic.leaf, msg.t):
                         for out, ros_msg in translator.take(topic, msg):
                             endpoints[out.name].put(ros_msg)
+            now = time.monotonic()
             if (command := cmd.newest()) is not None:
-                vx, vy, wz = command
-                bus.publish(keys.CMD_TELEOP, VelocityCommand(t=0.0, vx=vx, vy=vy, wz=wz))
+                drive(bus, gate.command(CMD_VEL[0].name, *command, now))
+            drive(bus, gate.tick(now))
             beat.maybe_publish(
                 bus, received=sum(i.received for _, i in inboxes) + cmd.received,
                 malformed=sum(i.malformed for _, i in inboxes) + cmd.malformed,
                 errors=faults.errors, dropped=sum(i.overflowed for _, i in inboxes) +
                 cmd.dropped, oversized=sum(i.oversized for _, i in inboxes))
     finally:
+        drive(bus, gate.disconnect_all())
         cmd.close()
         for endpoint in endpoints.values():
             endpoint.close()

@@ -14,22 +14,18 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 
-from shared.config import check_numbers, doc
+from shared.config import doc
 from shared.messages import MessageError, VelocityCommand
-from shared.robot import TELEOP_FAST, TELEOP_SLOW, Twist
+from shared.robot import TELEOP_SLOW, Twist
+from shared.teleop_gate import TeleopGate, TeleopLimits
 
 
 @dataclass(frozen=True)
-class PageTeleopConfig:
-    """Limits and timing of page teleoperation."""
+class PageTeleopConfig(TeleopLimits):
+    """Limits and timing of page teleoperation (every remote driver's), and the size of a
+    page's message."""
 
-    max_linear_mps: float = doc(TELEOP_FAST[0], "fastest linear speed a page may command")
-    max_angular_radps: float = doc(TELEOP_FAST[1], "fastest yaw rate a page may command")
-    hold_s: float = doc(0.3, "a driving page silent this long is stopped (it sends at 10 Hz)")
     max_message_bytes: int = doc(512, "longer page messages are malformed")
-
-    def __post_init__(self) -> None:
-        check_numbers(self)
 
 
 @dataclass(frozen=True)
@@ -49,19 +45,23 @@ class Estop:
 Output = Command | Estop
 
 
-def _clamp(value: float, limit: float) -> float:
-    return max(-limit, min(limit, value))
-
-
 @dataclass
 class PageTeleop:
-    """Which pages are driving, and the commands their messages make."""
+    """The pages' messages, through the gate every remote driver passes
+    (:class:`shared.teleop_gate.TeleopGate`)."""
 
     config: PageTeleopConfig = field(default_factory=PageTeleopConfig)
     malformed: int = 0
-    driving: dict[int, float] = field(default_factory=dict)  # page -> time of its last command
+    gate: TeleopGate = field(init=False)
 
-    def _parse(self, text: str | bytes) -> Output | None:
+    def __post_init__(self) -> None:
+        self.gate = TeleopGate(self.config)
+
+    @property
+    def driving(self) -> dict:
+        return self.gate.driving
+
+    def _parse(self, text: str | bytes) -> Estop | tuple[float, float, float] | None:
         if len(text) > self.config.max_message_bytes:
             return None
         try:
@@ -75,12 +75,10 @@ class PageTeleop:
         if data.get("op") != "cmd":
             return None
         try:  # the bus's range rules: a 400-digit integer is malformed, not an overflow
-            values = [VelocityCommand.check_field(k, data.get(k)) for k in ("vx", "vy", "wz")]
+            vx, vy, wz = (VelocityCommand.check_field(k, data.get(k)) for k in ("vx", "vy", "wz"))
         except MessageError:
             return None
-        lin, ang = self.config.max_linear_mps, self.config.max_angular_radps
-        return Command(Twist(_clamp(values[0], lin), _clamp(values[1], lin),
-                             _clamp(values[2], ang)))
+        return vx, vy, wz
 
     def handle(self, page: int, text: str | bytes, now_s: float) -> Output | None:
         """One message from ``page``: the output it makes, or None (malformed: counted)."""
@@ -88,30 +86,27 @@ class PageTeleop:
         if out is None:
             self.malformed += 1
             return None
-        if isinstance(out, Command):
-            if out.twist.is_zero():
-                self.driving.pop(page, None)
-            else:
-                self.driving[page] = now_s
-        return out
+        if isinstance(out, Estop):
+            return out
+        return Command(self.gate.command(page, *out, now_s))
 
     def disconnect(self, page: int) -> Output | None:
         """The page went away: a stop if it was driving."""
-        return Command(Twist()) if self.driving.pop(page, None) is not None else None
+        return _command(self.gate.disconnect(page))
 
     def disconnect_all(self) -> Output | None:
         """Every page went away (the viewer is stopping): a stop if any was driving."""
-        driving, self.driving = self.driving, {}
-        return Command(Twist()) if driving else None
+        return _command(self.gate.disconnect_all())
 
     def tick(self, now_s: float) -> Output | None:
         """A stop for pages that went quiet while driving."""
-        quiet = [p for p, last in self.driving.items() if now_s - last > self.config.hold_s]
-        for page in quiet:
-            del self.driving[page]
-        return Command(Twist()) if quiet else None
+        return _command(self.gate.tick(now_s))
 
     def limits(self) -> dict:
         """The speeds the page offers (slow keys, Shift for fast), from the terminal teleop's."""
         return {"slow": list(TELEOP_SLOW), "fast": [self.config.max_linear_mps,
                                               self.config.max_angular_radps]}
+
+
+def _command(twist: Twist | None) -> Command | None:
+    return None if twist is None else Command(twist)

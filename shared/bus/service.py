@@ -31,7 +31,8 @@ from shared.bus import (
 )
 from shared.config import CommandParser, ConfigError
 from shared.faults import Faults
-from shared.keys import DEFAULT_ROBOT_ID, status_topic
+from shared.keys import CMD_TELEOP, DEFAULT_ROBOT_ID, status_topic
+from shared.robot import Twist
 from shared.roles.node import Node
 from shared.world_loader import DEFAULT_WORLD
 
@@ -246,3 +247,10 @@ class Pacer:
             self._origin = (now, sim_t)
             return
         stop.wait(due - now)
+
+
+def drive(bus: Bus, twist: Twist | None, t: float = 0.0) -> None:
+    """Put a remote driver's command (from a :class:`~shared.teleop_gate.TeleopGate`) on
+    ``cmd/teleop``; None: nothing to send."""
+    if twist is not None:
+        bus.publish(CMD_TELEOP, m.VelocityCommand(t=t, vx=twist.vx, vy=twist.vy, wz=twist.wz))
