@@ -332,3 +332,42 @@ def test_the_host_gate_never_raises(text) -> None:
     gate = HostGate()
     assert gate.allows(text, text) in (True, False)
     assert gate.allows(text, None) in (True, False)
+
+
+def raw_status(port: int, request: bytes) -> int:
+    """The status code the viewer answers a hand-made request with."""
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as sock:
+        sock.sendall(request)
+        head = sock.recv(64)
+    return int(head.split()[1])
+
+
+@pytest.mark.integration
+def test_bad_requests_get_400_and_a_throttled_line_never_a_traceback(services, router) -> None:
+    port = free_port()
+    server = services("viewer", "--connect", router, "--port", str(port))
+    good = b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nConnection: close\r\n\r\n"
+    deadline = time.monotonic() + 60
+    while True:
+        try:
+            assert raw_status(port, good) == 200
+            break
+        except OSError:
+            assert time.monotonic() < deadline and server.alive(), server.output()[-3000:]
+            time.sleep(0.2)
+    bad = [b"GET /a\x00b HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n",
+           b"GET /index.html\x1b[2J HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n",
+           b"GET /" + b"x" * 300 + b" HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n",
+           b"GET /a/" + b"y" * 256 + b"/b HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n",
+           b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nHost: evil.example\r\n\r\n",
+           b"GET / HTTP/1.1\r\nOrigin: http://127.0.0.1\r\n\r\n",  # no Host at all
+           b"GET /ws HTTP/1.1\r\nHost: 127.0.0.1\r\nOrigin: http://127.0.0.1\r\n"
+           b"Origin: http://evil.example\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n\r\n"]
+    for _ in range(40):  # 280 bad requests in a row
+        assert [raw_status(port, request) for request in bad] == [400] * len(bad)
+    assert raw_status(port, good) == 200
+    assert raw_status(port, b"GET /" + b"z" * 255 + b" HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n") \
+        == 404  # a part a file system can hold: not found, as any missing file
+    out = server.output()
+    assert "Traceback" not in out and " 500 " not in out
+    assert 1 <= out.count("refused a request") <= 2, out[-3000:]

@@ -16,6 +16,22 @@ from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 WILDCARD_BINDS = ("0.0.0.0", "::", "")
+PATH_MAX = 2048          # characters of a request's path
+PATH_PART_MAX = 255      # characters of one of its parts (a file name's limit)
+
+
+def request_problem(path: str, hosts: list[str], origins: list[str]) -> str | None:
+    """Why a request is malformed (answered 400), or None: one Host, at most one Origin,
+    and a path of printable characters whose parts a file system could hold."""
+    if len(hosts) != 1:
+        return f"{len(hosts)} Host headers"
+    if len(origins) > 1:
+        return f"{len(origins)} Origin headers"
+    if len(path) > PATH_MAX or not path.isprintable():
+        return "a path too long or with a control character"
+    if any(len(part) > PATH_PART_MAX for part in path.split("?", 1)[0].split("/")):
+        return f"a path part longer than {PATH_PART_MAX} characters"
+    return None
 
 
 def host_name(netloc: str) -> str | None:

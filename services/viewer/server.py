@@ -26,13 +26,14 @@ from websockets.exceptions import ConnectionClosed
 from websockets.http11 import Request, Response
 
 from services.viewer.feed import ViewFeed
-from services.viewer.hosts import HostGate
+from services.viewer.hosts import HostGate, request_problem
 from services.viewer.page_teleop import Command, Estop, PageTeleop
 from shared import keys
 from shared import messages as m
 from shared.bus import Bus, StopFlag
 from shared.faults import Faults
-from shared.log_limit import LogLimit
+from shared.log_limit import LogLimit, ThrottledLogs
+from shared.terminal import shown
 from shared.wire import MAX_PAYLOAD_BYTES
 
 log = logging.getLogger("zencomp.viewer")
@@ -90,8 +91,12 @@ class SampleQueue:
 
 def _static_response(path: str) -> Response:
     name = "index.html" if path in ("/", "/index.html") else path.lstrip("/")
-    file = (STATIC / name).resolve()
-    if STATIC.resolve() not in file.parents or not file.is_file():
+    try:
+        file = (STATIC / name).resolve()
+        found = STATIC.resolve() in file.parents and file.is_file()
+    except (OSError, ValueError):  # a name no file system holds: not found, never a 500
+        found = False
+    if not found:
         body, ctype, status = b"not found\n", "text/plain; charset=utf-8", HTTPStatus.NOT_FOUND
     else:
         body, status = file.read_bytes(), HTTPStatus.OK
@@ -122,18 +127,33 @@ class Viewer:
         self.start_s = self.status_s = time.monotonic()
 
     def process_request(self, connection: ServerConnection, request: Request) -> Response | None:
-        host, origin = request.headers.get("Host"), request.headers.get("Origin")
-        if not self.hosts.allows(host, origin):
+        with self.faults.guard("a request for %.80r", request.path):
+            return self._answer(connection, request)
+        return self._refuse(connection, HTTPStatus.INTERNAL_SERVER_ERROR, "an error of ours")
+
+    def _answer(self, connection: ServerConnection, request: Request) -> Response | None:
+        headers = request.headers
+        hosts, origins = headers.get_all("Host"), headers.get_all("Origin")
+        if (why := request_problem(request.path, hosts, origins)) is not None:
+            return self._refuse(connection, HTTPStatus.BAD_REQUEST, why)
+        if not self.hosts.allows(hosts[0], origins[0] if origins else None):
             # a page of another site (or a name rebound to this machine) may not drive the robot
-            self.refused += 1
-            if self._refusal_log.ready():
-                log.warning("refused a request for host %.80r from origin %.80r (%d so far); "
-                            "add --allowed-host NAME to serve a name of your own", host, origin,
-                            self.refused)
-            return connection.respond(HTTPStatus.FORBIDDEN, "host or origin not allowed\n")
-        if request.path != "/ws" or "upgrade" not in request.headers.get("Connection", "").lower():
+            return self._refuse(connection, HTTPStatus.FORBIDDEN,
+                                f"host {shown(hosts[0])[:80]!r} from origin "
+                                f"{shown(origins[0])[:80] if origins else None!r} (add "
+                                "--allowed-host NAME to serve a name of your own)")
+        upgrade = "upgrade" in ",".join(headers.get_all("Connection")).lower()
+        if request.path != "/ws" or not upgrade:
             return _static_response(request.path.split("?", 1)[0])
         return None
+
+    def _refuse(self, connection: ServerConnection, status: HTTPStatus, why: str) -> Response:
+        """A 4xx answer, counted, and said at most once per interval."""
+        self.refused += 1
+        if self._refusal_log.ready():
+            log.warning("refused a request (%d %s): %s (%d refused so far)", status.value,
+                        status.phrase, why, self.refused)
+        return connection.respond(status, f"{status.phrase.lower()}\n")
 
     def _apply(self, out: Command | Estop | None) -> None:
         t = self.feed.sim_t
@@ -211,6 +231,7 @@ class Viewer:
     async def run(self, listen: Listen, stop: StopFlag) -> None:
         period_s = 1.0 / self.feed.config.rate_hz
         logging.getLogger("websockets").setLevel(logging.WARNING)  # a line per request is noise
+        ThrottledLogs.install("websockets")  # and a line per broken client, held back
         async with serve(self.handler, listen.bind, listen.port,
                          process_request=self.process_request, max_size=2**16,
                          write_limit=2**16) as server:
