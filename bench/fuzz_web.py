@@ -1,7 +1,9 @@
 """Attacks the web view and the Foxglove bridge the way hostile pages and clients could.
 
-The viewer gets raw HTTP garbage, requests naming foreign hosts, path tricks, and over
-WebSocket: malformed, binary, huge and deeply nested frames, numbers beyond any float,
+Both get raw HTTP garbage, requests naming foreign hosts, path tricks, a NUL in the path,
+a path part over 255 characters, repeated Host and Origin headers (each must be answered
+4xx or closed, never 5xx). The viewer then gets, over WebSocket: malformed, binary, huge
+and deeply nested frames, numbers beyond any float,
 unknown and half-formed ops, floods, and many connects and disconnects. The Foxglove
 bridge gets the same over its protocol (``foxglove.sdk.v1``): garbage text, random
 ops, binary frames of every opcode, and broken Twist messages on an advertised
@@ -72,9 +74,16 @@ def raw_http(addr, data, timeout_s=0.25):
     return int(parts[1]) if len(parts) > 1 and parts[1].isdigit() else None
 
 
-def attack_viewer_http(addr, rng, count):
+def attack_http(addr, rng, count):
+    """Raw HTTP requests, broken every way a client can break them, at either web surface;
+    how many got each status (None: the connection was closed without one)."""
     host = f"{addr[0]}:{addr[1]}".encode()
     requests = [
+        b"GET /a\x00b HTTP/1.1\r\nHost: " + host + b"\r\n\r\n",  # a NUL in the path
+        b"GET /" + b"x" * 300 + b" HTTP/1.1\r\nHost: " + host + b"\r\n\r\n",  # a long part
+        b"GET / HTTP/1.1\r\nHost: " + host + b"\r\nHost: " + host + b"\r\n\r\n",
+        b"GET /ws HTTP/1.1\r\nHost: " + host + b"\r\nOrigin: http://" + host +
+        b"\r\nOrigin: http://evil.example\r\nConnection: Upgrade\r\nUpgrade: websocket\r\n\r\n",
         b"GET / HTTP/1.1\r\nHost: evil.example\r\n\r\n",
         b"GET /../../../../etc/passwd HTTP/1.1\r\nHost: " + host + b"\r\n\r\n",
         b"GET /%2e%2e/%2e%2e/etc/passwd HTTP/1.1\r\nHost: " + host + b"\r\n\r\n",
@@ -192,7 +201,7 @@ def main():
     t0 = time.monotonic()
     if args.viewer:
         report["viewer"] = {
-            "http": attack_viewer_http(args.viewer, rng, args.http),
+            "http": attack_http(args.viewer, rng, args.http),
             "ws": attack_viewer_ws(args.viewer, rng, args.messages, args.per_connection),
             "churn": churn(f"ws://{args.viewer[0]}:{args.viewer[1]}/ws", args.churn)}
         still = raw_http(args.viewer, f"GET / HTTP/1.1\r\nHost: {args.viewer[0]}\r\n\r\n"
@@ -202,6 +211,7 @@ def main():
     if args.foxglove:
         url = f"ws://{args.foxglove[0]}:{args.foxglove[1]}"
         report["foxglove"] = {
+            "http": attack_http(args.foxglove, rng, args.http),
             "ws": attack_foxglove(args.foxglove, rng, args.messages, args.per_connection),
             "churn": churn(url, args.churn, ["foxglove.sdk.v1"])}
         try:
@@ -210,6 +220,10 @@ def main():
         except (OSError, InvalidStatus, InvalidHandshake, ConnectionClosed, TimeoutError) as exc:
             report["foxglove"]["answers_after"] = repr(exc)
         ok &= report["foxglove"]["answers_after"] == "serverInfo"
+    # every bad request is answered 4xx (or the connection closed), never 5xx
+    report["server_errors"] = sum(n for surface in report.values() for status, n in
+                                  surface.get("http", {}).items() if status.startswith("5"))
+    ok &= report["server_errors"] == 0
     report["seconds"] = round(time.monotonic() - t0, 1)
     report["survived"] = ok
     print(json.dumps(report, indent=2))

@@ -71,7 +71,7 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
              "--out", str(tmp_path / "coverage"), "--duration", "600")
     services("evaluator", "--task", "localise-static", *common,
              "--out", str(tmp_path / "accuracy"), "--duration", "600")
-    services("foxglove", *common, "--port", str(fox_port))
+    fox = services("foxglove", *common, "--port", str(fox_port))
     fifo = tmp_path / "js0"
     os.mkfifo(fifo)
     # on a robot of its own: random records are real stick motions, and must not drive r0
@@ -100,6 +100,11 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
     finally:
         stop.set()
     assert results and results[0]["viewer"]["answers_after"] == 200
+    assert results[0]["server_errors"] == 0 and results[0]["foxglove"]["http"], results[0]
+    # thousands of bad requests and client messages: a bounded log, no traceback anywhere
+    for name, text in (("foxglove", fox.output()), ("zencomp up", up.output())):
+        assert "Traceback" not in text, f"{name}:\n{text[-3000:]}"
+    assert len(fox.output().splitlines()) < 100, fox.output()[-3000:]
     assert ros and ros[0]["sent"] == 3600 and ros[0]["bridge_counts"]["malformed"] >= 3600
     assert set(bus["alive_before"]) >= LISTENERS, bus["alive_before"]
     assert bus["alive_after"] == bus["alive_before"] and not bus["tokens_lost_during"]
