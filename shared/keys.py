@@ -87,6 +87,8 @@ TOPICS: tuple[Topic, ...] = (CLOCK, POSE, CONTACT, ODOM, SCAN, CMD_AUTO, CMD_TEL
 
 
 STATUS_LEAF = "status"
+# services that hold a liveliness token but read no bus input, so publish no status
+NO_STATUS_SERVICES = ("teleop", "joystick", "replay")
 
 
 def status_topic(service: str) -> Topic:

@@ -34,6 +34,12 @@ def doctor(router: str, *args: str) -> subprocess.CompletedProcess:
                           text=True, timeout=60)
 
 
+def health(router: str, service: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "services", "health", "--connect", router,
+                           "--service", service], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60)
+
+
 def test_services_report_status_and_doctor_finds_what_is_missing(services, router) -> None:
     common = ("--connect", router, "--world", "box1")
     services("sim", *common)
@@ -70,6 +76,31 @@ def test_services_report_status_and_doctor_finds_what_is_missing(services, route
     missing = doctor(router, "--require", "sim,lidar,controller")
     assert missing.returncode == 1
     assert "required service 'controller' is not on the bus" in missing.stdout
+
+    # a token alone is no health, and a status with no token is someone else speaking
+    with zenoh.open(client_config(router)) as session:
+        fake = session.liveliness().declare_token("zencomp/alive/r0/camera")
+        ghost = m.ServiceStatus(t=0.0, service="ghost", uptime_s=1.0, busy_pct=0.0,
+                                received=0, published=0, malformed=0, dropped=0, oversized=0,
+                                restarts=0, errors=0, inputs="{}")
+        stop = threading.Event()
+        speaker = threading.Thread(target=lambda: [
+            session.put(keys.status_topic("ghost").key("r0"), ghost.to_bytes())
+            for _ in iter(lambda: stop.wait(0.3), True)])
+        speaker.start()
+        try:
+            camera = health(router, "camera")
+            lidar_ok = health(router, "lidar")
+            told = doctor(router, "--require", "sim,lidar")
+        finally:
+            stop.set()
+            speaker.join()
+            fake.undeclare()
+    assert camera.returncode == 1 and "camera holds a token but sent no status" in camera.stderr
+    assert lidar_ok.returncode == 0, lidar_ok.stderr
+    assert told.returncode == 1
+    assert "PROBLEM: ghost/status arrives, but no 'ghost' holds a liveliness token" in told.stdout
+    assert "PROBLEM: camera/status flows at 0.0 Hz" in told.stdout
 
 
 @pytest.mark.integration
@@ -119,3 +150,12 @@ def test_echo_says_it_is_waiting_for_the_router() -> None:
         echo.send_signal(signal.SIGINT)
         echo.wait(timeout=15)
         reader.join(timeout=5)
+
+
+def test_doctor_never_says_ok_while_it_could_not_check_the_rates(router) -> None:
+    """No sim on the bus: no clock, so no rate can be judged; that is said, not "ok"."""
+    told = doctor(router, "--require", "")
+    assert told.returncode == 0, told.stdout
+    assert told.stdout.splitlines()[-1].startswith("no problem found, but not checked: the "
+                                                   "sim's speed")
+    assert "\nok\n" not in told.stdout

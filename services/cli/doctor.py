@@ -47,7 +47,7 @@ PUBLISHES = {"sim": (keys.CLOCK, keys.POSE, keys.ODOM), "lidar": (keys.SCAN,),
              "controller": (keys.CMD_AUTO, keys.CONTROLLER_STATE),
              "coverage": (keys.COVERAGE_STATS,), "camera": (keys.CAMERA_IMAGE,),
              "localiser": (keys.LOCALISER_POSE, keys.LOCALISER_FEATURES)}
-NO_STATUS = ("teleop", "joystick")  # hold a token but read no bus input, so report none
+NO_STATUS = keys.NO_STATUS_SERVICES
 
 
 def nominal_hz(speed: float) -> dict[str, float]:
@@ -109,6 +109,10 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
                 s not in alive]
     problems += [f"zencomp up gave up on {shown(s)!r} after too many crashes (the rest runs "
                  "on)" for s in given_up]
+    speakers = {key.split("/")[2] for key in listen.count if key.endswith("/status")}
+    problems += [f"{shown(s)}/status arrives, but no {shown(s)!r} holds a liveliness token: "
+                 "a client that is not the service speaks for it, or the service lost its "
+                 "session" for s in sorted(speakers - set(alive))]
     with listen.lock:
         counts, last = dict(listen.count), dict(listen.last)
     clock = _decode(keys.CLOCK, last.get(keys.CLOCK.key(robot), (0, b""))[1])
@@ -147,7 +151,16 @@ def diagnose(args: argparse.Namespace, out: TextIO) -> int:
                   f"{s.malformed:9d} {s.dropped:8d} {s.oversized:9d} {s.restarts:8d}\n")
     for problem in problems:
         out.write(f"PROBLEM: {problem}\n")
-    out.write("ok\n" if not problems else f"{len(problems)} problem(s)\n")
+    unrated = [leaf for leaf in unchecked if leaf not in EVENT_KEYS]
+    if problems:
+        out.write(f"{len(problems)} problem(s)\n")
+    elif unrated or clock is None:  # never "ok" while a rate could not be checked
+        out.write("no problem found, but not checked: " + (
+            "the sim's speed (no clock arrived); " if clock is None else "") +
+            (f"the rates of {', '.join(unrated)}" if unrated else "the rates at its speed")
+            + "\n")
+    else:
+        out.write("ok\n")
     return 1 if problems else 0
 
 
