@@ -70,10 +70,11 @@ OWN = {  # what each user may put, as the profile documents it
     "controller": ["robot/*/cmd/auto", "robot/*/controller/**"],
     "localiser": ["robot/*/localiser/**"],
     "evaluator": ["robot/*/coverage/**", "robot/*/accuracy/**", "robot/*/crossing/**"],
-    "operator": ["robot/*/cmd/teleop", "robot/*/cmd/estop"],
+    "operator": ["robot/*/cmd/teleop", "robot/*/cmd/estop", "robot/*/foxglove/status",
+                 "*/**/cmd_vel/geometry_msgs::msg::dds_::Twist$*/RIHS01_$*"],  # its ROS node
     "trials": ["trials/**", "robot/*/sync/**"],
     "ros2": ["robot/*/ros2/**", "robot/*/cmd/teleop", "*/**/$*::msg::dds_::$*/RIHS01_$*"],
-    "viewer": [],
+    "viewer": ["robot/*/viewer/status", "robot/*/record/status"],  # its own status alone
 }
 RELAYED = {"robot/r0/cmd/teleop": {"operator", "ros2"}}  # the bridge relays /cmd_vel as teleop
 ROS_KEYS = ["0/odom/nav_msgs::msg::dds_::Odometry_/RIHS01_" + "3" * 64,
@@ -100,10 +101,13 @@ def test_the_ownership_table_gives_each_key_family_one_owner() -> None:
         owners = {user for user in OWN if allowed(user, key)}
         assert owners == RELAYED.get(key, owners) and len(owners) == len(
             RELAYED.get(key, "x")), key
-    for key in [*ROS_KEYS, "robot/r0/ros2/status"]:  # ROS 2 topics: the bridge's alone
+    for key in [*ROS_KEYS[:2], "robot/r0/ros2/status"]:  # ROS 2 topics: the bridge's alone
         assert {user for user in OWN if allowed(user, key)} == {"ros2"}, key
-    nobody = ["robot/r0/viewer/status", "robot/r0/record/status", "robot/r0/foxglove/status",
-              "robot/r0/anything/else", "somewhere/else", "0/odom"]
+    # /cmd_vel: a user's own ROS 2 node (operator) drives, as the bridge may relay
+    assert {user for user in OWN if allowed(user, ROS_KEYS[2])} == {"ros2", "operator"}
+    nobody = ["robot/r0/anything/else", "somewhere/else", "0/odom"]
+    for key in ("robot/r0/viewer/status", "robot/r0/record/status", "robot/r0/foxglove/status"):
+        assert sum(allowed(user, key) for user in OWN) == 1, key  # each service's own
     assert not any(allowed(user, key) for user in OWN for key in nobody)
 
 
@@ -170,3 +174,51 @@ def test_under_acl_the_ros2_graph_and_the_cached_map_reach_a_read_only_client(
                                                                           timeout=2.0) if r.ok]
         fake.undeclare()
         assert not any(k.endswith("/fake") for k in seen) and any("/NN/" in k for k in seen)
+
+
+OWN_TOKENS = {  # the liveliness tokens each user may hold, as the profile documents them
+    "sim": ["zencomp/alive/*/sim"], "sensor": ["zencomp/alive/*/lidar", "zencomp/alive/*/camera"],
+    "controller": ["zencomp/alive/*/controller"], "localiser": ["zencomp/alive/*/localiser"],
+    "evaluator": ["zencomp/alive/*/coverage", "zencomp/alive/*/crossing",
+                  "zencomp/alive/*/accuracy"],
+    "operator": ["zencomp/alive/*/teleop", "zencomp/alive/*/joystick",
+                 "zencomp/alive/*/foxglove", "@ros2_lv/**"],
+    "trials": ["zencomp/alive/*/replay"], "ros2": ["zencomp/alive/*/ros2", "@ros2_lv/**"],
+    "viewer": ["zencomp/alive/*/viewer", "zencomp/alive/*/record"],
+}
+TOKENS = [f"zencomp/alive/r0/{s}" for s in ("sim", "lidar", "camera", "controller", "localiser",
+                                            "coverage", "crossing", "accuracy", "teleop",
+                                            "joystick", "foxglove", "viewer", "record",
+                                            "replay", "ros2", "nosuch")] + [
+    "zencomp/given-up/r0/sim", "zencomp/given-up/r0/lidar", "zencomp/alive/r1/sim",
+    "@ros2_lv/0/" + "ab" * 16 + "/0/0/NN/%/%/node", "some/token"]
+
+
+def holds(user: str, token: str) -> bool:
+    return any(zenoh.KeyExpr(own).includes(zenoh.KeyExpr(token)) for own in OWN_TOKENS[user])
+
+
+def test_access_control_lets_each_user_hold_exactly_its_own_liveliness_tokens(
+        acl_router) -> None:
+    """Liveliness is filtered like puts: no user can make health or doctor believe in a
+    service it is not, nor hold the supervisor's given-up tokens."""
+    nobody = ["zencomp/alive/r0/nosuch", "zencomp/given-up/r0/sim", "zencomp/given-up/r0/lidar",
+              "some/token"]
+    assert not any(holds(u, t) for u in OWN_TOKENS for t in nobody)
+    for token in set(TOKENS[:15]) | {"zencomp/alive/r1/sim"}:  # every service's: one role
+        assert sum(holds(u, token) for u in OWN_TOKENS) == 1, token
+    seen: dict[str, set[str]] = {}
+    with zenoh.open(client_config(acl_router, "viewer")) as watcher:
+        for user in OWN_TOKENS:
+            with zenoh.open(client_config(acl_router, user)) as session:
+                held = [session.liveliness().declare_token(t) for t in TOKENS]
+                time.sleep(0.4)
+                seen[user] = {str(r.ok.key_expr) for pattern in ("zencomp/**", "some/**",
+                                                                 "@ros2_lv/**")
+                              for r in watcher.liveliness().get(pattern, timeout=2.0) if r.ok}
+                for token in held:
+                    token.undeclare()
+            time.sleep(0.3)
+    wrong = [(user, token) for user in OWN_TOKENS for token in TOKENS
+             if (token in seen[user]) != holds(user, token)]
+    assert not wrong, wrong
