@@ -52,6 +52,11 @@ def robot_key(robot_id: str, leaf: str) -> str:
     return f"{robot_prefix(robot_id)}/{leaf}"
 
 
+def any_robot_key(leaf: str) -> str:
+    """A leaf key of every robot, e.g. ``robot/*/lidar/status``."""
+    return f"robot/*/{leaf}"
+
+
 CLOCK = Topic("sim/clock", m.Clock, "sim", "simulation clock, one per sim tick")
 POSE = Topic("sim/pose", m.Pose, "sim", "ground-truth pose (world) and velocity (robot frame)")
 CONTACT = Topic("sim/contact", m.Contact, "sim", "sent when a contact with a wall or box begins")

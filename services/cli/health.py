@@ -21,7 +21,7 @@ import zenoh
 
 from shared.bus import add_zenoh_args, options_from_args
 from shared.bus.service import STATUS_PERIOD_S
-from shared.keys import NO_STATUS_SERVICES, alive_key, status_topic
+from shared.keys import NO_STATUS_SERVICES, alive_key, any_robot_key, status_topic
 
 
 def token_key(service: str) -> str | None:
@@ -50,7 +50,7 @@ def check(args: argparse.Namespace) -> int:
         service = key.rsplit("/", 1)[1]
         status = threading.Event()
         sub = None if service in NO_STATUS_SERVICES else session.declare_subscriber(
-            f"robot/*/{status_topic(service).leaf}", lambda _: status.set())
+            any_robot_key(status_topic(service).leaf), lambda _: status.set())
         replies = session.liveliness().get(key, timeout=args.timeout_s)
         if not any(r.ok is not None for r in replies):
             sys.stderr.write(f"zencomp health: no {service} holds a liveliness token\n")
