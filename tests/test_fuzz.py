@@ -65,7 +65,8 @@ def test_every_listening_surface_survives_hostile_input_and_the_trial_stays_vali
     viewer_port, fox_port = free_port(), free_port()
     up = zencomp_up("--world", "two_rooms", "--behaviour", "doors", "--localiser",
                     "--viewer-port", str(viewer_port), "--results", str(tmp_path / "doors"),
-                    "--record", str(tmp_path / "fuzzed.mcap"), "--ros2")
+                    "--record", str(tmp_path / "fuzzed.mcap"), "--ros2",
+                    "--open")  # the bus fuzz reaches every service only on an open bus
     common = ("--connect", up.endpoint, "--world", "two_rooms")
     services("evaluator", "--task", "coverage", *common,
              "--out", str(tmp_path / "coverage"), "--duration", "600")

@@ -208,7 +208,7 @@ def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_u
                    timeout=120)
     results = tmp_path / "live"
     up = zencomp_up("--world", "simple", "--no-viewer", "--duration", "17", "--results",
-                    str(results))
+                    str(results), "--open")  # a replay puts every key: an open bus's risk
     deadline = time.monotonic() + 30
     while "started coverage" not in up.output():
         assert time.monotonic() < deadline, up.output()
@@ -220,7 +220,7 @@ def test_a_recording_replayed_onto_a_live_stack_leaves_its_trial_valid(zencomp_u
     assert replay.returncode == 0, replay.stderr
     assert up.wait(60) == 0, up.output()
     (folder, result), = live_results(results)  # one trial, not cut
-    assert result["complete"] is True and "valid" not in result, result
+    assert result["complete"] is True and "valid" not in result, result.get("invalid_reason")
     assert result["invalid_before"] == 0
     assert result["foreign_poses"] >= 600 and result["run_clashes"] >= 60, result
     assert "two simulator runs publish at once" in up.output()
@@ -253,17 +253,25 @@ def test_a_second_stream_of_the_followed_run_is_found_and_marks_the_trial() -> N
 
 
 @pytest.mark.integration
-def test_a_client_speaking_as_the_simulator_marks_the_live_trial(zencomp_up, tmp_path) -> None:
-    """On the open bus: a client copies the run and puts poses along a lawnmower path at ten
-    times the sim's rate, numbered its own way. The trial is written, marked invalid."""
+@pytest.mark.parametrize("bus", ["open", "secured"])
+def test_a_client_speaking_as_the_simulator_is_refused_or_marks_the_live_trial(
+        zencomp_up, tmp_path, bus) -> None:
+    """A client copies the run and puts poses along a lawnmower path at ten times the sim's
+    rate, numbered its own way, and holds the tokens of a camera that does not run and of
+    a given-up sim. On the open bus (--open) the trial is written, marked invalid; on the
+    default, secured stack none of it reaches the stack: the trial is valid, and doctor
+    sees neither token."""
     import msgpack
     import zenoh
 
     from tests.conftest import client_config
     results = tmp_path / "live"
-    up = zencomp_up("--no-viewer", "--duration", "8", "--results", str(results))
+    up = zencomp_up("--no-viewer", "--duration", "8", "--results", str(results),
+                    *(["--open"] if bus == "open" else []))
     latest: list[dict] = []
     with zenoh.open(client_config(up.endpoint)) as session:
+        fakes = [session.liveliness().declare_token(k) for k in (
+            "zencomp/alive/r0/camera", "zencomp/given-up/r0/sim")]
         sub = session.declare_subscriber("robot/r0/sim/pose", lambda s: latest.append(
             msgpack.unpackb(s.payload.to_bytes())) if not latest or msgpack.unpackb(
                 s.payload.to_bytes())["run"] == latest[0]["run"] else None)
@@ -280,13 +288,26 @@ def test_a_client_speaking_as_the_simulator_marks_the_live_trial(zencomp_up, tmp
                 t=real["t"] + 0.001, x=-3.5 + 0.07 * (k % 100), y=-3.5 + lane, yaw=0.0, vx=0.3,
                 vy=0.0, wz=0.0, run=real["run"]).to_bytes(seq=k))
             time.sleep(1 / 600)
+            if k == 2000:  # while it forges: what does doctor, on the same endpoint, see?
+                doctor = subprocess.run(
+                    [sys.executable, "-m", "services", "doctor", "--connect", up.endpoint,
+                     "--listen-s", "1", "--require", "sim,camera"], cwd=ROOT,
+                    capture_output=True, text=True, timeout=60)
         sub.undeclare()
+        for fake in fakes:
+            fake.undeclare()
     assert up.wait(60) == 0, up.output()
     (_, result), = live_results(results)
-    assert result["valid"] is False, result
-    assert "two publishers of sim/pose" in result["invalid_reason"], result
-    assert result["second_stream"] > 100
-    assert "another client speaks as the simulator" in up.output()
+    if bus == "open":
+        assert result["valid"] is False, result
+        assert "two publishers of sim/pose" in result["invalid_reason"], result
+        assert result["second_stream"] > 100
+        assert "another client speaks as the simulator" in up.output()
+    else:
+        assert result.get("valid", True) and "second_stream" not in result, result
+        assert result["complete"] is True and result["foreign_poses"] == 0, result
+        assert "required service 'camera' is not on the bus" in doctor.stdout, doctor.stdout
+        assert "gave up on 'sim'" not in doctor.stdout
 
 
 def test_a_would_be_restart_must_look_like_a_simulator_starting_again() -> None:

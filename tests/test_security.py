@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 import threading
@@ -222,3 +223,84 @@ def test_access_control_lets_each_user_hold_exactly_its_own_liveliness_tokens(
     wrong = [(user, token) for user in OWN_TOKENS for token in TOKENS
              if (token in seen[user]) != holds(user, token)]
     assert not wrong, wrong
+
+
+ANYONE_PUTS = ["robot/*/cmd/teleop", "robot/*/cmd/estop", "robot/*/sync/**",
+               "*/**/cmd_vel/geometry_msgs::msg::dds_::Twist$*/RIHS01_$*"]
+# no operator role on the default stack (anyone drives), a supervisor (zencomp up itself)
+DEFAULT_OWN = {**{u: k for u, k in OWN.items() if u != "operator"}, "supervisor": [],
+               "viewer": OWN["viewer"] + ANYONE_PUTS[:2],  # the web view drives for its pages
+               "anyone": ANYONE_PUTS}
+DEFAULT_TOKENS = {**{u: t for u, t in OWN_TOKENS.items() if u != "operator"},
+                  "supervisor": ["zencomp/given-up/**"],
+                  "anyone": ["@ros2_lv/**", "zencomp/alive/*/teleop", "zencomp/alive/*/joystick",
+                             "zencomp/alive/*/foxglove"]}  # a driver's own: it brakes the base
+
+
+@pytest.fixture
+def secured(services):
+    """The two routers ``zencomp up`` runs by default, from its own generated configs."""
+    from services.up.launcher import UpConfig
+    config = UpConfig(listen=f"tcp/127.0.0.1:{free_port()}")
+    access = config.access
+    access.prepare()
+    try:
+        for spec in config._routers(access):
+            services(spec.module, *spec.args)
+        deadline = time.monotonic() + 20
+        while health("--zenoh-config", str(access.role_file("viewer"))) and \
+                time.monotonic() < deadline:
+            time.sleep(0.2)
+        yield config.listen, access
+    finally:
+        shutil.rmtree(access.folder, ignore_errors=True)
+
+
+def session_of(secured, user: str):
+    """A session of ``user``: its role file on the stack's router, or, for "anyone", no
+    login on the public router."""
+    endpoint, access = secured
+    if user == "anyone":
+        return zenoh.open(client_config(endpoint))
+    return zenoh.open(zenoh.Config.from_file(str(access.role_file(user))))
+
+
+def test_the_default_stack_lets_anyone_drive_and_each_role_speak_for_itself_only(
+        secured) -> None:
+    """Every user of the secured stack against every key family and token: the anonymous
+    client on the public router, and each role logged in on the stack's own."""
+    def may(table, user, key) -> bool:
+        return any(zenoh.KeyExpr(own).includes(zenoh.KeyExpr(key))
+                   for own in table[user] + (table["anyone"] if user != "anyone" else []))
+
+    keys_seen: list[tuple[str, bytes]] = []
+    with session_of(secured, "viewer") as watcher:
+        sub = watcher.declare_subscriber("**", lambda s: keys_seen.append(
+            (str(s.key_expr), s.payload.to_bytes())))
+        tokens_seen: dict[str, set[str]] = {}
+        time.sleep(0.5)
+        for user in DEFAULT_OWN:
+            with session_of(secured, user) as session:
+                held = [session.liveliness().declare_token(t) for t in TOKENS]
+                time.sleep(0.3)
+                for key in KEYS:
+                    session.put(key, user.encode())
+                time.sleep(0.4)
+                tokens_seen[user] = {str(r.ok.key_expr) for pattern in (
+                    "zencomp/**", "some/**", "@ros2_lv/**") for r in watcher.liveliness().get(
+                        pattern, timeout=2.0) if r.ok}
+                for token in held:
+                    token.undeclare()
+            time.sleep(0.3)
+        sub.undeclare()
+    delivered = {(payload.decode(), key) for key, payload in keys_seen
+                 if payload.decode() in DEFAULT_OWN}
+    wrong = [(u, k) for u in DEFAULT_OWN for k in KEYS if ((u, k) in delivered) !=
+             may(DEFAULT_OWN, u, k)]
+    assert not wrong, wrong
+    # the watcher's own tokens are the viewer's; every other user holds exactly its own
+    wrong = [(u, t) for u in DEFAULT_TOKENS for t in TOKENS
+             if (t in tokens_seen[u]) != may(DEFAULT_TOKENS, u, t)]
+    assert not wrong, wrong
+    assert {t for t in tokens_seen["anyone"] if t.startswith("zencomp/")} == {
+        "zencomp/alive/r0/teleop", "zencomp/alive/r0/joystick", "zencomp/alive/r0/foxglove"}

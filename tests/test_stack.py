@@ -46,7 +46,10 @@ def test_zencomp_up_starts_what_the_stack_says_for_each_task(task) -> None:
     started = [(spec.name, spec.module) for spec in config.services()]
     expected = [(name, service.module) for service, name in task_services(
         task, autonomous=True, localiser=False, viewer=True, record=False)]
-    assert started == expected
+    # secured by default: the public router, then the stack's own behind it
+    assert started == [expected[0], ("stack-bus", "router"), *expected[1:]]
+    opened = UpConfig(task=task, behaviour=TASKS.get(task).controller, open_bus=True)
+    assert [(spec.name, spec.module) for spec in opened.services()] == expected
     evaluator = dict(started)[TASKS.get(task).service]
     assert evaluator == "evaluator"
     spec = next(s for s in config.services() if s.module == "evaluator")
@@ -102,3 +105,27 @@ def test_up_with_ros2_adds_the_bridge_on_its_domain_and_namespace() -> None:
         ["up", "--ros2", "--ros-domain", "7", "--ros-namespace", "/robot1"])).services()}
     assert specs["ros2"].module == "ros2"
     assert {"--domain=7", "--namespace=/robot1", "--robot=r0"} <= set(specs["ros2"].args)
+
+
+def test_on_the_secured_stack_each_service_logs_in_as_its_role_on_the_stack_s_router() -> None:
+    from services.up.access import StackAccess
+    from shared.access import ROLES, SERVICE_ROLES
+
+    config = UpConfig(task="doors", behaviour="doors", localiser=True, record="/tmp/x.mcap",
+                      ros2=True)
+    access = config.access
+    assert isinstance(access, StackAccess) and config.listen == access.public
+    specs = {spec.name: spec for spec in config.services()}
+    assert f"--listen={config.listen}" in specs["router"].args
+    assert f"--connect={access.relay_endpoint}" in specs["stack-bus"].args
+    for name, spec in specs.items():
+        if spec.module == "router":
+            continue
+        role = SERVICE_ROLES[spec.module]
+        assert role in ROLES and spec.args[spec.args.index("--connect") + 1] == \
+            access.stack_endpoint, name
+        assert spec.args[spec.args.index("--zenoh-config") + 1] == str(access.role_file(role))
+    assert {SERVICE_ROLES[s.module] for s in specs.values() if s.module != "router"} == {
+        "sim", "sensor", "localiser", "controller", "evaluator", "viewer", "ros2"}
+    # --open and --no-router (someone else's router) run without logins
+    assert UpConfig(open_bus=True).access is None and UpConfig(router=False).access is None

@@ -143,7 +143,7 @@ def crash_under_up(name: str, endpoint: str):
     the code ``wait`` returned (a list, empty while it waits)."""
     out = io.StringIO()
     launcher = Launcher(UpConfig(behaviour=None, viewer=False, listen=endpoint,
-                                 restart=FAST), out)
+                                 restart=FAST, open_bus=True), out)  # on the test's own bus
     launcher.specs = {n: Stand(n, CRASH if n == name else IDLE)
                       for n in ("router", "sim", "lidar", "viewer")}
     launcher.restarts = {n: Restarts(FAST) for n in launcher.specs}

@@ -34,7 +34,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     up.add_argument("--zenoh-listen", default=DEFAULT_ROUTER_ENDPOINT,
                     help="endpoint of the router every service connects to")
     up.add_argument("--no-router", action="store_true",
-                    help="do not start a router (one is already running at --zenoh-listen)")
+                    help="do not start a router (one is already running at --zenoh-listen; "
+                         "the stack then runs on that bus as it is, without logins)")
+    up.add_argument("--open", action="store_true",
+                    help="one router without logins, where any client may put any key (by "
+                         "default anyone may watch and drive, but only the stack's own "
+                         "services, logged in, may speak for the simulator and the rest)")
     up.add_argument("--task", choices=TASKS.names(), default=None,
                     help="whose sensors run, and whose evaluator with --behaviour (default: "
                          "the task of the behaviour, e.g. doors for doors; else coverage)")
@@ -93,7 +98,7 @@ def config_from_args(args: argparse.Namespace) -> UpConfig:
                     controller_config=str(Path(args.controller_config).resolve())
                     if args.controller_config else "",
                     viewer_bind=args.viewer_bind, viewer_port=args.viewer_port,
-                    ros2=args.ros2, ros_domain=args.ros_domain,
+                    ros2=args.ros2, ros_domain=args.ros_domain, open_bus=args.open,
                     ros_namespace=args.ros_namespace)
 
 

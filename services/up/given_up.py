@@ -7,6 +7,8 @@ everything else runs on; ``zencomp up`` then holds the liveliness token
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import zenoh
 
 from shared.bus import ZenohOptions
@@ -16,8 +18,8 @@ from shared.keys import given_up_key
 class GivenUp:
     """The services given up on, and the tokens that announce them (one session, lazily)."""
 
-    def __init__(self, endpoint: str, robot: str) -> None:
-        self.endpoint, self.robot = endpoint, robot
+    def __init__(self, endpoint: str, robot: str, login: Path | None = None) -> None:
+        self.endpoint, self.robot, self.login = endpoint, robot, login
         self.why: dict[str, str] = {}  # service -> why it was given up
         self._session: zenoh.Session | None = None
         self._tokens: list[zenoh.LivelinessToken] = []
@@ -27,7 +29,8 @@ class GivenUp:
         self.why[service] = why
         try:
             if self._session is None:
-                options = ZenohOptions(mode="client", connect=(self.endpoint,))
+                options = ZenohOptions(mode="client", connect=(self.endpoint,),
+                                       config_file=self.login)
                 self._session = zenoh.open(options.to_config())
             self._tokens.append(self._session.liveliness().declare_token(
                 given_up_key(self.robot, service)))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,10 +21,12 @@ from dataclasses import dataclass, field
 from typing import TextIO
 
 from services.core.registry import CONTROLLERS, TASKS
+from services.up.access import StackAccess, private_root
 from services.up.given_up import GivenUp
 from services.up.stack import COMMON, task_services
 from services.up.supervisor import USAGE_ERROR, RestartPolicy, Restarts
-from shared.bus import PARENT_ENV
+from shared.access import SERVICE_ROLES
+from shared.bus import PARENT_ENV, StopFlag
 from shared.config import ConfigError
 from shared.keys import DEFAULT_ROBOT_ID, DEFAULT_ROUTER_ENDPOINT
 from shared.results import stack_key
@@ -33,7 +36,8 @@ log = logging.getLogger("zencomp.up")
 TAIL_LINES = 15  # a crashed service's last lines, shown with the crash
 # what the robot cannot be safe or move without: past its restart limit, the run stops;
 # any other service past its limit is given up alone and everything else runs on
-CRITICAL = ("router", "sim")
+CRITICAL = ("router", "stack-bus", "sim")
+ROUTERS = ("router", "stack-bus")  # stopped after every other service
 
 
 @dataclass(frozen=True)
@@ -71,6 +75,7 @@ class UpConfig:
     viewer_port: int = 8080
     results: str = "results/live"
     record: str = ""  # an MCAP file to record robot/** into while the stack runs
+    open_bus: bool = False  # True: one router, no logins, anyone may put anything
     ros2: bool = False  # also run the ROS 2 bridge (services.ros2)
     ros_domain: int = 0
     ros_namespace: str = "/"
@@ -121,9 +126,19 @@ class UpConfig:
         """The localiser's initial estimate for the sim's --start."""
         return {"default": "start", "random": "unknown"}.get(self.start, self.start)
 
+    @property
+    def access(self) -> StackAccess | None:
+        """The secured stack's private folder and endpoints; None on an open bus (``--open``,
+        or ``--no-router``: a router of someone else's)."""
+        if self.open_bus or not self.router:
+            return None
+        return StackAccess(private_root() / stack_key(self.robot, self.listen), self.listen)
+
     def services(self) -> list[ServiceSpec]:
         """The children, in start order, from the stack description (:mod:`services.up.stack`)."""
-        connect = ("--mode", "client", "--connect", self.listen)
+        access = self.access
+        connect = ("--mode", "client", "--connect",
+                   access.stack_endpoint if access else self.listen)
         specs = []
         for service, name in task_services(self.task, autonomous=self.behaviour is not None,
                                            localiser=self.localiser or self.needs_localiser,
@@ -131,14 +146,28 @@ class UpConfig:
                                            record=bool(self.record), ros2=self.ros2):
             if name == "router" and not self.router:
                 continue  # one is already running at --zenoh-listen
+            if name == "router" and access is not None:
+                specs += self._routers(access)
+                continue
             settings = service.settings if name == "router" else (*COMMON, *service.settings)
             values = [(s.flag, getattr(self, s.field)) for s in settings]
             args = tuple(f"{flag}={value}" for flag, value in values
                          if value not in (None, ""))
+            login = ("--zenoh-config", str(access.role_file(SERVICE_ROLES[service.module]))) \
+                if access is not None and name != "router" else ()
             specs.append(ServiceSpec(name, service.module,
-                                     (() if name == "router" else connect) + args
+                                     (() if name == "router" else connect + login) + args
                                      + self.extra.get(name, ())))
         return specs
+
+    def _routers(self, access: StackAccess) -> list[ServiceSpec]:
+        """The public router on --zenoh-listen, and the stack's own behind it."""
+        return [ServiceSpec("router", "router", (
+                    "--zenoh-config", str(access.public_router_file),
+                    f"--listen={self.listen}", f"--listen={access.relay_endpoint}")),
+                ServiceSpec("stack-bus", "router", (
+                    "--zenoh-config", str(access.stack_router_file),
+                    f"--listen={access.stack_endpoint}", f"--connect={access.relay_endpoint}"))]
 
     @property
     def stays_up(self) -> bool:
@@ -174,7 +203,9 @@ class Launcher:
         self.restarts = {name: Restarts(config.restart) for name in self.specs}
         self._lock = threading.Lock()
         self._pumps: list[threading.Thread] = []
-        self.given_up = GivenUp(config.listen, config.robot)
+        access = config.access
+        self.given_up = GivenUp(config.listen, config.robot) if access is None else GivenUp(
+            access.stack_endpoint, config.robot, access.role_file("supervisor"))
 
     def _spawn(self, spec: ServiceSpec) -> subprocess.Popen:
         env = {**os.environ, "PYTHONUNBUFFERED": "1", PARENT_ENV: str(os.getpid())}
@@ -199,7 +230,7 @@ class Launcher:
             self.out.write(f"{'zencomp':<10}| {text}\n")
             self.out.flush()
 
-    def wait(self, stop: threading.Event) -> int:
+    def wait(self, stop: StopFlag | threading.Event) -> int:
         """Block until stop is set, the run ends or a service keeps failing; the exit code.
 
         A trial's evaluator that finishes cleanly ends the run, unless the stack
@@ -256,17 +287,15 @@ class Launcher:
     def stop(self) -> None:
         """SIGTERM every service, then the router; SIGKILL what outlives the grace period."""
         self.given_up.close()
-        router = self.children.get("router")
         others = [(n, p) for n, p in self.children.items()
-                  if p is not router and p.poll() is None]
+                  if n not in ROUTERS and p.poll() is None]
+        routers = [(n, p) for n, p in self.children.items() if n in ROUTERS and p.poll() is None]
         deadline = time.monotonic() + self.config.grace_s
-        for _, proc in others:
-            proc.send_signal(signal.SIGTERM)
-        for name, proc in others:
-            self._wait_or_kill(name, proc, deadline)
-        if router is not None and router.poll() is None:
-            router.send_signal(signal.SIGTERM)
-            self._wait_or_kill("router", router, deadline)
+        for group in (others, routers):
+            for _, proc in group:
+                proc.send_signal(signal.SIGTERM)
+            for name, proc in group:
+                self._wait_or_kill(name, proc, deadline)
         for pump in self._pumps:
             pump.join(timeout=1.0)
         self.status("all services stopped")
@@ -282,17 +311,27 @@ class Launcher:
 
 def run_up(config: UpConfig) -> int:
     """Start everything, wait for Ctrl-C, SIGTERM or the sim to finish, stop everything."""
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopFlag().install()  # its handler takes no lock (a signal may come mid-wait)
+    if (access := config.access) is not None:
+        try:
+            access.prepare()
+        except (ConfigError, OSError) as exc:
+            sys.stderr.write(f"zencomp up: cannot make the stack's private folder: {exc}\n")
+            return 2
     launcher = Launcher(config)
     try:
         launcher.start()
         launcher.status(f"world {config.world}, robot {config.robot}, router {config.listen};"
                         " Ctrl-C to stop")
+        if access is not None:
+            launcher.status(f"secured: anyone may watch and drive on {config.listen}; a "
+                            f"trusted client of yours logs in with --zenoh-config "
+                            f"{access.folder}/<role>.json5 (--open: no logins)")
         if (url := config.viewer_url()) is not None:
             launcher.status(f"viewer: open {url} (drive with W/S A/D Q/E, STOP or Esc)")
         code = launcher.wait(stop)
     finally:
         launcher.stop()
+        if access is not None:  # this run's logins are of no use to anyone after it
+            shutil.rmtree(access.folder, ignore_errors=True)
     return code

@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,6 +34,7 @@ log = logging.getLogger(__name__)
 MODES = ("client", "peer", "router")
 PARENT_ENV = "ZENCOMP_PARENT_PID"  # set by zencomp up for its children
 PARENT_POLL_S = 0.5
+SIGNAL_POLL_S = 0.05  # how soon a waiter sees a stop a signal asked for
 
 
 @dataclass(frozen=True)
@@ -81,9 +83,7 @@ def until_signalled(body, args) -> int:
     """Run a terminal command's ``body(args, stop)`` until Ctrl-C or SIGTERM sets ``stop``;
     a stop while still connecting ends it quietly (exit 0)."""
     logging.basicConfig(level=logging.WARNING, format="zencomp: %(message)s", stream=sys.stderr)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = StopFlag().install()
     try:
         return body(args, stop)
     except SessionAbortedError:
@@ -151,10 +151,17 @@ def open_session(options: ZenohOptions, stop: _Stoppable | None = None) -> zenoh
 
 
 class StopFlag:
-    """Set by SIGINT or SIGTERM; loops poll it and then leave their ``with`` blocks."""
+    """Set by SIGINT or SIGTERM; loops poll it and then leave their ``with`` blocks.
+
+    The signal handler only sets a plain attribute: a handler that took a lock (as
+    ``threading.Event.set`` does) could wait for ever on one its own thread held when the
+    signal came, in the middle of a ``wait``. Waiters see the request within
+    ``SIGNAL_POLL_S``.
+    """
 
     def __init__(self) -> None:
         self._event = threading.Event()
+        self._signalled = False
         self._limit_s: float | None = None
 
     def install(self, shutdown_limit_s: float | None = None) -> StopFlag:
@@ -167,7 +174,7 @@ class StopFlag:
         """
         self._limit_s = shutdown_limit_s
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: self.set())
+            signal.signal(sig, lambda *_: self._on_signal())
         parent = os.environ.get(PARENT_ENV, "")
         if parent.isdigit():
             threading.Thread(target=self._watch_parent, args=(int(parent),),
@@ -180,17 +187,28 @@ class StopFlag:
                 log.warning("the launcher (pid %d) is gone; stopping", parent)
                 self.set()
 
+    def _on_signal(self) -> None:
+        if self._limit_s is not None and not self.is_set():
+            faulthandler.dump_traceback_later(self._limit_s, exit=True)  # no Python lock
+        self._signalled = True
+
     def set(self) -> None:
-        if self._limit_s is not None and not self._event.is_set():
+        if self._limit_s is not None and not self.is_set():
             faulthandler.dump_traceback_later(self._limit_s, exit=True)
         self._event.set()
 
     def is_set(self) -> bool:
-        return self._event.is_set()
+        return self._signalled or self._event.is_set()
 
     def wait(self, timeout_s: float) -> bool:
         """Sleep up to ``timeout_s``; True as soon as a stop was requested."""
-        return self._event.wait(max(0.0, timeout_s))
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while not self.is_set():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            self._event.wait(min(remaining, SIGNAL_POLL_S))
+        return True
 
 
 
