@@ -53,7 +53,9 @@ ROLES = {role.name: role for role in (
     Role("ros2", ("robot/*/ros2/**", "robot/*/cmd/teleop", ROS_TOPIC), (*alive("ros2"),
                                                                         ROS_GRAPH),
          serves=(ROS_GRAPH, ROS_CACHE)),
-    Role("trials", ("trials/**", "robot/*/sync/**"), alive("replay")),
+    Role("trials", ("trials/**", "robot/*/sync/**"), ()),
+    # a recording put back onto the live keys speaks for every part that made it
+    Role("replay", ("robot/**",), alive("replay")),
     Role("supervisor", (), ("zencomp/given-up/**",)),
 )}
 # which role each service of the stack logs in as

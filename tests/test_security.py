@@ -230,8 +230,10 @@ ANYONE_PUTS = ["robot/*/cmd/teleop", "robot/*/cmd/estop", "robot/*/sync/**",
 # no operator role on the default stack (anyone drives), a supervisor (zencomp up itself)
 DEFAULT_OWN = {**{u: k for u, k in OWN.items() if u != "operator"}, "supervisor": [],
                "viewer": OWN["viewer"] + ANYONE_PUTS[:2],  # the web view drives for its pages
+               "replay": ["robot/**"],  # a recording speaks for every part that made it
                "anyone": ANYONE_PUTS}
 DEFAULT_TOKENS = {**{u: t for u, t in OWN_TOKENS.items() if u != "operator"},
+                  "trials": [], "replay": ["zencomp/alive/*/replay"],
                   "supervisor": ["zencomp/given-up/**"],
                   "anyone": ["@ros2_lv/**", "zencomp/alive/*/teleop", "zencomp/alive/*/joystick",
                              "zencomp/alive/*/foxglove"]}  # a driver's own: it brakes the base
@@ -245,8 +247,8 @@ def secured(services):
     access = config.access
     access.prepare()
     try:
-        for spec in config._routers(access):
-            services(spec.module, *spec.args)
+        for _, args in access.routers():
+            services("router", *args)
         deadline = time.monotonic() + 20
         while health("--zenoh-config", str(access.role_file("viewer"))) and \
                 time.monotonic() < deadline:

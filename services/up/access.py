@@ -67,6 +67,14 @@ class StackAccess:
     def public_router_file(self) -> Path:
         return self.folder / "public-router.json5"
 
+    def routers(self) -> list[tuple[str, tuple[str, ...]]]:
+        """The public router on ``public`` and the stack's own behind it: (name, arguments)."""
+        return [("router", ("--zenoh-config", str(self.public_router_file),
+                            f"--listen={self.public}", f"--listen={self.relay_endpoint}")),
+                ("stack-bus", ("--zenoh-config", str(self.stack_router_file),
+                               f"--listen={self.stack_endpoint}",
+                               f"--connect={self.relay_endpoint}"))]
+
     def prepare(self) -> None:
         """Make the folder (only this user may enter it) with fresh logins for every role."""
         _private_folder(self.folder)

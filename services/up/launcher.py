@@ -147,7 +147,7 @@ class UpConfig:
             if name == "router" and not self.router:
                 continue  # one is already running at --zenoh-listen
             if name == "router" and access is not None:
-                specs += self._routers(access)
+                specs += [ServiceSpec(n, "router", args) for n, args in access.routers()]
                 continue
             settings = service.settings if name == "router" else (*COMMON, *service.settings)
             values = [(s.flag, getattr(self, s.field)) for s in settings]
@@ -159,15 +159,6 @@ class UpConfig:
                                      (() if name == "router" else connect + login) + args
                                      + self.extra.get(name, ())))
         return specs
-
-    def _routers(self, access: StackAccess) -> list[ServiceSpec]:
-        """The public router on --zenoh-listen, and the stack's own behind it."""
-        return [ServiceSpec("router", "router", (
-                    "--zenoh-config", str(access.public_router_file),
-                    f"--listen={self.listen}", f"--listen={access.relay_endpoint}")),
-                ServiceSpec("stack-bus", "router", (
-                    "--zenoh-config", str(access.stack_router_file),
-                    f"--listen={access.stack_endpoint}", f"--connect={access.relay_endpoint}"))]
 
     @property
     def stays_up(self) -> bool:

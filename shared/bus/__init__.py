@@ -117,10 +117,21 @@ def options_from_args(args: argparse.Namespace) -> ZenohOptions:
                else _split(env.get("ZENOH_CONNECT")))
     listen = (parse_endpoints(args.listen) if args.listen is not None
               else _split(env.get("ZENOH_LISTEN")))
-    if not connect and args.mode == "client":
+    if not connect and args.mode == "client" and not _file_connects(args.zenoh_config):
         connect = [DEFAULT_ROUTER_ENDPOINT]
     return ZenohOptions(mode=args.mode, connect=tuple(connect), listen=tuple(listen),
                         config_file=args.zenoh_config)
+
+
+def _file_connects(path: Path | None) -> bool:
+    """Whether a Zenoh config file names endpoints to connect to (a secured stack's role
+    file names its router's socket): then no default endpoint is added."""
+    if path is None or not Path(path).is_file():
+        return False
+    try:
+        return bool(json.loads(zenoh.Config.from_file(str(path)).get_json("connect/endpoints")))
+    except (zenoh.ZError, ValueError):
+        return False
 
 
 class _Stoppable(Protocol):
