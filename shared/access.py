@@ -12,6 +12,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from shared.keys import (
+    ALL_ROBOT_KEYS,
+    CAMPAIGN_ROOT,
+    GIVEN_UP_ROOT,
+    alive_key,
+    any_robot_key,
+)
+
 ROS_TOPIC = "*/**/$*::msg::dds_::$*/RIHS01_$*"  # any ROS 2 topic on rmw_zenoh's keys
 ROS_CMD_VEL = "*/**/cmd_vel/geometry_msgs::msg::dds_::Twist$*/RIHS01_$*"  # Twist(Stamped)
 ROS_GRAPH = "@ros2_lv/**"   # ROS 2 graph tokens (wildcards never match an @ chunk)
@@ -22,7 +30,12 @@ PUTS = ("put", "delete")
 
 
 def alive(*services: str) -> tuple[str, ...]:
-    return tuple(f"zencomp/alive/*/{service}" for service in services)
+    return tuple(alive_key("*", service) for service in services)
+
+
+def robot(*leaves: str) -> tuple[str, ...]:
+    """Key expressions of these leaves, of every robot (``sim/**`` -> ``robot/*/sim/**``)."""
+    return tuple(any_robot_key(leaf) for leaf in leaves)
 
 
 @dataclass(frozen=True)
@@ -35,28 +48,27 @@ class Role:
     serves: tuple[str, ...] = ()  # @-chunk keys it may answer queries and put on
 
 
-OPERATOR_PUTS = ("robot/*/cmd/teleop", "robot/*/cmd/estop", ROS_CMD_VEL)
+OPERATOR_PUTS = (*robot("cmd/teleop", "cmd/estop"), ROS_CMD_VEL)
 # a driver's own token (the terminal teleop's, a joystick's, a Foxglove bridge's) is what
 # an operator may hold too: when it goes away, the base brakes at once, not at its timeout
 DRIVERS = alive("teleop", "joystick", "foxglove")
-ANYONE = Role("anyone", (*OPERATOR_PUTS, "robot/*/sync/**"), (*DRIVERS, ROS_GRAPH))
+ANYONE = Role("anyone", (*OPERATOR_PUTS, *robot("sync/**")), (*DRIVERS, ROS_GRAPH))
 ROLES = {role.name: role for role in (
-    Role("sim", ("robot/*/sim/**", "robot/*/odom"), alive("sim")),
-    Role("sensor", ("robot/*/lidar/**", "robot/*/camera/**"), alive("lidar", "camera")),
-    Role("controller", ("robot/*/cmd/auto", "robot/*/controller/**"), alive("controller")),
-    Role("localiser", ("robot/*/localiser/**",), alive("localiser")),
-    Role("evaluator", ("robot/*/coverage/**", "robot/*/accuracy/**", "robot/*/crossing/**"),
+    Role("sim", robot("sim/**", "odom"), alive("sim")),
+    Role("sensor", robot("lidar/**", "camera/**"), alive("lidar", "camera")),
+    Role("controller", robot("cmd/auto", "controller/**"), alive("controller")),
+    Role("localiser", robot("localiser/**"), alive("localiser")),
+    Role("evaluator", robot("coverage/**", "accuracy/**", "crossing/**"),
          alive("coverage", "crossing", "accuracy")),
     # the web view drives for its pages, and the recorder only watches
-    Role("viewer", (*OPERATOR_PUTS, "robot/*/viewer/status", "robot/*/record/status"),
+    Role("viewer", (*OPERATOR_PUTS, *robot("viewer/status", "record/status")),
          alive("viewer", "record")),
-    Role("ros2", ("robot/*/ros2/**", "robot/*/cmd/teleop", ROS_TOPIC), (*alive("ros2"),
-                                                                        ROS_GRAPH),
+    Role("ros2", (*robot("ros2/**", "cmd/teleop"), ROS_TOPIC), (*alive("ros2"), ROS_GRAPH),
          serves=(ROS_GRAPH, ROS_CACHE)),
-    Role("trials", ("trials/**", "robot/*/sync/**"), ()),
+    Role("trials", (f"{CAMPAIGN_ROOT}/**", *robot("sync/**")), ()),
     # a recording put back onto the live keys speaks for every part that made it
-    Role("replay", ("robot/**",), alive("replay")),
-    Role("supervisor", (), ("zencomp/given-up/**",)),
+    Role("replay", (ALL_ROBOT_KEYS,), alive("replay")),
+    Role("supervisor", (), (f"{GIVEN_UP_ROOT}/**",)),
 )}
 # which role each service of the stack logs in as
 SERVICE_ROLES = {"sim": "sim", "lidar": "sensor", "camera": "sensor", "controller": "controller",
@@ -95,7 +107,7 @@ def access_control(subjects: dict[str, dict], rights: dict[str, Role | None]) ->
     rules, policies = _everyone(), []
     rules.append({"id": "trusted", "permission": "allow", "flows": ["ingress"],
                   "messages": [*PUTS, "liveliness_token", "declare_queryable"],
-                  "key_exprs": ["**", ROS_GRAPH, ROS_CACHE, "zencomp/**"]})
+                  "key_exprs": ["**", ROS_GRAPH, ROS_CACHE]})
     roles = {role.name: role for role in rights.values() if role is not None}
     for role in roles.values():
         rules += _rules(role)

@@ -110,10 +110,11 @@ def campaign_key(campaign: str, leaf: str) -> str:
     """A key a campaign mirrors onto Zenoh, e.g. ``trials/a1/progress``."""
     if leaf not in CAMPAIGN_LEAVES:
         raise ValueError(f"no campaign key {leaf!r}; one of {', '.join(CAMPAIGN_LEAVES)}")
-    return f"trials/{check_name(campaign, 'campaign name')}/{leaf}"
+    return f"{CAMPAIGN_ROOT}/{check_name(campaign, 'campaign name')}/{leaf}"
 
 
 ALL_ROBOT_KEYS = "robot/**"  # every robot's keys: what `zencomp record` takes by default
+CAMPAIGN_ROOT = "trials"     # campaigns' progress and results
 ALIVE_ROOT = "zencomp/alive"
 
 
