@@ -10,6 +10,7 @@ import yaml
 from services.core.registry import ESTIMATORS, SENSORS, TASKS
 from services.up.launcher import UpConfig
 from services.up.stack import BY_NAME, COMMON, STACK, task_services
+from shared.config import ConfigError
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
@@ -129,3 +130,34 @@ def test_on_the_secured_stack_each_service_logs_in_as_its_role_on_the_stack_s_ro
         "sim", "sensor", "localiser", "controller", "evaluator", "viewer", "ros2"}
     # --open and --no-router (someone else's router) run without logins
     assert UpConfig(open_bus=True).access is None and UpConfig(router=False).access is None
+
+
+def test_a_secured_stack_s_folder_is_this_user_s_alone_and_a_killed_one_s_goes(tmp_path) -> None:
+    import socket
+    import stat
+
+    from services.up.access import StackAccess
+
+    root = tmp_path / "z"
+    root.mkdir(mode=0o700)  # a folder others may enter is refused (see below)
+    killed = root / "r0-1"
+    killed.mkdir()
+    (killed / "sim.json5").write_text("{}")  # a stack killed before it could clean up
+    live = root / "r0-2"
+    live.mkdir()
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as server:
+        server.bind(str(live / "stack.sock"))  # a stack still running: a router listens
+        server.listen()
+        StackAccess(root / "r0-3", "tcp/127.0.0.1:7447").prepare()
+    assert not killed.exists() and (live / "stack.sock").exists()
+    made = root / "r0-3"
+    assert stat.S_IMODE(made.stat().st_mode) == 0o700
+    files = sorted(p.name for p in made.iterdir())
+    assert "credentials.txt" in files and "sim.json5" in files and "public-router.json5" in files
+    assert all(stat.S_IMODE(p.stat().st_mode) == 0o600 for p in made.iterdir())
+    passwords = dict(line.split(":") for line in (made / "credentials.txt").read_text().split())
+    assert len(set(passwords.values())) == len(passwords) and all(
+        len(p) >= 24 for p in passwords.values())
+    root.chmod(0o755)
+    with pytest.raises(ConfigError, match="not this user's alone"):
+        StackAccess(root / "r0-4", "tcp/127.0.0.1:7447").prepare()

@@ -20,6 +20,8 @@ from __future__ import annotations
 import json
 import os
 import secrets
+import shutil
+import socket
 import stat
 import tempfile
 from dataclasses import dataclass
@@ -76,8 +78,12 @@ class StackAccess:
                                f"--connect={self.relay_endpoint}"))]
 
     def prepare(self) -> None:
-        """Make the folder (only this user may enter it) with fresh logins for every role."""
+        """Make the folder (only this user may enter it) with fresh logins for every role;
+        the folders of stacks that were killed (no router answers on their socket) go."""
         _private_folder(self.folder)
+        for other in self.folder.parent.iterdir():
+            if other != self.folder and other.is_dir() and not _answers(other / "stack.sock"):
+                shutil.rmtree(other, ignore_errors=True)
         for sock in ("stack.sock", "public.sock"):
             (self.folder / sock).unlink(missing_ok=True)  # left by a killed run
         passwords = {role: secrets.token_urlsafe(24) for role in ROLES}
@@ -111,6 +117,16 @@ def _private_folder(folder: Path) -> None:
         if info.st_uid != os.getuid() or stat.S_IMODE(info.st_mode) & 0o077:
             raise ConfigError(f"{part} is not this user's alone (owner {info.st_uid}, mode "
                               f"{stat.S_IMODE(info.st_mode):o}): remove it, or run with --open")
+
+
+def _answers(sock: Path) -> bool:
+    """Whether a router listens on this unix socket (a stack is running there)."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
+        try:
+            probe.connect(str(sock))
+        except OSError:
+            return False
+    return True
 
 
 def _write(path: Path, text: str) -> None:
