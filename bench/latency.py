@@ -10,7 +10,6 @@ from the router. ``--compare`` also runs the LiDAR with PyBullet's ray test.
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
 import threading
 import time
@@ -22,7 +21,14 @@ import zenoh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench.report import client_config, emit, free_port, latency_stats  # noqa: E402
+from bench.report import (  # noqa: E402
+    client_config,
+    emit,
+    free_port,
+    latency_stats,
+    running,
+    service,
+)
 
 KEYS = {"robot/r0/sim/pose": "pose", "robot/r0/lidar/scan": "scan",
         "robot/r0/cmd/auto": "command"}
@@ -37,9 +43,6 @@ def measure(world: str, seconds: float, caster: str) -> dict:
     common = ["--connect", endpoint, "--world", world]
     cmds = [["router", "--listen", endpoint], ["sim", *common],
             ["lidar", *common, "--caster", caster], ["controller", *common]]
-    procs = [subprocess.Popen([sys.executable, "-m", f"services.{c[0]}", *c[1:]], cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for c in cmds]
     pose_at: dict[float, float] = {}
     got: dict[str, list[float]] = {"scan": [], "command": []}
     lock = threading.Lock()
@@ -54,24 +57,18 @@ def measure(world: str, seconds: float, caster: str) -> dict:
             elif t in pose_at:
                 got[kind].append((now - pose_at[t]) * 1e3)
 
-    try:
-        with zenoh.open(client_config(endpoint)) as session:
-            subs = [session.declare_subscriber(k, on_sample) for k in KEYS]
-            deadline = time.monotonic() + 60
-            while not got["command"] and time.monotonic() < deadline:
-                time.sleep(0.1)
-            time.sleep(2.0)  # past every service's start-up
-            with lock:
-                for values in got.values():
-                    values.clear()
-            time.sleep(seconds)
-            for sub in subs:
-                sub.undeclare()
-    finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=10)
+    with running([service(*c) for c in cmds]), zenoh.open(client_config(endpoint)) as session:
+        subs = [session.declare_subscriber(k, on_sample) for k in KEYS]
+        deadline = time.monotonic() + 60
+        while not got["command"] and time.monotonic() < deadline:
+            time.sleep(0.1)
+        time.sleep(2.0)  # past every service's start-up
+        with lock:
+            for values in got.values():
+                values.clear()
+        time.sleep(seconds)
+        for sub in subs:
+            sub.undeclare()
     with lock:
         return {"caster": caster, "pose_to_scan": latency_stats(got["scan"]),
                 "pose_to_command": latency_stats(got["command"])}

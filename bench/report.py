@@ -6,9 +6,33 @@ import json
 import os
 import platform
 import socket
+import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def service(name: str, *args: str) -> list[str]:
+    """The command of one zencomp service."""
+    return [sys.executable, "-m", f"services.{name}", *args]
+
+
+@contextmanager
+def running(commands: list[list[str]]) -> Iterator[list[subprocess.Popen]]:
+    """Each command as a quiet process; every one terminated and reaped on the way out."""
+    procs = [subprocess.Popen(c, cwd=ROOT, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL) for c in commands]
+    try:
+        yield procs
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=10)
 
 
 def machine() -> dict:

@@ -23,7 +23,6 @@ import math
 import os
 import queue
 import struct
-import subprocess
 import sys
 import threading
 import time
@@ -35,7 +34,14 @@ import zenoh
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench.report import client_config, emit, free_port, latency_stats  # noqa: E402
+from bench.report import (  # noqa: E402
+    client_config,
+    emit,
+    free_port,
+    latency_stats,
+    running,
+    service,
+)
 from shared.ros2.convert import store, to_cdr, type_hash  # noqa: E402
 from shared.ros2.names import data_key  # noqa: E402
 
@@ -178,14 +184,10 @@ def measure(world: str, seconds: float, load: tuple[str, ...] = LOAD) -> dict:
     cmds = [["router", "--listen", endpoint], ["sim", *common],
             *([name, *common, *(["--initial=start"] if name == "localiser" else [])]
               for name in load), ["ros2", *common]]
-    procs = [subprocess.Popen([sys.executable, "-m", f"services.{c[0]}", *c[1:]], cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for c in cmds]
-    procs.append(subprocess.Popen([sys.executable, __file__, "--relay", endpoint], cwd=ROOT,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-    bridge = procs[-2].pid
     timings = Timings()
-    try:
+    with running([*(service(*c) for c in cmds), [sys.executable, __file__, "--relay",
+                                                 endpoint]]) as procs:
+        bridge = procs[-2].pid
         with zenoh.open(client_config(endpoint)) as session:
             subs = [session.declare_subscriber(f"robot/r0/{leaf}", timings.on_source(leaf))
                     for leaf in PAIRS]
@@ -208,11 +210,6 @@ def measure(world: str, seconds: float, load: tuple[str, ...] = LOAD) -> dict:
             reach = cmd_vel_reach(session, timings)
             for sub in subs:
                 sub.undeclare()
-    finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            p.wait(timeout=10)
     with timings.lock:
         counts = timings.counts
         return {"world": world, "services": ["router", "sim", *load, "ros2"],
