@@ -15,8 +15,10 @@
 #     docker compose --profile cluster up -d --scale worker=2
 #     zencomp campaign --worlds simple,box1 --cluster tcp://127.0.0.1:8786
 # Settings come from the environment (see the README); results land in ./results.
-# ZENCOMP_ZENOH_PROFILE=acl makes every service log in with its own user and the router
-# enforce who may publish what (docs/zenoh/acl/).
+# The bus is secured (docs/security.md): the `bus` start step writes fresh logins for every
+# role into the `bus` volume, each service logs in as its role on the stack router, and the
+# public router on 7447 lets anyone watch everything and put only what an operator may.
+# ZENCOMP_ZENOH_PROFILE=open runs the same routers with no logins: anyone may put anything.
 x-service: &service
   image: ${ZENCOMP_IMAGE:-zencomp:latest}
   build:
@@ -36,7 +38,7 @@ x-service: &service
     retries: 3
   environment: &env
     ZENOH_MODE: client
-    ZENOH_CONNECT: tcp/router:7447
+    ZENOH_CONNECT: ""  # each role's file names the stack router's socket in the bus volume
     ZENCOMP_ROBOT: ${ZENCOMP_ROBOT:-r0}
     ZENCOMP_WORLD: ${ZENCOMP_WORLD:-box1}
     ZENCOMP_SEED: ${ZENCOMP_SEED:-0}
@@ -51,32 +53,60 @@ x-service: &service
     ZENCOMP_START: ${ZENCOMP_START:-default}
     ZENCOMP_RESULTS: /results
   volumes:
-    - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+    - bus:/run/zencomp:ro
 
-# started with the router, not after its health check: every client retries its connection
-# (every 250 ms at first), so the services import and load their worlds while it starts
+# started with the routers, not after their health checks: every client retries its
+# connection (every 250 ms at first), so the services import and load their worlds meanwhile
 x-after-router: &after_router
-  router:
+  stack-bus:
     condition: service_started
 
 services:
+  # the public router: anyone's, with no login (services.up.access explains the two)
   router:
     <<: *service
-    command: ["python", "-m", "services.router", "--listen", "tcp/0.0.0.0:7447"]
+    depends_on:
+      bus:
+        condition: service_completed_successfully
+    command: ["python", "-m", "services.router", "--zenoh-config",
+              "/run/zencomp/public-router.json5", "--listen=tcp/0.0.0.0:7447",
+              "--listen=unixsock-stream//run/zencomp/public.sock"]
     environment:
       <<: *env
-      ZENOH_CONNECT: ""
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/router.json5
       ZENCOMP_SERVICE: router
+    volumes:
+      - bus:/run/zencomp
     healthcheck:
       # a bare TCP connect: cheap enough to run every second for start-up ordering
       test: ["CMD", "python3", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 1)"]
-      interval: 1s
+      interval: 5s
       timeout: 4s
       retries: 20
       start_period: 5s
     ports:
       - "${ZENCOMP_ROUTER_BIND:-127.0.0.1}:${ZENCOMP_ROUTER_PORT:-7447}:7447"
+
+  # the stack router: every service logs in here as its role, over the volume's unix socket
+  stack-bus:
+    <<: *service
+    depends_on:
+      router:
+        condition: service_started
+    command: ["python", "-m", "services.router", "--zenoh-config",
+              "/run/zencomp/stack-router.json5",
+              "--listen=unixsock-stream//run/zencomp/stack.sock",
+              "--connect=unixsock-stream//run/zencomp/public.sock"]
+    environment:
+      <<: *env
+      ZENCOMP_SERVICE: stack-bus
+    volumes:
+      - bus:/run/zencomp
+    healthcheck:
+      test: ["CMD", "python3", "-c", "import socket; s = socket.socket(socket.AF_UNIX); s.settimeout(1); s.connect('/run/zencomp/stack.sock')"]
+      interval: 5s
+      timeout: 4s
+      retries: 20
+      start_period: 5s
 
   sim:
     <<: *service
@@ -85,7 +115,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: sim
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sim.json5
+      ZENOH_CONFIG: /run/zencomp/sim.json5
 
   lidar:
     <<: *service
@@ -94,7 +124,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: lidar
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sensor.json5
+      ZENOH_CONFIG: /run/zencomp/sensor.json5
 
   camera:
     <<: *service
@@ -104,7 +134,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: camera
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/sensor.json5
+      ZENOH_CONFIG: /run/zencomp/sensor.json5
 
   controller:
     <<: *service
@@ -113,7 +143,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: controller
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/controller.json5
+      ZENOH_CONFIG: /run/zencomp/controller.json5
 
   localiser:
     <<: *service
@@ -123,7 +153,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: localiser
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/localiser.json5
+      ZENOH_CONFIG: /run/zencomp/localiser.json5
 
   evaluator:
     <<: *service
@@ -136,9 +166,9 @@ services:
       <<: *env
       # its liveliness token is its task's evaluator name: coverage, crossing or accuracy
       ZENCOMP_SERVICE: evaluator
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/evaluator.json5
+      ZENOH_CONFIG: /run/zencomp/evaluator.json5
     volumes:
-      - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+      - bus:/run/zencomp:ro
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results
 
   viewer:
@@ -148,7 +178,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: viewer
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/${ZENCOMP_VIEWER_ROLE:-viewer}.json5
+      ZENOH_CONFIG: /run/zencomp/viewer.json5
     ports:
       - "${ZENCOMP_VIEWER_BIND:-127.0.0.1}:${ZENCOMP_VIEWER_PORT:-8080}:8080"
 
@@ -166,7 +196,7 @@ services:
       <<: *env
       ZENCOMP_JOYSTICK: /dev/input/js0
       ZENCOMP_SERVICE: joystick
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/operator.json5
+      ZENOH_CONFIG: /run/zencomp/operator.json5
 
   foxglove:
     <<: *service
@@ -176,7 +206,7 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: foxglove
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/operator.json5
+      ZENOH_CONFIG: /run/zencomp/foxglove.json5
     ports:
       - "${ZENCOMP_FOXGLOVE_BIND:-127.0.0.1}:${ZENCOMP_FOXGLOVE_PORT:-8765}:8765"
 
@@ -190,7 +220,7 @@ services:
       ROS_DOMAIN_ID: ${ROS_DOMAIN_ID:-0}
       ZENCOMP_ROS_NAMESPACE: ${ZENCOMP_ROS_NAMESPACE:-/}
       ZENCOMP_SERVICE: ros2
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/ros2.json5
+      ZENOH_CONFIG: /run/zencomp/ros2.json5
 
   record:
     <<: *service
@@ -200,10 +230,23 @@ services:
     environment:
       <<: *env
       ZENCOMP_SERVICE: record
-      ZENOH_CONFIG: /etc/zencomp/${ZENCOMP_ZENOH_PROFILE:-open}/viewer.json5
+      ZENOH_CONFIG: /run/zencomp/record.json5
     volumes:
-      - ${ZENOH_CONFIG_DIR:-./docs/zenoh}:/etc/zencomp:ro
+      - bus:/run/zencomp:ro
       - ${ZENCOMP_RESULTS_DIR:-./results}:/results
+
+  # a start step, not a service: as root, writes this run's logins and the routers' access
+  # control into the bus volume for the services' user (ZENCOMP_ZENOH_PROFILE=open: none)
+  bus:
+    image: ${ZENCOMP_IMAGE:-zencomp:latest}
+    user: "0:0"
+    network_mode: none
+    restart: "no"
+    command: ["python", "-m", "services.up.bus_volume", "/run/zencomp",
+              "${ZENCOMP_ZENOH_PROFILE:-secured}", "${ZENCOMP_UID:-10001}",
+              "${ZENCOMP_GID:-10001}"]
+    volumes:
+      - bus:/run/zencomp
 
   # a start step, not a service: as root, hands a results folder Docker made for the mount
   # to the services' user, or says in one line why they could not write it (then the
@@ -250,3 +293,6 @@ services:
       disable: true
     environment:
       ZENCOMP_SERVICE: worker
+
+volumes:
+  bus:  # this run's bus: the routers' configs, every role's login, the stack router's socket

@@ -65,7 +65,7 @@ def live_figures(tmp: Path) -> dict:
             sub.undeclare()
     finally:
         t_down = time.monotonic()
-        stack.run("down", "-t", "3", check=False)
+        stack.run("down", "-v", "-t", "3", check=False)
         down_s = time.monotonic() - t_down
     with lock:
         moving = [t - t_kill for t, p in poses
@@ -97,7 +97,7 @@ def campaign_seconds(tmp: Path, workers: int, trials: int) -> float:
         run_campaign(spec, tmp / f"results{workers}", cluster=address, stream=io.StringIO())
         return round(time.monotonic() - t0, 1)
     finally:
-        stack.run("--profile", "cluster", "down", "-t", "3", check=False)
+        stack.run("--profile", "cluster", "down", "-v", "-t", "3", check=False)
 
 
 def main() -> None:

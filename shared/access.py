@@ -4,8 +4,8 @@ A pure table and the Zenoh access-control documents made from it. ``zencomp up``
 its stack with them (:mod:`services.up.access`): every service logs in as its role on a
 private router, and anyone else reaches the stack through a public router that lets an
 anonymous client subscribe to everything, query, and put only what an operator may
-(:data:`ANYONE`). The ``acl`` compose profile (``docs/zenoh/acl/``) spells the same roles
-by hand.
+(:data:`ANYONE`). Compose's start step writes the same files into a volume
+(:mod:`services.up.bus_volume`).
 """
 
 from __future__ import annotations
@@ -60,9 +60,13 @@ ROLES = {role.name: role for role in (
     Role("localiser", robot("localiser/**"), alive("localiser")),
     Role("evaluator", robot("coverage/**", "accuracy/**", "crossing/**"),
          alive("coverage", "crossing", "accuracy")),
-    # the web view drives for its pages, and the recorder only watches
-    Role("viewer", (*OPERATOR_PUTS, *robot("viewer/status", "record/status")),
-         alive("viewer", "record")),
+    # the web view drives for its pages; the recorder only watches
+    Role("viewer", (*OPERATOR_PUTS, *robot("viewer/status")), alive("viewer")),
+    Role("record", robot("record/status"), alive("record")),
+    Role("watcher", (), ()),  # a trusted client that may watch only (a bridge kept read-only)
+    # a driver inside the stack (the joystick): what anyone may, logged in
+    Role("operator", OPERATOR_PUTS, DRIVERS),
+    Role("foxglove", (*OPERATOR_PUTS, *robot("foxglove/status")), alive("foxglove")),
     Role("ros2", (*robot("ros2/**", "cmd/teleop"), ROS_TOPIC), (*alive("ros2"), ROS_GRAPH),
          serves=(ROS_GRAPH, ROS_CACHE)),
     Role("trials", (f"{CAMPAIGN_ROOT}/**", *robot("sync/**")), ()),
@@ -73,7 +77,8 @@ ROLES = {role.name: role for role in (
 # which role each service of the stack logs in as
 SERVICE_ROLES = {"sim": "sim", "lidar": "sensor", "camera": "sensor", "controller": "controller",
                  "localiser": "localiser", "evaluator": "evaluator", "viewer": "viewer",
-                 "record": "viewer", "ros2": "ros2"}
+                 "record": "record", "ros2": "ros2",
+                 "joystick": "operator", "foxglove": "foxglove"}
 
 
 def _rules(role: Role) -> list[dict]:

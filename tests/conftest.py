@@ -134,11 +134,8 @@ def router(services) -> str:
     return endpoint
 
 
-def client_config(endpoint: str, user: str | None = None, timeout_ms: int = 60000):
-    """A Zenoh client config for test code, multicast off (plain zenoh, no project code).
-
-    ``user`` logs in as that user of the ``acl`` profile (password: name + "-change-me").
-    """
+def client_config(endpoint: str, timeout_ms: int = 60000):
+    """A Zenoh client config for test code, multicast off (plain zenoh, no project code)."""
     import zenoh
 
     conf = zenoh.Config()
@@ -146,9 +143,6 @@ def client_config(endpoint: str, user: str | None = None, timeout_ms: int = 6000
     conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("connect/timeout_ms", str(timeout_ms))  # a dead port fails, not hangs
-    if user is not None:
-        conf.insert_json5("transport/auth/usrpwd", json.dumps(
-            {"user": user, "password": f"{user}-change-me"}))
     return conf
 
 

@@ -160,7 +160,7 @@ def test_compose_stack_serves_the_host_and_survives_a_controller_kill(image, tmp
         ended = {i["Name"]: (i["State"]["ExitCode"], stack.run(
             "logs", "--tail", "40", i["Config"]["Labels"]["com.docker.compose.service"],
             check=False).stdout[-4000:]) for i in infos if i.get("State", {}).get("ExitCode")}
-        stack.run("down", check=False)
+        stack.run("down", "-v", check=False)
         left = stack.run("ps", "-q", "-a", check=False).stdout.split()
     # every service stopped by itself on SIGTERM: none was left for Docker to SIGKILL (137);
     # one its own shutdown limit ended (exit 1) is a hang worth seeing, with its stacks
@@ -240,7 +240,7 @@ def test_the_cluster_profile_runs_a_campaign_that_survives_a_killed_worker(
         campaign.join(timeout=400)
         assert not campaign.is_alive()
     finally:
-        stack.run("--profile", "cluster", "down", "-t", "3", check=False)
+        stack.run("--profile", "cluster", "down", "-v", "-t", "3", check=False)
     recorded = [json.loads(x) for x in (out / "trials.jsonl").read_text().splitlines()]
     assert len({r["trial_id"] for r in recorded}) == len(recorded) == 6
     local = run_campaign(spec, tmp_path / "local", workers=2, stream=io.StringIO())
@@ -249,15 +249,17 @@ def test_the_cluster_profile_runs_a_campaign_that_survives_a_killed_worker(
     assert len(list((out / "maps").glob("*.png"))) == 6 and (out / "summary.md").exists()
 
 
-def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(
+def test_the_default_stack_logs_every_service_in_and_lets_anyone_drive_only(
         image, tmp_path) -> None:
+    """Compose's secured bus: the services log in as their roles with this run's passwords;
+    an anonymous host client watches everything and drives, and its forged pose and tokens
+    never reach the stack."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_ZENOH_PROFILE="acl",
-                  ZENCOMP_HEALTH_INTERVAL="2s")
+    stack = Stack(f"zc{port}", port, tmp_path / "results", ZENCOMP_HEALTH_INTERVAL="2s")
     try:
         stack.run("--profile", "ros2", "up", "-d", "router", "sim", "lidar", "ros2")
-        with zenoh.open(client_config(endpoint, "viewer", timeout_ms=60000)) as session:
+        with zenoh.open(client_config(endpoint, timeout_ms=60000)) as session:
             scans: list[bytes] = []  # the ROS 2 bridge, logged in as ros2, may put its topics
             ros = session.declare_subscriber("0/scan/**", lambda s: scans.append(
                 s.payload.to_bytes()))
@@ -273,42 +275,50 @@ def test_the_acl_profile_logs_every_service_in_and_lets_only_the_operator_drive(
             while health_status(stack, "lidar") != "healthy" and time.monotonic() < deadline:
                 time.sleep(0.5)
             assert health_status(stack, "lidar") == "healthy"
-            lidar = stack.run("ps", "-q", "lidar").stdout.strip()
-            assert subprocess.run(["docker", "exec", lidar, "zencomp", "health", "--service",
-                                   "nosuch"], capture_output=True).returncode == 1
-
-            def drive(user: str, seconds: float) -> None:
-                with zenoh.open(client_config(endpoint, user)) as s:
-                    s.put("robot/r0/sim/pose", msgpack.packb(  # a fake pose: always dropped
-                        {"v": 1, "t": 0.0, "seq": 0, "x": 9.0, "y": 9.0, "yaw": 0.0, "vx": 0.0,
-                         "vy": 0.0, "wz": 0.0}))
-                    for seq in range(int(seconds * 10)):
-                        s.put("robot/r0/cmd/teleop", msgpack.packb(
-                            {"v": 1, "t": 0.0, "seq": seq, "vx": 0.0, "vy": 0.0, "wz": 1.0}))
-                        time.sleep(0.1)
-
-            t0 = time.monotonic()
-            drive("viewer", 1.5)
-            assert not any(moving(p) for _, p in listen.of("sim/pose", since=t0))
-            t1 = time.monotonic()
-            drive("operator", 1.5)
-            assert any(moving(p) for _, p in listen.of("sim/pose", since=t1))
-            assert all(p["x"] != 9.0 for _, p in listen.of("sim/pose"))
+            with zenoh.open(client_config(endpoint)) as forger:  # another anonymous one
+                forged = [forger.liveliness().declare_token(f"zencomp/{t}/r0/camera")
+                          for t in ("alive", "given-up")]
+                forger.put("robot/r0/sim/pose", msgpack.packb(  # a fake pose: refused
+                    {"v": 1, "t": 0.0, "seq": 0, "x": 9.0, "y": 9.0, "yaw": 0.0, "vx": 0.0,
+                     "vy": 0.0, "wz": 0.0}))
+                t0 = time.monotonic()
+                for seq in range(15):  # anyone may drive
+                    forger.put("robot/r0/cmd/teleop", msgpack.packb(
+                        {"v": 1, "t": 0.0, "seq": seq, "vx": 0.0, "vy": 0.0, "wz": 1.0}))
+                    time.sleep(0.1)
+                assert any(moving(p) for _, p in listen.of("sim/pose", since=t0))
+                # neither the stack nor another anonymous client saw the forgery
+                assert all(p["x"] != 9.0 for _, p in listen.of("sim/pose"))
+                assert not [r for r in session.liveliness().get("zencomp/**/camera", timeout=2.0)
+                            if r.ok is not None]
+                lidar = stack.run("ps", "-q", "lidar").stdout.strip()
+                for service in ("camera", "nosuch"):  # seen from the stack: no such service
+                    assert subprocess.run(["docker", "exec", lidar, "zencomp", "health",
+                                           "--service", service], capture_output=True
+                                          ).returncode == 1, service
+                assert subprocess.run(["docker", "exec", lidar, "zencomp", "health", "--service",
+                                       "sim"], capture_output=True).returncode == 0
+                for token in forged:
+                    token.undeclare()
             listen.sub.undeclare()
-        with pytest.raises(zenoh.ZError):  # no login: refused at the container's router
-            zenoh.open(client_config(endpoint, timeout_ms=3000)).close()
+        # a trusted client of the user's own: a container of the stack with a role's file
+        trusted = stack.run("run", "--rm", "--no-deps", "-e",
+                            "ZENOH_CONFIG=/run/zencomp/trials.json5", "sim", "zencomp",
+                            "health", "--service", "lidar", check=False)
+        assert trusted.returncode == 0, trusted.stdout + trusted.stderr
     finally:
-        stack.run("down", "-t", "3", check=False)
+        stack.run("down", "-v", "-t", "3", check=False)
 
 
 def test_the_doors_profile_runs_the_door_task_with_its_camera_and_evaluator(image,
                                                                              tmp_path) -> None:
     """ZENCOMP_TASK picks the controller and the evaluator; the profile adds the camera.
     The ros2 profile beside it puts the robot on rmw_zenoh's keys, in the domain and
-    namespace the environment gives."""
+    namespace the environment gives. On the open profile anyone may put anything."""
     port = free_port()
     stack = Stack(f"zd{port}", port, tmp_path / "results", ZENCOMP_WORLD="two_rooms",
-                  ZENCOMP_TASK="doors", ROS_DOMAIN_ID="3", ZENCOMP_ROS_NAMESPACE="/robot1")
+                  ZENCOMP_TASK="doors", ROS_DOMAIN_ID="3", ZENCOMP_ROS_NAMESPACE="/robot1",
+                  ZENCOMP_ZENOH_PROFILE="open")
     try:
         stack.run("--profile", "doors", "--profile", "ros2", "up", "-d")
         with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as session:
@@ -331,6 +341,13 @@ def test_the_doors_profile_runs_the_door_task_with_its_camera_and_evaluator(imag
             nodes = [str(r.ok.key_expr) for r in session.liveliness().get(
                 "@ros2_lv/3/*/*/*/NN/**", timeout=3.0) if r.ok]
             assert len(nodes) == 1 and nodes[0].endswith("/%robot1/zencomp_r0"), nodes
+            with zenoh.open(client_config(f"tcp/127.0.0.1:{port}")) as other:
+                other.put("robot/r0/controller/state", msgpack.packb({"state": "FORGED"}))
+                deadline = time.monotonic() + 10
+                while not any(d.get("state") == "FORGED" for _, d in
+                              listen.of("controller/state")) and time.monotonic() < deadline:
+                    time.sleep(0.1)
+            assert any(d.get("state") == "FORGED" for _, d in listen.of("controller/state"))
         assert "evaluator" in stack.run("ps", "--services").stdout.split()
     finally:
-        stack.run("down", "-t", "3", check=False)
+        stack.run("down", "-v", "-t", "3", check=False)

@@ -15,11 +15,37 @@ from shared.config import ConfigError
 ROOT = Path(__file__).resolve().parent.parent
 COMPOSE = yaml.safe_load((ROOT / "compose.yaml").read_text())["services"]
 CAMPAIGN_ONLY = {"scheduler", "worker"}  # the cluster profile: campaigns, not the robot stack
-START_STEPS = {"results"}  # one-shot: the results folder made writable, then gone
+START_STEPS = {"results", "bus"}  # one-shot: the results folder made writable, the logins
+BUS = {"stack-bus"}  # the secured stack's own router, behind the public one
 
 
 def test_compose_runs_every_service_of_the_stack_and_nothing_else() -> None:
-    assert set(COMPOSE) - CAMPAIGN_ONLY - START_STEPS == set(BY_NAME)
+    assert set(COMPOSE) - CAMPAIGN_ONLY - START_STEPS - BUS == set(BY_NAME)
+
+
+def test_compose_runs_the_secured_stack_zencomp_up_runs_each_service_as_its_role() -> None:
+    """The same two routers as ``zencomp up``, on the bus volume's sockets; every service
+    logs in with its role's file there (tests/test_docker.py runs it)."""
+    from services.up.bus_volume import compose_access
+    from shared.access import ROLES, SERVICE_ROLES
+
+    folder = Path("/run/zencomp")
+    access = compose_access(folder)
+    for name, args in access.routers():
+        assert COMPOSE[name]["command"] == ["python", "-m", "services.router", *args], name
+        assert "bus:/run/zencomp" in COMPOSE[name]["volumes"]
+    assert COMPOSE["bus"]["command"][3] == str(folder)
+    assert COMPOSE["bus"]["command"][4] == "${ZENCOMP_ZENOH_PROFILE:-secured}"
+    for service in STACK:
+        if service.name == "router":
+            continue
+        entry = COMPOSE[service.name]
+        role = SERVICE_ROLES[service.module]
+        assert role in ROLES
+        assert entry["environment"]["ZENOH_CONFIG"] == str(access.role_file(role)), service.name
+        assert entry["environment"]["ZENOH_CONNECT"] == ""  # the role's file names the socket
+        assert "bus:/run/zencomp:ro" in entry["volumes"], service.name
+        assert "stack-bus" in entry["depends_on"], service.name
 
 
 @pytest.mark.parametrize("service", STACK, ids=lambda s: s.name)
@@ -127,7 +153,7 @@ def test_on_the_secured_stack_each_service_logs_in_as_its_role_on_the_stack_s_ro
             access.stack_endpoint, name
         assert spec.args[spec.args.index("--zenoh-config") + 1] == str(access.role_file(role))
     assert {SERVICE_ROLES[s.module] for s in specs.values() if s.module != "router"} == {
-        "sim", "sensor", "localiser", "controller", "evaluator", "viewer", "ros2"}
+        "sim", "sensor", "localiser", "controller", "evaluator", "viewer", "record", "ros2"}
     # --open and --no-router (someone else's router) run without logins
     assert UpConfig(open_bus=True).access is None and UpConfig(router=False).access is None
 

@@ -82,31 +82,45 @@ class StackAccess:
         the folders of stacks that were killed (no router answers on their socket) go."""
         _private_folder(self.folder)
         for other in self.folder.parent.iterdir():
-            if other != self.folder and other.is_dir() and not _answers(other / "stack.sock"):
+            if other != self.folder and other.is_dir() and not answers(other / "stack.sock"):
                 shutil.rmtree(other, ignore_errors=True)
+        self.write()
+
+    def write(self, secured: bool = True) -> None:
+        """The routers' and every role's files in the folder: fresh logins and access
+        control, or (``secured=False``, compose's open profile) the same two routers with
+        neither."""
         for sock in ("stack.sock", "public.sock"):
             (self.folder / sock).unlink(missing_ok=True)  # left by a killed run
         passwords = {role: secrets.token_urlsafe(24) for role in ROLES}
         dictionary = self.folder / "credentials.txt"
-        _write(dictionary, "".join(f"{r}:{p}\n" for r, p in passwords.items()))
+        dictionary.unlink(missing_ok=True)
+        if secured:
+            _write(dictionary, "".join(f"{r}:{p}\n" for r, p in passwords.items()))
         for role, password in passwords.items():
+            login = {"auth": {"usrpwd": {"user": role, "password": password}}}
             _write(self.role_file(role), json.dumps({
                 "mode": "client", "connect": {"endpoints": [self.stack_endpoint]},
-                "scouting": NO_MULTICAST,
-                "transport": {"auth": {"usrpwd": {"user": role, "password": password}}}},
+                "scouting": NO_MULTICAST, **({"transport": login} if secured else {})},
                 indent=1))
+        # the public router, known to the stack's by an id made for this run: what comes
+        # through it is anyone's (a role logged in has its own rights, not anyone's)
+        public_id = f"{secrets.randbits(127) | 1 << 126:x}"
         subjects = {role: {"usernames": [role]} for role in ROLES}
-        subjects["public"] = {"link_protocols": ["unixsock-stream"]}  # every link: anyone's
+        subjects["public"] = {"zids": [public_id]}
+        checks = {"transport": {"auth": {"usrpwd": {"dictionary_file": str(dictionary)}}},
+                  "access_control": access_control(subjects, {**ROLES, "public": ANYONE})}
         _write(self.stack_router_file, json.dumps({
-            "mode": "router", "scouting": NO_MULTICAST,
-            "transport": {"auth": {"usrpwd": {"dictionary_file": str(dictionary)}}},
-            "access_control": access_control(subjects, {**ROLES, "public": ANYONE})}, indent=1))
+            "mode": "router", "scouting": NO_MULTICAST, **(checks if secured else {})},
+            indent=1))
+        public = {"access_control": access_control(
+            {"stack": {"link_protocols": ["unixsock-stream"]},
+             "anyone": {"link_protocols": PUBLIC_PROTOCOLS}},
+            {"stack": None, "anyone": ANYONE})}
         _write(self.public_router_file, json.dumps({
-            "mode": "router", "scouting": NO_MULTICAST,
-            "access_control": access_control(
-                {"stack": {"link_protocols": ["unixsock-stream"]},
-                 "anyone": {"link_protocols": PUBLIC_PROTOCOLS}},
-                {"stack": None, "anyone": ANYONE})}, indent=1))
+            "mode": "router", "id": public_id, "scouting": NO_MULTICAST,
+            **(public if secured else {})},
+            indent=1))
 
 
 def _private_folder(folder: Path) -> None:
@@ -119,7 +133,7 @@ def _private_folder(folder: Path) -> None:
                               f"{stat.S_IMODE(info.st_mode):o}): remove it, or run with --open")
 
 
-def _answers(sock: Path) -> bool:
+def answers(sock: Path) -> bool:
     """Whether a router listens on this unix socket (a stack is running there)."""
     with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as probe:
         try:
