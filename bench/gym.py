@@ -8,6 +8,7 @@ wall time of ``zencomp trial`` with a controller sending the same kind of comman
 of periods; the task's own controller (``sweep:final``) is timed too.
 
     python bench/gym.py --out docs/bench/gym.json       # about a minute on 2 cores
+    python bench/gym.py --engine kinematic              # the same, without a physics solver
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ class Random:
 """
 
 
-def env_step_ms(world: str, duration_s: float, seed: int) -> float:
-    env = gym.make("zencomp/Coverage-v0", world=world, duration_s=duration_s)
+def env_step_ms(world: str, duration_s: float, seed: int, engine: str) -> float:
+    env = gym.make("zencomp/Coverage-v0", world=world, duration_s=duration_s, engine=engine)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     steps, t0 = 0, time.perf_counter()
@@ -61,22 +62,24 @@ def env_step_ms(world: str, duration_s: float, seed: int) -> float:
     return took / steps * 1e3
 
 
-def trial_period_ms(world: str, duration_s: float, seed: int) -> float:
+def trial_period_ms(world: str, duration_s: float, seed: int, engine: str) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         plugin = Path(tmp) / "random_driver.py"
         plugin.write_text(RANDOM)
         result = run_trial(TrialSpec(world=world, seed=seed, duration_s=duration_s,
-                                     controller=f"{plugin}:Random"))
+                                     controller=f"{plugin}:Random", engine=engine))
     return result["wall_s"] / (duration_s / 0.1) * 1e3
 
 
-def own_controller_period_ms(world: str, duration_s: float, seed: int) -> float:
-    result = run_trial(TrialSpec(world=world, seed=seed, duration_s=duration_s, preset="final"))
+def own_controller_period_ms(world: str, duration_s: float, seed: int, engine: str) -> float:
+    result = run_trial(TrialSpec(world=world, seed=seed, duration_s=duration_s, preset="final",
+                                 engine=engine))
     return result["wall_s"] / (duration_s / 0.1) * 1e3
 
 
-def vector_steps_per_s(envs: int, steps: int) -> float:
-    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", world="box1", duration_s=1e4)
+def vector_steps_per_s(envs: int, steps: int, engine: str) -> float:
+    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", world="box1", duration_s=1e4,
+                   engine=engine)
     vec = gym.vector.AsyncVectorEnv([make] * envs, context="spawn")
     try:
         vec.reset(seed=list(range(envs)))
@@ -95,19 +98,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="sim seconds per run")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--engine", default="fast")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
-    rows = {}
+    rows, engine = {}, args.engine
     for world in ("simple", "box1", "box2"):
-        env_ms = min(env_step_ms(world, args.duration, s) for s in range(args.repeats))
-        trial_ms = min(trial_period_ms(world, args.duration, s) for s in range(args.repeats))
-        own_ms = min(own_controller_period_ms(world, args.duration, s)
+        env_ms = min(env_step_ms(world, args.duration, s, engine) for s in range(args.repeats))
+        trial_ms = min(trial_period_ms(world, args.duration, s, engine)
+                       for s in range(args.repeats))
+        own_ms = min(own_controller_period_ms(world, args.duration, s, engine)
                      for s in range(args.repeats))
         rows[world] = {"env_step_ms": round(env_ms, 3), "trial_period_ms": round(trial_ms, 3),
                        "step_over_period": round(env_ms / trial_ms, 3),
                        "sweep_final_period_ms": round(own_ms, 3)}
-    one, two = vector_steps_per_s(1, 1500), vector_steps_per_s(2, 1500)
-    emit("gym", {"per_world": rows, "vector_1_steps_per_s": round(one),
+    one, two = vector_steps_per_s(1, 1500, engine), vector_steps_per_s(2, 1500, engine)
+    emit("gym", {"engine": engine, "per_world": rows, "vector_1_steps_per_s": round(one),
                  "vector_2_steps_per_s": round(two), "vector_speedup": round(two / one, 2)},
          args.out)
 

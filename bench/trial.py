@@ -1,9 +1,10 @@
 """Lock-step coverage trials: inside-the-trial and whole-process speed, and a campaign.
 
-``--compare`` measures the ``reference`` engine (240 Hz physics, PyBullet's ray test) and
-the ``fast`` one side by side in one run; ``--before REV`` also times the code of a git
-revision (checked out into a temporary worktree) with the same commands, so the figures
-before and after a change come from the same machine in the same minutes.
+``--compare`` measures the ``reference`` engine (240 Hz physics, PyBullet's ray test), the
+``fast`` one and the ``kinematic`` one (no physics solver) side by side in one run;
+``--before REV`` also times the code of a git revision (checked out into a temporary
+worktree) with the same commands, so the figures before and after a change come from the
+same machine in the same minutes.
 """
 
 from __future__ import annotations
@@ -50,7 +51,27 @@ def _variants(args: argparse.Namespace, tmp: Path) -> list[tuple[str, Path, list
     if args.compare:
         variants.append(("reference engine", ROOT, ["--engine", "reference"]))
     variants.append(("fast engine" if args.compare else "this tree", ROOT, []))
+    if args.compare:
+        variants.append(("kinematic engine", ROOT, ["--engine", "kinematic"]))
     return variants
+
+
+def _ratios(variants: dict) -> dict:
+    """Each engine's speed against the reference engine's: real-time factors inside the
+    trial (best of the seeds) and, with --campaign, the protocol's wall time."""
+    ref = variants.get("reference engine")
+    if ref is None:
+        return {}
+    out = {}
+    for label, row in variants.items():
+        best = max(r["sim_s"] / r["inside_s"] for r in row["trials"] if r["sim_s"])
+        best_ref = max(r["sim_s"] / r["inside_s"] for r in ref["trials"] if r["sim_s"])
+        out[label] = {"best_x_real_time": round(best, 1),
+                      "best_x_over_reference": round(best / best_ref, 2)}
+        if "campaign_30_trials_wall_s" in row:
+            out[label]["campaign_wall_over_reference"] = round(
+                row["campaign_30_trials_wall_s"] / ref["campaign_30_trials_wall_s"], 3)
+    return out
 
 
 def _trial_row(label: str, code: Path, flags: list[str], seed: int, args, tmp: Path) -> dict:
@@ -112,6 +133,7 @@ def main() -> None:
             if args.before:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "before")],
                                cwd=ROOT, capture_output=True)
+    results["against_reference"] = _ratios(results["variants"])
     emit("trial_lockstep", results, args.out)
 
 

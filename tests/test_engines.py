@@ -17,6 +17,7 @@ from hypothesis.extra.numpy import arrays
 
 from services.coverage.evaluator import CoverageEvaluator
 from services.coverage.floor import FloorGrid
+from services.sim.kinematic import KinematicSimulator
 from services.sim.simulator import SimConfig, Simulator
 from services.trials.engine import ENGINES, engine
 from services.trials.lockstep import deterministic_part, run_trial
@@ -32,12 +33,14 @@ SCRIPT = [(Twist(1.0, 0.0, 0.0), 5.0), (Twist(0.0, 0.0, 1.5), 1.0), (Twist(0.6, 
           (Twist(0.8, 0.0, 0.7), 4.0), (Twist(0.0, -1.0, 0.0), 1.5), (Twist(1.5, 0.0, 0.0), 4.0)]
 
 
-def scripted_run(physics_hz: int) -> tuple[CoverageEvaluator, list[Pose2D], int]:
+def scripted_run(physics_hz: int, solver: str = "pybullet"
+                 ) -> tuple[CoverageEvaluator, list[Pose2D], int]:
     world = load_world("simple")
     start = Pose2D(-4.0, -1.8, 0.0)
     ev = CoverageEvaluator(world, start)
     poses = []
-    with Simulator(world, SimConfig(physics_hz=physics_hz), seed=4, start=start) as sim:
+    kind = KinematicSimulator if solver == "kinematic" else Simulator
+    with kind(world, SimConfig(physics_hz=physics_hz), seed=4, start=start) as sim:
         for twist, seconds in SCRIPT:
             for tick in range(round(seconds * sim.config.tick_hz)):
                 if tick % 6 == 0:  # a 10 Hz controller
@@ -63,6 +66,36 @@ def test_both_engines_visit_the_same_tiles_on_a_scripted_path() -> None:
     assert fast.tiles_pct > 12  # the script really crossed the room (16 %)
 
 
+def test_the_kinematic_engine_visits_the_fast_one_s_tiles_on_the_scripted_path() -> None:
+    """Without a solver the body follows the base's setpoint as the motors do; the push into
+    the wall ends a skin's width from it instead of a few millimetres in."""
+    fast, fast_poses, fast_contacts = scripted_run(120)
+    kin, kin_poses, kin_contacts = scripted_run(120, "kinematic")
+    gap_m = max(a.distance_to(b) for a, b in zip(fast_poses, kin_poses, strict=True))
+    assert gap_m < 0.005, f"paths {gap_m * 1000:.1f} mm apart"
+    assert kin_contacts == fast_contacts == 1
+    assert kin.swept_pct == pytest.approx(fast.swept_pct, abs=0.2)
+    assert kin.distance_m == pytest.approx(fast.distance_m, rel=0.002)
+
+
+def test_on_a_small_sample_the_kinematic_engine_sweeps_as_the_reference_one() -> None:
+    """Six 45 s trials of sweep:final in box1 on each engine: the kinematic engine's mean
+    swept floor lies in the reference engine's 95 % interval (bench/engines.py runs the
+    full comparison)."""
+    import statistics
+
+    from scipy import stats
+
+    def swept(name: str) -> list[float]:
+        return [run_trial(TrialSpec(world="box1", seed=seed, duration_s=45.0, preset="final",
+                                    engine=name))["swept_pct"] for seed in range(6)]
+
+    ref, kin = swept("reference"), swept("kinematic")
+    half = stats.t.ppf(0.975, len(ref) - 1) * statistics.stdev(ref) / len(ref) ** 0.5
+    assert abs(statistics.fmean(kin) - statistics.fmean(ref)) <= half, (ref, kin)
+    assert ref != kin  # other trajectories, not the same numbers
+
+
 def test_a_trial_names_its_engine_and_an_unknown_one_is_refused() -> None:
     assert TrialSpec(world="box1", seed=0).engine == "fast"
     assert TrialSpec(world="box1", seed=0, engine="reference").trial_id.endswith("-reference")
@@ -72,6 +105,7 @@ def test_a_trial_names_its_engine_and_an_unknown_one_is_refused() -> None:
     with pytest.raises(ConfigError, match="no engine 'warp'; use one of fast, reference"):
         TrialSpec(world="box1", seed=0, engine="warp")
     assert engine("reference").physics_hz == 240
+    assert engine("kinematic").solver == "kinematic" and engine("fast").solver == "pybullet"
 
 
 def test_each_engine_is_deterministic_and_they_differ_only_in_their_numbers() -> None:

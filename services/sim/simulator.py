@@ -8,48 +8,23 @@ omnidirectional base commands while walls and boxes stop it physically.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 from services.core.scene import build_scene, pb
-from services.sim.odometry import Odometry, OdometryNoise
-from services.sim.omni_base import BaseLimits, OmniBase
-from shared.config import ConfigError, doc
+from services.sim.drive import DrivenRobot, SimConfig
 from shared.geometry import Pose2D, wrap_angle
-from shared.robot import RobotConfig, RobotState, Twist
-from shared.schedule import TICK_HZ
-from shared.seeding import stream
+from shared.robot import RobotState, Twist
 from shared.world import World
 
+__all__ = ["SimConfig", "Simulator"]
 ROBOT_RGBA = (0.15, 0.35, 0.8, 1.0)
 
 
-@dataclass(frozen=True)
-class SimConfig:
-    """Physics and publishing rates plus the robot, base and odometry models."""
-
-    physics_hz: int = doc(120, "physics steps per sim second (240: the first, finer step)")
-    tick_hz: int = doc(TICK_HZ, "state messages (clock, pose, odom) per sim second")
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    limits: BaseLimits = field(default_factory=BaseLimits)
-    odometry: OdometryNoise = field(default_factory=OdometryNoise)
-
-    def __post_init__(self) -> None:
-        if self.physics_hz <= 0 or self.tick_hz <= 0 or self.physics_hz % self.tick_hz:
-            raise ConfigError(f"physics_hz ({self.physics_hz}) must be a positive multiple "
-                             f"of tick_hz ({self.tick_hz})")
-
-    @property
-    def substeps(self) -> int:
-        return self.physics_hz // self.tick_hz
-
-
-class Simulator:
-    """One robot in one world; advance it with :meth:`tick` (``1 / tick_hz`` of sim time)."""
+class Simulator(DrivenRobot):
+    """One robot in one world under PyBullet's solver; advance it with :meth:`tick`."""
 
     def __init__(self, world: World, config: SimConfig | None = None, seed: int = 0,
                  start: Pose2D | None = None, gui: bool = False) -> None:
-        self.world = world
-        self.config = config or SimConfig()
+        super().__init__(world, config, seed, start)
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         pb.resetSimulation(physicsClientId=self.client)
         pb.setPhysicsEngineParameter(fixedTimeStep=1.0 / self.config.physics_hz,
@@ -57,26 +32,8 @@ class Simulator:
                                      physicsClientId=self.client)
         pb.setGravity(0, 0, -9.81, physicsClientId=self.client)
         self.bodies = build_scene(self.client, world)
-        self.start = start or world.start.pose
         self.robot = self._build_robot(self.start)
-        self.base = OmniBase(self.config.limits)
-        self.odometry = Odometry(self.config.odometry, stream(seed, "odometry"))
-        self.steps = 0
-        self.contacts = 0
-        self._touching = False
-        self._pose = self.start
         self._targets: tuple[float, float, float] | None = None  # last sent to the motors
-        self.odometry_on = True  # off when nobody reads odometry (its own random stream)
-
-    @property
-    def t(self) -> float:
-        """Sim time in seconds, derived from the step count (never accumulated)."""
-        return self.steps / self.config.physics_hz
-
-    @property
-    def next_tick_t(self) -> float:
-        """Sim time after the next :meth:`tick`."""
-        return (self.steps + self.config.substeps) / self.config.physics_hz
 
     def _build_robot(self, start: Pose2D) -> int:
         rc, c = self.config.robot, self.client
@@ -100,18 +57,6 @@ class Simulator:
             pb.changeDynamics(robot, joint, linearDamping=0, angularDamping=0,
                               jointDamping=0, physicsClientId=c)
         return robot
-
-    def command(self, source: str, twist: Twist, stamp_s: float | None = None) -> bool:
-        """Feed a command from ``source`` ("teleop" or "auto") now; False if it was stale."""
-        return self.base.command(source, twist, self.t, stamp_s)
-
-    def emergency_stop(self, engaged: bool) -> None:
-        """Latch or release the base's emergency stop."""
-        self.base.emergency_stop(engaged)
-
-    def forget_source(self, source: str) -> None:
-        """The publisher of ``source`` is gone (its liveliness token vanished)."""
-        self.base.forget(source)
 
     def _joints(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         jx, jy, jyaw = pb.getJointStates(self.robot, (0, 1, 2), physicsClientId=self.client)
@@ -148,9 +93,7 @@ class Simulator:
         contact_xy = self._contact_began()
         if quiet and contact_xy is None:
             return None
-        return RobotState(self.t, pose, self._velocity(yaw, joint_velocity), odom_pose,
-                          Twist(*self.odometry.velocity), contact_xy, self.contacts,
-                          self.base.active_source(self.t) or "")
+        return self._state(pose, self._velocity(yaw, joint_velocity), odom_pose, contact_xy)
 
     @staticmethod
     def _velocity(yaw: float, world_velocity: tuple[float, float, float]) -> Twist:
@@ -161,20 +104,8 @@ class Simulator:
     def observe(self) -> RobotState:
         """The current state without advancing time (no contact event, odometry as is)."""
         (x, y, yaw), joint_velocity = self._joints()
-        return RobotState(self.t, Pose2D(x, y, wrap_angle(yaw)),
-                          self._velocity(yaw, joint_velocity), self.odometry.pose,
-                          Twist(*self.odometry.velocity), None, self.contacts,
-                          self.base.active_source(self.t) or "")
-
-    def _dead_reckon(self, pose: Pose2D) -> Pose2D:
-        """Feed the tick's motion (the last pose inverted, composed with ``pose``: the
-        arithmetic of Pose2D.inverse and .compose without the objects) to the odometry."""
-        last = self._pose
-        c, s = math.cos(last.yaw), math.sin(last.yaw)
-        ix, iy, iyaw = -c * last.x - s * last.y, s * last.x - c * last.y, wrap_angle(-last.yaw)
-        c, s = math.cos(iyaw), math.sin(iyaw)
-        return self.odometry.update(ix + c * pose.x - s * pose.y, iy + s * pose.x + c * pose.y,
-                                    wrap_angle(iyaw + pose.yaw), 1.0 / self.config.tick_hz)
+        return self._state(Pose2D(x, y, wrap_angle(yaw)), self._velocity(yaw, joint_velocity),
+                           self.odometry.pose, None)
 
     def _contact_began(self) -> tuple[float, float] | None:
         points = pb.getContactPoints(bodyA=self.robot, physicsClientId=self.client)
@@ -190,9 +121,3 @@ class Simulator:
         if self.client >= 0:
             pb.disconnect(physicsClientId=self.client)
             self.client = -1
-
-    def __enter__(self) -> Simulator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()

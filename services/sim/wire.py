@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from services.sim.simulator import Simulator
+from services.sim.drive import DrivenRobot
 from shared import keys
 from shared import messages as m
 from shared.keys import Topic
@@ -53,7 +53,7 @@ class CommandIntake:
     latest_only = False  # in order: garbage or a newer command must not hide a good one
     done = False
 
-    def __init__(self, sim: Simulator) -> None:
+    def __init__(self, sim: DrivenRobot) -> None:
         self.sim = sim
         self.stale = 0
 

@@ -1,9 +1,11 @@
 """Engines: how a trial is simulated, the physics step and the LiDAR's ray caster.
 
-``fast`` (the default) steps the physics at 120 Hz and casts LiDAR rays with the
-exact numpy box caster; ``reference`` is the first implementation, 240 Hz and
-PyBullet's ray test, kept to check the fast one against and to rerun old results.
-Both hit the same rays within a millimetre and keep wall penetration under 5 mm.
+``fast`` (the default) steps PyBullet at 120 Hz and casts LiDAR rays with the exact
+numpy box caster; ``reference`` is the first implementation, 240 Hz and PyBullet's ray
+test, kept to check the others against and to rerun old results. Both hit the same rays
+within a millimetre and keep wall penetration under 5 mm. ``kinematic`` has no physics
+solver: the base's model at 120 Hz and exact contact geometry
+(:mod:`services.sim.kinematic`), with the box caster.
 """
 
 from __future__ import annotations
@@ -21,6 +23,17 @@ class Engine:
 
     physics_hz: int
     lidar_caster: str
+    solver: str = "pybullet"  # or "kinematic": what moves the body and finds its contacts
+
+    def simulator(self, world, seed: int, start):
+        """A fresh simulator of ``world`` for this engine (close it, or use it in a with)."""
+        from services.sim.drive import SimConfig
+        config = SimConfig(physics_hz=self.physics_hz)
+        if self.solver == "kinematic":
+            from services.sim.kinematic import KinematicSimulator
+            return KinematicSimulator(world, config, seed=seed, start=start)
+        from services.sim.simulator import Simulator
+        return Simulator(world, config, seed=seed, start=start)
 
     def sensor_config(self, config_type: type) -> Any:
         """A sensor's default config, with this engine's ray caster if it casts rays."""
@@ -31,7 +44,8 @@ class Engine:
 
 
 ENGINES = {"fast": Engine(physics_hz=120, lidar_caster="boxes"),
-           "reference": Engine(physics_hz=240, lidar_caster="pybullet")}
+           "reference": Engine(physics_hz=240, lidar_caster="pybullet"),
+           "kinematic": Engine(physics_hz=120, lidar_caster="boxes", solver="kinematic")}
 DEFAULT_ENGINE = "fast"
 
 

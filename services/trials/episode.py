@@ -14,7 +14,6 @@ from collections.abc import Mapping
 from contextlib import ExitStack
 
 from services.core.registry import TASKS
-from services.sim.simulator import SimConfig, Simulator
 from services.sim.wire import CommandIntake
 from services.trials.engine import engine
 from services.trials.lockstep import Dispatcher, _sensing_nodes, _ticks
@@ -64,9 +63,8 @@ class Episode:
         self.tap = Tap(needs)
         self._stack = ExitStack()
         try:
-            physics = SimConfig(physics_hz=engine(spec.engine).physics_hz)
-            sim = self._stack.enter_context(Simulator(self.world, physics, seed=spec.seed,
-                                                      start=self.start))
+            sim = self._stack.enter_context(engine(spec.engine).simulator(
+                self.world, spec.seed, self.start))
             nodes = _sensing_nodes(self.task, spec, self.world, self.start, self.tap, False,
                                    self._stack)
             self.dispatcher = Dispatcher([*nodes, self.tap,

@@ -17,7 +17,7 @@ from contextlib import ExitStack
 from pathlib import Path
 
 from services.core.registry import CONTROLLERS, ESTIMATORS, SENSORS, TASKS
-from services.sim.simulator import SimConfig, Simulator
+from services.sim.drive import DrivenRobot
 from services.sim.wire import STATE_TOPICS, CommandIntake, state_messages
 from services.trials.engine import engine
 from services.trials.spec import TrialSpec, spec_fields
@@ -160,8 +160,7 @@ def run_task(task: Task, spec: TrialSpec, out_dir: Path | None = None,
             controller = controller or build_controller(spec, world)
             control = ControllerNode(controller)
             stack.callback(control.close)
-            physics = SimConfig(physics_hz=engine(spec.engine).physics_hz)
-            sim = stack.enter_context(Simulator(world, physics, seed=spec.seed, start=start))
+            sim = stack.enter_context(engine(spec.engine).simulator(world, spec.seed, start))
             nodes = _sensing_nodes(task, spec, world, start, controller, on_demand, stack)
             judge = EvaluatorNode(evaluator, task.service)
             dispatcher = Dispatcher([*nodes, control, judge, CommandIntake(sim)], sinks)
@@ -219,7 +218,8 @@ def _sensing_nodes(task: Task, spec: TrialSpec, world: World, start, controller:
     return nodes
 
 
-def _ticks(sim: Simulator, dispatcher: Dispatcher, evaluator, duration_s: float) -> Iterator[float]:
+def _ticks(sim: DrivenRobot, dispatcher: Dispatcher, evaluator,
+           duration_s: float) -> Iterator[float]:
     """Publish each tick's state and step the simulator; yields sim time until the end.
 
     A tick whose state no one would take is stepped quietly (no state built), and the

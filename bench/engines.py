@@ -1,0 +1,119 @@
+"""Is another engine's science the reference engine's? Each task's statistics, side by side.
+
+Runs the same campaigns (same seeds) on the ``reference`` engine and on another one
+(``kinematic`` by default) and compares, per task, world and controller, the mean of each
+published statistic with the reference engine's 95 % interval of the mean (Student's t):
+coverage swept and tiles for ``sweep:paper``, ``sweep:final`` and ``plan`` in the five
+worlds; the localiser's final position error; door success and time. Contacts are
+compared as means (same order, not within an interval: the engines find them
+differently).
+
+    python bench/engines.py --trials 30 --out docs/bench/engines.json   # the full check
+    python bench/engines.py --trials 4 --only coverage                   # a quick look
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from scipy import stats
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench.report import emit  # noqa: E402
+
+WORLDS = "simple,box1,box2,two_rooms,two_rooms_b"
+# (name, campaign arguments, statistics compared within the interval)
+CAMPAIGNS = [
+    ("coverage", ["--task", "coverage", "--worlds", WORLDS,
+                  "--controllers", "sweep:paper,sweep:final,plan"], ("swept_pct", "tiles_pct")),
+    ("localise-static", ["--task", "localise-static", "--worlds", "simple,box1,box2",
+                         "--presets", "robust"], ("final_pos_err_m",)),
+    ("localise-closed", ["--task", "localise-closed", "--worlds", "simple,box1,box2",
+                         "--presets", "robust"], ("final_pos_err_m",)),
+    ("doors", ["--task", "doors", "--worlds", "two_rooms,two_rooms_b"],
+     ("success", "sim_duration_s")),
+]
+
+
+def campaign(args: list[str], engine: str, trials: int, workers: int, out: Path
+             ) -> tuple[float, list[dict]]:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "services", "campaign", *args, "--trials",
+                    str(trials), "--seed", "1", "--workers", str(workers), "--engine", engine,
+                    "--out", str(out)], cwd=ROOT, check=True, capture_output=True)
+    rows = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
+    return time.perf_counter() - t0, rows
+
+
+def _group(row: dict) -> str:
+    who = row.get("controller") or row.get("preset") or ""
+    return f"{row['world']} {who}".strip()
+
+
+def _interval(values: list[float]) -> tuple[float, float, float]:
+    """Mean and its 95 % interval (Student's t; a point when every value is the same)."""
+    mean = statistics.fmean(values)
+    if len(values) < 2 or len(set(values)) == 1:
+        return mean, mean, mean
+    half = stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / len(values) ** 0.5
+    return mean, mean - half, mean + half
+
+
+def compare(ref: list[dict], other: list[dict], names: tuple[str, ...]) -> list[dict]:
+    """One row per group and statistic: the reference's mean and interval, the other's mean."""
+    rows = []
+    for group in sorted({_group(r) for r in ref}):
+        mine = [r for r in ref if _group(r) == group and not r.get("failed")]
+        theirs = [r for r in other if _group(r) == group and not r.get("failed")]
+        for name in (*names, "contacts"):
+            a = [float(r[name]) for r in mine if name in r]
+            b = [float(r[name]) for r in theirs if name in r]
+            if not a or not b:
+                continue
+            mean, lo, hi = _interval(a)
+            other_mean = statistics.fmean(b)
+            row = {"group": group, "statistic": name, "trials": [len(a), len(b)],
+                   "reference_mean": round(mean, 4), "reference_95": [round(lo, 4), round(hi, 4)],
+                   "other_mean": round(other_mean, 4)}
+            if name != "contacts":
+                row["inside"] = lo - 1e-9 <= other_mean <= hi + 1e-9
+            rows.append(row)
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--engine", default="kinematic", help="the engine to check")
+    parser.add_argument("--trials", type=int, default=30, help="trials per world and controller")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--only", default="", help="comma-separated campaign names")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    chosen = [c for c in CAMPAIGNS if not args.only or c[0] in args.only.split(",")]
+    results: dict = {"engine": args.engine, "trials": args.trials, "campaigns": {}}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, flags, names in chosen:
+            walls, runs = {}, {}
+            for engine in ("reference", args.engine):
+                walls[engine], runs[engine] = campaign(flags, engine, args.trials, args.workers,
+                                                       Path(tmp) / f"{name}-{engine}")
+            rows = compare(runs["reference"], runs[args.engine], names)
+            judged = [r for r in rows if "inside" in r]
+            results["campaigns"][name] = {
+                "wall_s": {k: round(v, 1) for k, v in walls.items()},
+                "inside": sum(r["inside"] for r in judged), "judged": len(judged),
+                "rows": rows}
+    emit("engine_equivalence", results, args.out)
+
+
+if __name__ == "__main__":
+    main()
