@@ -75,6 +75,20 @@ def test_pressed_into_a_wall_it_stays_there_and_counts_the_contact_once() -> Non
     assert max(abs(o.x - odoms[-1].x) + abs(o.y - odoms[-1].y) for o in odoms) < 1e-12
 
 
+def test_a_body_turning_in_place_at_a_wall_is_pushed_off_it_and_turns() -> None:
+    """A rectangle's corners sweep out as it turns: flat against a wall, the turn pushes the
+    body away from the wall instead of jamming it there for good. (PyBullet's solver jams
+    it: a turn commanded flat against a wall does not turn at all; docs/performance.md.)"""
+    with KinematicSimulator(load_world("simple"), start=Pose2D(0.0, 1.0, 0.0)) as sim:
+        pressed = drive(sim, Twist(0.0, 1.0, 0.0), 2.0)[-1]
+        states = drive(sim, Twist(0.0, 0.0, 2.0), 2.0)
+    assert gap(sim, pressed.pose) <= 1e-3
+    assert states[-1].pose.yaw - pressed.pose.yaw == pytest.approx(
+        math.remainder(2.0 * 2.0 - 0.25, math.tau), abs=0.05)  # 2 rad/s, less its ramp
+    assert pressed.pose.y - states[-1].pose.y > 0.01  # pushed off the north wall
+    assert max(depth(sim, s.pose) for s in states) < 0.0
+
+
 def test_driving_diagonally_into_a_wall_slides_along_it() -> None:
     with KinematicSimulator(load_world("simple"), start=Pose2D(-2.0, 1.0, 0.0)) as sim:
         before = drive(sim, Twist(0.0, 1.0, 0.0), 2.0)[-1]  # pressed into the north wall

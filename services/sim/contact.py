@@ -42,6 +42,24 @@ def separation(body: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
     return np.max(np.maximum(bmin - amax, amin - bmax), axis=1)
 
 
+def way_out(body: np.ndarray, obstacles: np.ndarray) -> tuple[float, tuple[float, float]] | None:
+    """The shortest move out of the obstacle the body is deepest in (its depth and unit
+    direction), or None when it overlaps none."""
+    if not len(obstacles):
+        return None
+    axes, amin, amax, bmin, bmax = _projections(body, obstacles)
+    overlap = np.minimum(amax, bmax) - np.maximum(amin, bmin)  # (K, 8), <= 0: apart there
+    shallowest = overlap.min(axis=1)
+    inside = shallowest > 0.0
+    if not inside.any():
+        return None
+    k = int(np.argmax(np.where(inside, shallowest, -np.inf)))
+    a = int(np.argmin(overlap[k]))
+    # out on the side the body's middle is on
+    sign = 1.0 if amin[k, a] + amax[k, a] >= bmin[k, a] + bmax[k, a] else -1.0
+    return float(overlap[k, a]), (sign * float(axes[k, a, 0]), sign * float(axes[k, a, 1]))
+
+
 @dataclass(frozen=True)
 class Impact:
     """The first contact of a translation: the fraction of it done, and the contact's

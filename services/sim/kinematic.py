@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from services.sim.contact import first_contact, separation
+from services.sim.contact import first_contact, separation, way_out
 from services.sim.drive import DrivenRobot, SimConfig
 from shared.geometry import Pose2D, points_polygon_distance, points_polygons_distance, wrap_angle
 from shared.robot import RobotState, Twist
@@ -27,6 +27,7 @@ SKIN_M = 1e-4  # a stopped body rests this far from the surface it met
 CONTACT_MARGIN_M = 1e-3  # closer than this to an obstacle is touching it
 SLIDES = 3  # translations per tick: the move, then along one surface, then another
 TURN_HALVINGS = 12  # a blocked turn is cut to within 2**-12 of itself
+NEAR_SLACK_M = 0.05  # obstacles this much beyond the tick's reach are checked too
 
 
 class KinematicSimulator(DrivenRobot):
@@ -104,26 +105,23 @@ class KinematicSimulator(DrivenRobot):
         dist = points_polygons_distance(np.array([start[:2]]), self._obstacles)[:, 0]
         self._free_m = float(dist.min()) - self._reach_m - CONTACT_MARGIN_M
         self._travel_m = 0.0
-        return self._obstacles[dist <= self._reach_m + step_m + CONTACT_MARGIN_M]
+        return self._obstacles[dist <= self._reach_m + step_m + NEAR_SLACK_M]
 
     def _blocked(self, start, end, near: np.ndarray) -> tuple[float, float, float]:
-        """Turn as far as the obstacles let the body turn in place, then translate to the
-        first contact and slide what is left along the surface met."""
+        """Turn, pushed out of what the turn runs into as a solver pushes a body out of a
+        contact (or, where that is blocked too, as far as the body can turn in place), then
+        translate to the first contact and slide what is left along the surface met."""
         x0, y0, yaw0 = start
+        move = np.array([end[0] - x0, end[1] - y0])
         yaw = end[2]
         if separation(self._body(x0, y0, yaw), near).min() <= 0.0:
-            free, blocked = 0.0, 1.0  # fractions of the turn
-            for _ in range(TURN_HALVINGS):
-                mid = 0.5 * (free + blocked)
-                turned = yaw0 + mid * (end[2] - yaw0)
-                if separation(self._body(x0, y0, turned), near).min() > 0.0:
-                    free = mid
-                else:
-                    blocked = mid
-            yaw = yaw0 + free * (end[2] - yaw0)
+            pushed = self._pushed_out(x0, y0, yaw, near)
+            if pushed is not None:
+                x0, y0 = pushed
+            else:
+                yaw = self._turn_in_place(x0, y0, yaw0, yaw, near)
         body = self._body(x0, y0, yaw)
         at = np.array([x0, y0])
-        move = np.array([end[0] - x0, end[1] - y0])
         for _ in range(SLIDES):
             length = math.hypot(move[0], move[1])
             if length < 1e-12:
@@ -140,6 +138,31 @@ class KinematicSimulator(DrivenRobot):
             into = float(rest @ normal)
             move = rest - min(into, 0.0) * normal
         return float(at[0]), float(at[1]), yaw
+
+    def _pushed_out(self, x: float, y: float, yaw: float, near: np.ndarray
+                    ) -> tuple[float, float] | None:
+        """Where the body turned to ``yaw`` at (x, y) overlaps nothing, moved out of each
+        obstacle it is in along the shortest way (twice more for a corner); None if the
+        way out ends inside something."""
+        for _ in range(SLIDES):
+            out = way_out(self._body(x, y, yaw), near)
+            if out is None:
+                return x, y
+            depth_m, (nx, ny) = out
+            x, y = x + (depth_m + SKIN_M) * nx, y + (depth_m + SKIN_M) * ny
+        return (x, y) if separation(self._body(x, y, yaw), near).min() > 0.0 else None
+
+    def _turn_in_place(self, x: float, y: float, yaw0: float, yaw1: float,
+                       near: np.ndarray) -> float:
+        """The furthest heading from ``yaw0`` toward ``yaw1`` the body can turn to in place."""
+        free, blocked = 0.0, 1.0  # fractions of the turn
+        for _ in range(TURN_HALVINGS):
+            mid = 0.5 * (free + blocked)
+            if separation(self._body(x, y, yaw0 + mid * (yaw1 - yaw0)), near).min() > 0.0:
+                free = mid
+            else:
+                blocked = mid
+        return yaw0 + free * (yaw1 - yaw0)
 
     def _contact(self, pose: tuple[float, float, float], near: np.ndarray
                  ) -> tuple[float, float] | None:
