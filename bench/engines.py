@@ -64,7 +64,8 @@ def _interval(values: list[float]) -> tuple[float, float, float]:
     mean = statistics.fmean(values)
     if len(values) < 2 or len(set(values)) == 1:
         return mean, mean, mean
-    half = stats.t.ppf(0.975, len(values) - 1) * statistics.stdev(values) / len(values) ** 0.5
+    half = float(stats.t.ppf(0.975, len(values) - 1)) * statistics.stdev(values) \
+        / len(values) ** 0.5
     return mean, mean - half, mean + half
 
 
@@ -85,7 +86,7 @@ def compare(ref: list[dict], other: list[dict], names: tuple[str, ...]) -> list[
                    "reference_mean": round(mean, 4), "reference_95": [round(lo, 4), round(hi, 4)],
                    "other_mean": round(other_mean, 4)}
             if name != "contacts":
-                row["inside"] = lo - 1e-9 <= other_mean <= hi + 1e-9
+                row["inside"] = bool(lo - 1e-9 <= other_mean <= hi + 1e-9)
             rows.append(row)
     return rows
 
@@ -96,11 +97,13 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=30, help="trials per world and controller")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--only", default="", help="comma-separated campaign names")
+    parser.add_argument("--keep", default=None, help="a folder to keep the campaigns' outputs in")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     chosen = [c for c in CAMPAIGNS if not args.only or c[0] in args.only.split(",")]
     results: dict = {"engine": args.engine, "trials": args.trials, "campaigns": {}}
-    with tempfile.TemporaryDirectory() as tmp:
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = args.keep or scratch
         for name, flags, names in chosen:
             walls, runs = {}, {}
             for engine in ("reference", args.engine):
@@ -110,7 +113,7 @@ def main() -> None:
             judged = [r for r in rows if "inside" in r]
             results["campaigns"][name] = {
                 "wall_s": {k: round(v, 1) for k, v in walls.items()},
-                "inside": sum(r["inside"] for r in judged), "judged": len(judged),
+                "inside": int(sum(r["inside"] for r in judged)), "judged": len(judged),
                 "rows": rows}
     emit("engine_equivalence", results, args.out)
 

@@ -35,7 +35,9 @@ def rollout(env, seed: int, acts: np.ndarray) -> tuple[list, list, dict]:
                                             ("zencomp/Doors-v0", {"duration_s": 3.0,
                                                                   "with_camera": True}),
                                             ("zencomp/Coverage-v0", {"duration_s": 3.0,
-                                                                     "with_pose": True})])
+                                                                     "with_pose": True}),
+                                            ("zencomp/Coverage-v0", {"duration_s": 3.0,
+                                                                     "engine": "kinematic"})])
 def test_each_environment_passes_gymnasiums_checker(env_id, kwargs) -> None:
     from gymnasium.utils.env_checker import check_env
     env = gym.make(env_id, **kwargs)
@@ -45,11 +47,12 @@ def test_each_environment_passes_gymnasiums_checker(env_id, kwargs) -> None:
         env.close()
 
 
-def test_same_seed_and_actions_give_the_same_observations_bit_for_bit() -> None:
+@pytest.mark.parametrize("engine", ["fast", "kinematic"])
+def test_same_seed_and_actions_give_the_same_observations_bit_for_bit(engine) -> None:
     acts = actions(STEPS)
     runs = []
     for _ in range(2):
-        env = gym.make("zencomp/Coverage-v0", world="box2", duration_s=10.0)
+        env = gym.make("zencomp/Coverage-v0", world="box2", duration_s=10.0, engine=engine)
         runs.append(rollout(env, 7, acts))
         env.close()
     (obs_a, rew_a, _), (obs_b, rew_b, _) = runs
@@ -112,14 +115,15 @@ def test_a_robot_that_stands_still_earns_its_footprint_once_and_nothing_after() 
     assert rewards[0] == pytest.approx(0.46 * 0.44, rel=0.05)  # the body, on 5 cm cells
 
 
-def test_a_contact_costs_exactly_the_contact_penalty_once() -> None:
+@pytest.mark.parametrize("engine", ["fast", "kinematic"])
+def test_a_contact_costs_exactly_the_contact_penalty_once(engine) -> None:
     """Straight ahead into the wall from seed 3's start, and pressed against it: one
     contact, and a penalty of 2.5 takes 2.5 off the reward of its step and no other."""
     ahead = np.tile(np.array([[1.0, 0.0, 0.0]], np.float32), (60, 1))
     runs = {}
     for penalty in (0.0, 2.5):
         env = gym.make("zencomp/Coverage-v0", world="box1", duration_s=6.0,
-                       contact_penalty=penalty)
+                       contact_penalty=penalty, engine=engine)
         _, runs[penalty], info = rollout(env, 3, ahead)
         env.close()
         assert info["contacts"] == 1
