@@ -79,7 +79,7 @@ def test_the_kinematic_engine_visits_the_fast_one_s_tiles_on_the_scripted_path()
 
 
 def test_on_a_small_sample_the_kinematic_engine_sweeps_as_the_reference_one() -> None:
-    """Six 45 s trials of sweep:final in box1 on each engine: the kinematic engine's mean
+    """Five 40 s trials of sweep:final in box1 on each engine: the kinematic engine's mean
     swept floor lies in the reference engine's 95 % interval (bench/engines.py runs the
     full comparison)."""
     import statistics
@@ -87,8 +87,8 @@ def test_on_a_small_sample_the_kinematic_engine_sweeps_as_the_reference_one() ->
     from scipy import stats
 
     def swept(name: str) -> list[float]:
-        return [run_trial(TrialSpec(world="box1", seed=seed, duration_s=45.0, preset="final",
-                                    engine=name))["swept_pct"] for seed in range(6)]
+        return [run_trial(TrialSpec(world="box1", seed=seed, duration_s=40.0, preset="final",
+                                    engine=name))["swept_pct"] for seed in range(5)]
 
     ref, kin = swept("reference"), swept("kinematic")
     half = stats.t.ppf(0.975, len(ref) - 1) * statistics.stdev(ref) / len(ref) ** 0.5

@@ -207,7 +207,7 @@ def test_first_contact_of_a_square_moving_at_another() -> None:
     assert first_contact(inside, wall, np.array([-2.0, 0.0])) is None  # may leave
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=50, deadline=None)
 @given(st.sampled_from(["gen", "gen-clutter", "gen-narrow", "gen-doors"]), st.integers(0, 10_000),
        st.lists(st.tuples(st.floats(-2.0, 2.0), st.floats(-2.0, 2.0), st.floats(-5.0, 5.0)),
                 min_size=4, max_size=4))

@@ -97,7 +97,11 @@ def test_a_ros_2_client_sees_every_topic_and_drives_the_robot(zencomp_up) -> Non
         def tokens() -> list[str]:
             return [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**",
                                                                           timeout=2.0) if r.ok]
-        wait(lambda: sum("/MP/" in t for t in tokens()) >= len(TOPICS), "the bridge's tokens")
+        def declared() -> bool:  # every publisher's token and both /cmd_vel subscribers'
+            found = tokens()
+            return sum("/MP/" in t for t in found) >= len(TOPICS) and sum(
+                "/MS/%/%/zencomp_r0/%cmd_vel/" in t for t in found) >= 2
+        wait(declared, "the bridge's tokens")
         found = tokens()
         nodes = [t for t in found if "/NN/" in t]
         assert len(nodes) == 1 and nodes[0].endswith("/NN/%/%/zencomp_r0"), nodes

@@ -135,15 +135,19 @@ def test_the_role_table_gives_each_key_family_and_service_token_one_owner() -> N
 
 def test_the_stack_router_refuses_a_wrong_password_and_no_login(secured, tmp_path) -> None:
     endpoint, access = secured
-    assert health("--zenoh-config", str(access.role_file("sim"))) == 0  # its own: in
+    with session_of(secured, "sim"):  # its own login: in
+        pass
     conf = json.loads(access.role_file("sim").read_text())
     conf["transport"]["auth"]["usrpwd"]["password"] = "guess"
+    conf["connect"]["timeout_ms"] = 3000
     wrong = tmp_path / "wrong.json5"
     wrong.write_text(json.dumps(conf))
-    assert health("--zenoh-config", str(wrong)) == 1
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(zenoh.Config.from_file(str(wrong))).close()
     with pytest.raises(zenoh.ZError):  # plain zenoh, no login, on the stack's socket
         zenoh.open(client_config(access.stack_endpoint, timeout_ms=3000)).close()
-    assert health("--connect", endpoint) == 0  # the public router: anyone, no login
+    with session_of(secured, "anyone"):  # the public router: anyone, no login
+        pass
 
 
 def test_the_default_stack_lets_anyone_drive_and_each_role_speak_for_itself_only(
