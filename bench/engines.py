@@ -2,7 +2,8 @@
 
 Runs the same campaigns (same seeds) on the ``reference`` engine and on another one
 (``kinematic`` by default) and compares, per task, world and controller, the mean of each
-published statistic with the reference engine's 95 % interval of the mean (Student's t):
+published statistic with the reference engine's 95 % interval of the mean (Student's t,
+as the scoreboards give it):
 coverage swept and tiles for ``sweep:paper``, ``sweep:final`` and ``plan`` in the five
 worlds; the localiser's final position error; door success and time. Contacts are
 compared as means (same order, not within an interval: the engines find them
@@ -23,12 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from scipy import stats
-
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from bench.report import emit  # noqa: E402
+from services.trials.scoreboard import interval95  # noqa: E402
 
 WORLDS = "simple,box1,box2,two_rooms,two_rooms_b"
 # (name, campaign arguments, statistics compared within the interval)
@@ -60,13 +60,12 @@ def _group(row: dict) -> str:
 
 
 def _interval(values: list[float]) -> tuple[float, float, float]:
-    """Mean and its 95 % interval (Student's t; a point when every value is the same)."""
+    """Mean and its 95 % interval (a point when every value is the same)."""
     mean = statistics.fmean(values)
-    if len(values) < 2 or len(set(values)) == 1:
+    if len(set(values)) == 1:
         return mean, mean, mean
-    half = float(stats.t.ppf(0.975, len(values) - 1)) * statistics.stdev(values) \
-        / len(values) ** 0.5
-    return mean, mean - half, mean + half
+    lo, hi = interval95(values)
+    return mean, float(lo), float(hi)
 
 
 def compare(ref: list[dict], other: list[dict], names: tuple[str, ...]) -> list[dict]:

@@ -34,9 +34,6 @@ KEYS = {"robot/r0/sim/pose": "pose", "robot/r0/lidar/scan": "scan",
         "robot/r0/cmd/auto": "command"}
 
 
-
-
-
 def measure(world: str, seconds: float, caster: str) -> dict:
     """Pose -> scan and pose -> command latencies with the given LiDAR caster."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"

@@ -84,15 +84,15 @@ def test_on_a_small_sample_the_kinematic_engine_sweeps_as_the_reference_one() ->
     full comparison)."""
     import statistics
 
-    from scipy import stats
+    from services.trials.scoreboard import interval95
 
     def swept(name: str) -> list[float]:
         return [run_trial(TrialSpec(world="box1", seed=seed, duration_s=40.0, preset="final",
                                     engine=name))["swept_pct"] for seed in range(5)]
 
     ref, kin = swept("reference"), swept("kinematic")
-    half = stats.t.ppf(0.975, len(ref) - 1) * statistics.stdev(ref) / len(ref) ** 0.5
-    assert abs(statistics.fmean(kin) - statistics.fmean(ref)) <= half, (ref, kin)
+    lo, hi = interval95(ref)
+    assert lo <= statistics.fmean(kin) <= hi, (ref, kin)
     assert ref != kin  # other trajectories, not the same numbers
 
 

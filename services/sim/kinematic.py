@@ -104,7 +104,6 @@ class KinematicSimulator(DrivenRobot):
             return self._obstacles
         dist = points_polygons_distance(np.array([start[:2]]), self._obstacles)[:, 0]
         self._free_m = float(dist.min()) - self._reach_m - CONTACT_MARGIN_M
-        self._travel_m = 0.0
         return self._obstacles[dist <= self._reach_m + step_m + NEAR_SLACK_M]
 
     def _blocked(self, start, end, near: np.ndarray) -> tuple[float, float, float]:
