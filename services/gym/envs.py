@@ -113,7 +113,10 @@ class ZencompEnv(gym.Env):
     def step(self, action):
         if self.episode is None:
             raise RuntimeError("call reset() before step()")
-        act = np.clip(np.asarray(action, dtype=float).reshape(3), -1.0, 1.0) * self.scale
+        act = np.asarray(action, dtype=float).reshape(3)
+        if not np.isfinite(act).all():  # refused before the trial sees it: nothing moves
+            raise ValueError(f"action {act.tolist()} is not finite")
+        act = np.clip(act, -1.0, 1.0) * self.scale
         self.episode.command(float(act[0]), float(act[1]), float(act[2]))
         running = self.episode.advance()
         now = self.episode.evaluator.progress()

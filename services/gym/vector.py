@@ -1,0 +1,173 @@
+"""Native vector environments: N rooms stepped in one process, as arrays.
+
+``gymnasium.make_vec("zencomp/Coverage-v0", num_envs=N,
+vectorization_mode="vector_entry_point")`` (and ``Doors-v0``) gives a
+:class:`gymnasium.vector.VectorEnv` whose env i is the single environment of the same
+arguments on the kinematic engine: reset with seed S, env i plays the episode a single
+environment reset with seed S + i plays, observation for observation and reward for
+reward (each room is a :class:`~services.gym.room.Room`, with its own world, seed and
+random streams). Ended rooms reset on the next step (Gymnasium's ``NEXT_STEP``
+autoreset): that step ignores their action and returns their first observation, reward
+0, and a reset room draws its next seed from its own generator, as a single environment
+reset without a seed does. The LiDAR scans of all rooms are cast as one batch.
+
+Options a single environment has and these do not: ``with_pose``, ``with_camera`` and
+``render_mode`` (each raises a ValueError), and engines other than ``kinematic``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from services.gym.envs import CoverageEnv, DoorsEnv, ZencompEnv, range_image
+from services.gym.room import ENGINE, Room
+from services.lidar.batch import cast_scans
+
+SEED_HIGH = 2**31 - 1  # a trial seed drawn by an environment's own generator
+
+
+class ZencompVectorEnv(VectorEnv):
+    """N rooms of one task (see the module doc); ``kwargs`` as the single environment's."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    single_env = ZencompEnv
+
+    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        for option in ("with_pose", "with_camera", "render_mode"):
+            if kwargs.get(option):
+                raise ValueError(f"{option} is not offered by the vector environment; use "
+                                 "gymnasium.make_vec(..., vectorization_mode='sync')")
+        if kwargs.setdefault("engine", ENGINE) != ENGINE:
+            raise ValueError(f"the vector environment runs the {ENGINE} engine only")
+        self.rules = self.single_env(**kwargs)  # spaces, specs, rewards: never reset
+        self.num_envs = num_envs
+        self.single_observation_space = self.rules.observation_space
+        self.single_action_space = self.rules.action_space
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self.render_mode = None
+        self.rooms: list[Room | None] = [None] * num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * num_envs
+        self._last: list[dict] = [{} for _ in range(num_envs)]
+        self._ended = np.zeros(num_envs, dtype=bool)
+        bins = self.rules.lidar_bins
+        self._ranges = np.zeros((num_envs, bins), np.float32)
+        self._velocity = np.zeros((num_envs, 3), np.float32)
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict | None = None):
+        """Reset every room: env i takes seed ``seed + i`` (or ``seed[i]``; None: random)."""
+        if seed is None or isinstance(seed, int | np.integer):
+            seeds = [None if seed is None else int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
+        if seed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
+        infos: dict = {}
+        for i, s in enumerate(seeds):
+            self._reset_room(i, s)
+        self._scan(range(self.num_envs))
+        for i in range(self.num_envs):
+            self._velocity[i] = self.rooms[i].velocity
+            self._last[i] = self.rooms[i].progress()
+            infos = self._add_info(infos, self._info(i), i)
+        self._ended[:] = False
+        return self._observations(), infos
+
+    def step(self, actions):
+        acts = np.asarray(actions, dtype=float).reshape(self.num_envs, 3)
+        stepping = np.flatnonzero(~self._ended)
+        bad = [int(i) for i in stepping if not np.isfinite(acts[i]).all()]
+        if bad:
+            raise ValueError(f"actions of env {bad} are not finite: {acts[bad].tolist()}")
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        for i in np.flatnonzero(self._ended):
+            self._reset_room(int(i), None)
+        commands = np.clip(acts, -1.0, 1.0) * self.rules.scale
+        for i in stepping:
+            self.rooms[i].command(*commands[i].tolist())
+        running = self._advance(stepping)
+        self._scan(np.flatnonzero(self._ended))
+        infos: dict = {}
+        for i in range(self.num_envs):
+            self._velocity[i] = self.rooms[i].velocity
+            now = self.rooms[i].progress()
+            if not self._ended[i]:
+                rewards[i] = self.rules._reward(self._last[i], now)
+                terminated[i] = self.rules._terminated(now)
+                truncated[i] = not running[i] and not terminated[i]
+            self._last[i] = now
+            infos = self._add_info(infos, self._info(i), i)
+        self._ended = terminated | truncated
+        return self._observations(), rewards, terminated, truncated, infos
+
+    def _reset_room(self, i: int, seed: int | None) -> None:
+        """Room i afresh: ``seed``, or the next one its own generator draws."""
+        if seed is not None or self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(seed)
+        if seed is None:
+            seed = int(self._rngs[i].integers(0, SEED_HIGH))
+        self.rooms[i] = Room(self.rules._spec(seed))
+
+    def _advance(self, stepping: np.ndarray) -> np.ndarray:
+        """Step the rooms to their next observation, their scans cast in batches;
+        whether each is still running."""
+        running = np.zeros(self.num_envs, dtype=bool)
+        pending = [int(i) for i in stepping]
+        while pending:
+            scanning = [i for i in pending if self.rooms[i].advance()]
+            due = self._scan(scanning)
+            running[due] = True
+            pending = [i for i in scanning if i not in set(due)]
+        return running
+
+    def _scan(self, indices) -> list[int]:
+        """Cast the due scans of rooms ``indices`` as one batch (their range images
+        follow); the rooms whose observation that makes due."""
+        scanning = [i for i in indices if self.rooms[i].scan_pose is not None]
+        if not scanning:
+            return []
+        due = []
+        for i, points in zip(scanning, cast_scans([self.rooms[i] for i in scanning]),
+                             strict=True):
+            room = self.rooms[i]
+            if room.take_scan(points):
+                due.append(i)
+            self._ranges[i] = range_image(room.points[:, :2], self.rules.lidar_bins)
+        return due
+
+    def _observations(self) -> dict:
+        return {"ranges": self._ranges.copy(), "velocity": self._velocity.copy()}
+
+    def _info(self, i: int) -> dict:
+        room = self.rooms[i]
+        return {**self._last[i], "t": room.t, "world": room.spec.world}
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for room in self.rooms:
+            if room is not None:
+                room.close()
+        self.rooms = [None] * self.num_envs
+
+
+class CoverageVectorEnv(ZencompVectorEnv):
+    """``zencomp/Coverage-v0``, N rooms at once."""
+
+    single_env = CoverageEnv
+
+
+class DoorsVectorEnv(ZencompVectorEnv):
+    """``zencomp/Doors-v0``, N rooms at once."""
+
+    single_env = DoorsEnv

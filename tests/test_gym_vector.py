@@ -1,0 +1,141 @@
+"""The native vector environments: each room is the single kinematic environment of its
+seed (through Gymnasium's own SyncVectorEnv and autoreset), ended rooms reset on the next
+step, bad actions are refused before any room moves, and the options it lacks are refused."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+import services.gym  # noqa: E402,F401  (registers the environments)
+
+TOLERANCE = 1e-9
+
+
+def native(env_id: str, n: int, **kwargs):
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+
+
+def worst_gap(a: dict, b: dict) -> float:
+    assert a.keys() == b.keys()
+    return max(float(np.abs(a[k].astype(float) - b[k].astype(float)).max()) for k in a)
+
+
+@pytest.mark.parametrize("env_id, world", [("zencomp/Coverage-v0", "gen"),
+                                           ("zencomp/Doors-v0", "gen-doors")])
+def test_each_room_plays_the_single_kinematic_environment_of_its_seed(env_id, world) -> None:
+    """Against Gymnasium's SyncVectorEnv of single environments (env i: seed S + i, then
+    Gymnasium's own autoreset): 2 s episodes, 25 steps, so each room resets twice."""
+    n, kwargs = 3, {"world": world, "duration_s": 2.0}
+    ours = native(env_id, n, **kwargs)
+    theirs = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", engine="kinematic",
+                          **kwargs)
+    try:
+        obs_a, info_a = ours.reset(seed=11)
+        obs_b, info_b = theirs.reset(seed=11)
+        assert list(info_a["world"]) == [f"{world}:{11 + i}" for i in range(n)]
+        gaps = [worst_gap(obs_a, obs_b)]
+        acts = np.random.default_rng(3).uniform(-1.4, 1.4, (45, n, 3))
+        ends = 0
+        for act in acts:
+            obs_a, rew_a, term_a, trunc_a, info_a = ours.step(act)
+            obs_b, rew_b, term_b, trunc_b, info_b = theirs.step(act)
+            gaps += [worst_gap(obs_a, obs_b), float(np.abs(rew_a - rew_b).max())]
+            assert (term_a == term_b).all() and (trunc_a == trunc_b).all()
+            assert list(info_a["world"]) == list(info_b["world"])
+            assert ours.observation_space.contains(obs_a)
+            ends += int((term_a | trunc_a).sum())
+        assert ends >= 2 * n
+        assert max(gaps) <= TOLERANCE
+    finally:
+        ours.close()
+        theirs.close()
+
+
+def test_env_i_is_the_single_environment_reset_with_seed_plus_i() -> None:
+    n, seed, steps = 4, 40, 30
+    acts = np.random.default_rng(5).uniform(-1, 1, (steps, n, 3))
+    vec = native("zencomp/Coverage-v0", n, world="gen")
+    single = gym.make("zencomp/Coverage-v0", world="gen", engine="kinematic")
+    try:
+        obs_v, _ = vec.reset(seed=seed)
+        obs_s, _ = single.reset(seed=seed + n - 1)
+        gaps = [worst_gap({k: v[n - 1] for k, v in obs_v.items()}, obs_s)]
+        total = 0.0
+        for act in acts:
+            obs_v, rew_v, *_ = vec.step(act)
+            obs_s, rew_s, *_ = single.step(act[n - 1])
+            gaps += [worst_gap({k: v[n - 1] for k, v in obs_v.items()}, obs_s),
+                     abs(rew_v[n - 1] - rew_s)]
+            total += rew_s
+        assert max(gaps) <= TOLERANCE
+        assert total > 0.2  # the rooms really swept floor: not a comparison of zeros
+    finally:
+        vec.close()
+        single.close()
+
+
+def test_an_ended_room_resets_on_the_next_step_and_ignores_its_action() -> None:
+    env = native("zencomp/Coverage-v0", 2, world="gen", duration_s=0.5)
+    try:
+        env.reset(seed=2)
+        still = np.zeros((2, 3))
+        for _ in range(20):
+            _, _, term, trunc, info = env.step(still)
+            if trunc.all():
+                break
+        assert trunc.all() and not term.any()
+        ended_worlds = list(info["world"])
+        nan = np.full((2, 3), np.nan)  # ignored: both rooms reset on this step
+        obs, reward, term, trunc, info = env.step(nan)
+        assert (reward == 0.0).all() and not term.any() and not trunc.any()
+        assert all(w != e for w, e in zip(info["world"], ended_worlds, strict=True))
+        assert (info["elapsed_s"] == 0.0).all()
+        assert env.observation_space.contains(obs)
+    finally:
+        env.close()
+
+
+def test_bad_actions_are_refused_before_any_room_moves_and_big_ones_are_clipped() -> None:
+    env = native("zencomp/Coverage-v0", 2, world="gen")
+    twin = native("zencomp/Coverage-v0", 2, world="gen")
+    try:
+        env.reset(seed=9)
+        twin.reset(seed=9)
+        with pytest.raises(ValueError, match="not finite"):
+            env.step(np.array([[0.5, 0.0, 0.0], [np.nan, 0.0, 0.0]]))
+        big = np.array([[5.0, -7.0, 30.0], [1.0, 0.0, -2.0]])
+        a = env.step(big)
+        b = twin.step(np.clip(big, -1.0, 1.0))
+        assert worst_gap(a[0], b[0]) == 0.0 and (a[1] == b[1]).all()
+        assert a[1][0] > 0.0
+    finally:
+        env.close()
+        twin.close()
+    single = gym.make("zencomp/Coverage-v0", world="gen", engine="kinematic")
+    try:
+        single.reset(seed=9)
+        with pytest.raises(ValueError, match="not finite"):
+            single.step(np.array([np.nan, 0.0, 0.0]))
+    finally:
+        single.close()
+
+
+def test_spaces_seeds_and_refused_options() -> None:
+    env = native("zencomp/Doors-v0", 3)
+    try:
+        assert env.observation_space["ranges"].shape == (3, 90)
+        assert env.single_action_space.shape == (3,)
+        first, _ = env.reset(seed=4)
+        again, _ = env.reset(seed=4)
+        assert worst_gap(first, again) == 0.0
+        other, _ = env.reset(seed=[4, 5, 6])
+        assert worst_gap(first, other) == 0.0
+    finally:
+        env.close()
+    for bad in ({"with_camera": True}, {"with_pose": True}, {"engine": "fast"},
+                {"render_mode": "rgb_array"}):
+        with pytest.raises(ValueError):
+            native("zencomp/Coverage-v0", 2, **bad)
