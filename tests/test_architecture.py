@@ -59,7 +59,7 @@ FOLDERS = {
     "services.router": _f(PARTS, "all"),
     "services.ros2": _f(PARTS, "shells"),    # rmw_zenoh's keys and tokens
     "services.trials": _f(3, "shells", parts="services.sim services.record"),
-    "services.gym": _f(4, parts="services.sim"),
+    "services.gym": _f(4, parts="services.sim services.lidar"),
     "services.up": _f(5, "all", parts="*"),
     "services.cli": _f(5, "all", parts="*"),
     "services": _f(6, "all"),                # only __init__ and __main__ (python -m services)
@@ -255,10 +255,10 @@ def test_the_rules_fail_on_each_kind_of_offence() -> None:
     assert not layer_offences(g) and not bus_offences(g)
     sideways = {**g, "services.doors.task": g["services.doors.task"] | {"services.localiser.task"}}
     upward = {**g, "shared.tiles": g["shared.tiles"] | {"services.core.registry"}}
-    to_a_part = {**g, "services.gym.envs": g["services.gym.envs"] | {"services.lidar.model"}}
+    to_a_part = {**g, "services.gym.envs": g["services.gym.envs"] | {"services.camera.model"}}
     assert layer_offences(sideways) == {("services.doors.task", "services.localiser.task")}
     assert layer_offences(upward) == {("shared.tiles", "services.core.registry")}
-    assert layer_offences(to_a_part) == {("services.gym.envs", "services.lidar.model")}
+    assert layer_offences(to_a_part) == {("services.gym.envs", "services.camera.model")}
     pure_on_bus = {**g, "services.controller.plan": g["services.controller.plan"] | {"zenoh"}}
     core_to_shell = {**g, "services.viewer.feed": g["services.viewer.feed"] | {"shared.bus"},
                      "services.viewer.world_json": g["services.viewer.world_json"]
