@@ -1,7 +1,7 @@
 """Native vector environments: N rooms stepped in one process, as arrays.
 
-``gymnasium.make_vec("zencomp/Coverage-v0", num_envs=N,
-vectorization_mode="vector_entry_point")`` (and ``Doors-v0``) gives a
+``gymnasium.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point")`` for
+either id of :data:`services.gym.GYM_ENVS` (Coverage-v0, Doors-v0) gives a
 :class:`gymnasium.vector.VectorEnv` whose env i is the single environment of the same
 arguments on the kinematic engine: reset with seed S, env i plays the episode a single
 environment reset with seed S + i plays, observation for observation and reward for
