@@ -25,8 +25,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from services.gym.envs import CoverageEnv, DoorsEnv, ZencompEnv, range_image
-from services.gym.room import ENGINE, Room
-from services.lidar.batch import cast_scans
+from services.gym.rooms import ENGINE, Rooms
 
 SEED_HIGH = 2**31 - 1  # a trial seed drawn by an environment's own generator
 
@@ -53,7 +52,7 @@ class ZencompVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = None
-        self.rooms: list[Room | None] = [None] * num_envs
+        self.rooms = Rooms(num_envs)
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         self._last: list[dict] = [{} for _ in range(num_envs)]
         self._ended = np.zeros(num_envs, dtype=bool)
@@ -73,13 +72,11 @@ class ZencompVectorEnv(VectorEnv):
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
         infos: dict = {}
-        for i, s in enumerate(seeds):
-            self._reset_room(i, s)
-        self._scan(range(self.num_envs))
+        self._reset_rooms(list(range(self.num_envs)), seeds)
         for i in range(self.num_envs):
-            self._velocity[i] = self.rooms[i].velocity
-            self._last[i] = self.rooms[i].progress()
+            self._last[i] = self._progress(i)
             infos = self._add_info(infos, self._info(i), i)
+        self._observe(range(self.num_envs))
         self._ended[:] = False
         return self._observations(), infos
 
@@ -92,17 +89,15 @@ class ZencompVectorEnv(VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
-        for i in np.flatnonzero(self._ended):
-            self._reset_room(int(i), None)
+        ended = np.flatnonzero(self._ended).tolist()
+        self._reset_rooms(ended, [None] * len(ended))
         commands = np.clip(acts, -1.0, 1.0) * self.rules.scale
-        for i in stepping:
-            self.rooms[i].command(*commands[i].tolist())
-        running = self._advance(stepping)
-        self._scan(np.flatnonzero(self._ended))
+        for i in stepping.tolist():
+            self.rooms.command(i, *commands[i].tolist())
+        running = self.rooms.advance(stepping.tolist())
         infos: dict = {}
         for i in range(self.num_envs):
-            self._velocity[i] = self.rooms[i].velocity
-            now = self.rooms[i].progress()
+            now = self._progress(i)
             if not self._ended[i]:
                 rewards[i] = self.rules._reward(self._last[i], now)
                 terminated[i] = self.rules._terminated(now)
@@ -110,55 +105,40 @@ class ZencompVectorEnv(VectorEnv):
             self._last[i] = now
             infos = self._add_info(infos, self._info(i), i)
         self._ended = terminated | truncated
+        self._observe(range(self.num_envs))
         return self._observations(), rewards, terminated, truncated, infos
 
-    def _reset_room(self, i: int, seed: int | None) -> None:
-        """Room i afresh: ``seed``, or the next one its own generator draws."""
-        if seed is not None or self._rngs[i] is None:
-            self._rngs[i], _ = seeding.np_random(seed)
-        if seed is None:
-            seed = int(self._rngs[i].integers(0, SEED_HIGH))
-        self.rooms[i] = Room(self.rules._spec(seed))
+    def _reset_rooms(self, idx: list[int], seeds: list[int | None]) -> None:
+        """Rooms ``idx`` afresh: each its seed, or the next one its own generator draws."""
+        specs = []
+        for i, seed in zip(idx, seeds, strict=True):
+            if seed is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(seed)
+            if seed is None:
+                seed = int(self._rngs[i].integers(0, SEED_HIGH))
+            specs.append(self.rules._spec(seed))
+        if idx:
+            self.rooms.reset(idx, specs)
 
-    def _advance(self, stepping: np.ndarray) -> np.ndarray:
-        """Step the rooms to their next observation, their scans cast in batches;
-        whether each is still running."""
-        running = np.zeros(self.num_envs, dtype=bool)
-        pending = [int(i) for i in stepping]
-        while pending:
-            scanning = [i for i in pending if self.rooms[i].advance()]
-            due = self._scan(scanning)
-            running[due] = True
-            pending = [i for i in scanning if i not in set(due)]
-        return running
+    def _progress(self, i: int) -> dict:
+        return self.rooms.rooms[i].evaluator.progress()
 
-    def _scan(self, indices) -> list[int]:
-        """Cast the due scans of rooms ``indices`` as one batch (their range images
-        follow); the rooms whose observation that makes due."""
-        scanning = [i for i in indices if self.rooms[i].scan_pose is not None]
-        if not scanning:
-            return []
-        due = []
-        for i, points in zip(scanning, cast_scans([self.rooms[i] for i in scanning]),
-                             strict=True):
-            room = self.rooms[i]
-            if room.take_scan(points):
-                due.append(i)
-            self._ranges[i] = range_image(room.points[:, :2], self.rules.lidar_bins)
-        return due
+    def _observe(self, idx) -> None:
+        """The rooms' latest scans as range images, and their odometry's twist."""
+        for i in idx:
+            points = self.rooms.rooms[i].points
+            self._ranges[i] = range_image(points[:, :2], self.rules.lidar_bins)
+        self._velocity[:] = self.rooms.fleet.odom_velocity
 
     def _observations(self) -> dict:
         return {"ranges": self._ranges.copy(), "velocity": self._velocity.copy()}
 
     def _info(self, i: int) -> dict:
-        room = self.rooms[i]
-        return {**self._last[i], "t": room.t, "world": room.spec.world}
+        return {**self._last[i], "t": self.rooms.fleet.t(i),
+                "world": self.rooms.rooms[i].spec.world}
 
     def close_extras(self, **kwargs: Any) -> None:
-        for room in self.rooms:
-            if room is not None:
-                room.close()
-        self.rooms = [None] * self.num_envs
+        self.rooms.close()
 
 
 class CoverageVectorEnv(ZencompVectorEnv):

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from services.lidar.model import LidarModel
+from shared.geometry import Pose2D
 
-def cast_scans(rooms) -> list[np.ndarray]:
-    """Each room's scan from its ``scan_pose``, drawn from its LiDAR's own stream."""
-    return [room.lidar.scan(room.scan_pose) for room in rooms]
+
+def cast_scans(models: list[LidarModel], poses: list[Pose2D]) -> list[np.ndarray]:
+    """Each model's scan from its pose, its noise drawn from the model's own stream."""
+    return [model.scan(pose) for model, pose in zip(models, poses, strict=True)]
