@@ -59,7 +59,7 @@ FOLDERS = {
     "services.router": _f(PARTS, "all"),
     "services.ros2": _f(PARTS, "shells"),    # rmw_zenoh's keys and tokens
     "services.trials": _f(3, "shells", parts="services.sim services.record"),
-    "services.gym": _f(4, parts="services.sim services.lidar"),
+    "services.gym": _f(4, parts="services.sim"),
     "services.up": _f(5, "all", parts="*"),
     "services.cli": _f(5, "all", parts="*"),
     "services": _f(6, "all"),                # only __init__ and __main__ (python -m services)

@@ -4,9 +4,8 @@ Room i has the world, start, LiDAR, odometry and evaluator an
 :class:`~services.trials.episode.Episode` of the same spec on the kinematic engine has,
 and is fed the same messages in the same order, so its episode is a single
 environment's of the same seed, number for number. The robots move as one
-:class:`~services.sim.fleet.Fleet`; the rooms' scans are cast in one batch
-(:func:`services.lidar.batch.cast_scans`); only the evaluators, which differ by task, are
-fed one room at a time.
+:class:`~services.sim.fleet.Fleet`; each room's LiDAR scans and its evaluator is fed
+one room at a time (a scan's rays are already cast as one array).
 """
 
 from __future__ import annotations
@@ -16,8 +15,6 @@ from dataclasses import replace
 import numpy as np
 
 from services.core.registry import SENSORS, TASKS
-from services.lidar.batch import cast_scans
-from services.lidar.model import LidarModel
 from services.sim.fleet import Fleet
 from services.trials.engine import engine
 from services.trials.spec import TrialSpec
@@ -40,9 +37,9 @@ class Room:
         self.world = load_world(spec.world)
         self.start = self.world.sample_start(stream(spec.seed, "start"))
         self.evaluator = TASKS.get(spec.task).evaluator(self.world, spec.duration_s)
-        self.lidar = LidarModel(self.world, engine(ENGINE).sensor_config(
-            SENSORS.get("lidar").config), spec.seed)
-        self.scans = PeriodSchedule(1.0 / self.lidar.config.rate_hz)
+        kind = SENSORS.get("lidar")
+        self.lidar = kind.make(self.world, spec.seed, engine(ENGINE).sensor_config(kind.config))
+        self.scans = PeriodSchedule(self.lidar.period_s)
         self.observations = PeriodSchedule(CONTROL_PERIOD_S)
         self.wants_pose = getattr(self.evaluator, "wants_at", lambda topic, t: True)
         self.last_t = spec.duration_s + CONTROL_PERIOD_S  # as a lock-step trial ends
@@ -108,20 +105,19 @@ class Rooms:
             if contacts[j] is not None:
                 cx, cy = contacts[j]
                 room.evaluator.feed(keys.CONTACT, m.Contact(
-                    t=t, x=cx, y=cy, count=fleet.geometry[i].count, run=""))
+                    t=t, x=cx, y=cy, count=int(fleet.contacts.count[i]), run=""))
 
     def _scan(self, idx: list[int]) -> list[int]:
-        """Cast the scans due in rooms ``idx`` as one batch; the rooms whose observation
+        """Scan in the rooms of ``idx`` whose LiDAR is due; the rooms whose observation
         that makes due."""
         fleet = self.fleet
         scanning = [i for i in idx if self.rooms[i].scans.due(fleet.t(i))]
         if not scanning:
             return []
-        poses = [Pose2D(*fleet.pose[i].tolist()) for i in scanning]
         due = []
-        for i, points in zip(scanning, cast_scans([self.rooms[i].lidar for i in scanning],
-                                                  poses), strict=True):
+        for i in scanning:
             room = self.rooms[i]
+            points = room.lidar.model.scan(Pose2D(*fleet.pose[i].tolist()))
             room.points = preprocess(np.asarray(points, float))
             if room.observations.due(fleet.t(i)):
                 due.append(i)

@@ -5,9 +5,10 @@ of the same world, seed and start does, number for number: the base's ramps towa
 command (:class:`~services.sim.omni_base.OmniBase`), the motion at mid-step heading, and
 the odometry's scale errors and noise drawn from the robot's own stream
 (:class:`~services.sim.odometry.Odometry`), each the same arithmetic in numpy across the
-robots. Each tick's move is checked against the robot's own world by its
-:class:`~services.sim.kinematic.Contacts`, which costs nothing while no obstacle is
-within reach. Commands come from one source, ``auto``, stamped when given.
+robots. The ticks' moves are checked against each robot's own world together
+(:class:`~services.sim.contacts.Contacts`, which the single simulator runs for its one
+room), which costs nothing while no obstacle is within reach. Commands come from one
+source, ``auto``, stamped when given.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ import math
 
 import numpy as np
 
+from services.sim.contacts import Contacts, hypot
 from services.sim.drive import SimConfig
-from services.sim.kinematic import Contacts
 from services.sim.odometry import NORMALS_BLOCK
 from services.sim.omni_base import OmniBase
 from shared.geometry import Pose2D
@@ -30,11 +31,6 @@ def wrap(angle: np.ndarray) -> np.ndarray:
     """:func:`shared.geometry.wrap_angle`, element by element."""
     wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
     return np.where(wrapped >= math.pi, -math.pi, wrapped)
-
-
-def hypot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``math.hypot`` element by element (numpy's hypot differs in the last bit)."""
-    return np.fromiter(map(math.hypot, a.tolist(), b.tolist()), float, len(a))
 
 
 class Fleet:
@@ -57,7 +53,7 @@ class Fleet:
         self.used = np.full(n, NORMALS_BLOCK)  # odometry steps taken from the block
         self.steps = np.zeros(n, dtype=np.int64)
         self.rngs: list[np.random.Generator | None] = [None] * n
-        self.geometry: list[Contacts | None] = [None] * n
+        self.contacts = Contacts(n, config.robot)
 
     def place(self, i: int, world: World, seed: int, start: Pose2D) -> None:
         """Robot i afresh at ``start`` in ``world``, its odometry drawn from ``seed``."""
@@ -70,7 +66,7 @@ class Fleet:
                       self.odom_velocity):
             array[i] = 0.0
         self.received_t[i], self.steps[i] = -math.inf, 0
-        self.geometry[i] = Contacts(world, self.config.robot)
+        self.contacts.place(i, world)
 
     def t(self, i: int) -> float:
         return int(self.steps[i]) / self.config.physics_hz
@@ -110,23 +106,20 @@ class Fleet:
             yaw += sp[:, 2] * dt
         self.steps[idx] += cfg.substeps
         self.setpoint[idx] = sp
+        start = np.stack([x0, y0, yaw0], 1)
+        moved, cut, began = self.contacts.resolve(idx, start, np.stack([x, y, yaw], 1))
+        x, y, yaw = moved[:, 0], moved[:, 1], moved[:, 2]
         velocity = sp.copy()
-        contacts = []
         tick_s = cfg.substeps * dt
-        for j, i in enumerate(idx.tolist()):
-            (x[j], y[j], yaw[j]), cut, contact_xy = self.geometry[i].resolve(
-                (x0[j], y0[j], yaw0[j]), (x[j], y[j], yaw[j]))
-            contacts.append(contact_xy)
-            if cut:  # what the body really did over the tick, in its own frame
-                vxw, vyw = (x[j] - x0[j]) / tick_s, (y[j] - y0[j]) / tick_s
-                c, s = math.cos(yaw[j]), math.sin(yaw[j])
-                velocity[j] = (c * vxw + s * vyw, -s * vxw + c * vyw,
-                               (yaw[j] - yaw0[j]) / tick_s)
+        for j in np.flatnonzero(cut).tolist():  # what the body really did, in its own frame
+            vxw, vyw = (x[j] - x0[j]) / tick_s, (y[j] - y0[j]) / tick_s
+            c, s = math.cos(yaw[j]), math.sin(yaw[j])
+            velocity[j] = (c * vxw + s * vyw, -s * vxw + c * vyw, (yaw[j] - yaw0[j]) / tick_s)
         self.velocity[idx] = velocity
         pose = np.stack([x, y, wrap(yaw)], 1)
         self._dead_reckon(idx, pose)
         self.pose[idx], self.yaw[idx] = pose, yaw
-        return contacts
+        return began
 
     def _dead_reckon(self, idx: np.ndarray, pose: np.ndarray) -> None:
         """The tick's robot-frame motion into each robot's odometry (Odometry.update)."""
