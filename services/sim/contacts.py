@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from services.sim.blocking import CONTACT_MARGIN_M, blocked_move
+from services.sim.blocking import CONTACT_MARGIN_M, blocked_move, body_corners
 from services.sim.contact import NEXT, edge_normals, separations
 from shared.geometry import points_polygon_distance
 from shared.robot import RobotConfig
@@ -33,15 +33,20 @@ def hypot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def bodies(robot: RobotConfig, poses: np.ndarray) -> np.ndarray:
-    """:func:`~services.sim.blocking.body_corners` of ``(M, 3)`` poses: ``(M, 4, 2)``."""
+    """:func:`~services.sim.blocking.body_corners` of ``(M, 3)`` poses: ``(M, 4, 2)``, the
+    same arithmetic on arrays."""
+    if len(poses) == 1:
+        return body_corners(robot, *poses[0].tolist())[None]
     c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
     cx, cy = poses[:, 0] + c * robot.body_offset_x_m, poses[:, 1] + s * robot.body_offset_x_m
     hx, hy = robot.length_m / 2.0, robot.width_m / 2.0
     ax, ay, bx, by = hx * c, hx * s, hy * s, hy * c
-    return np.stack([np.stack([cx + ax - bx, cy + ay + by], 1),
-                     np.stack([cx - ax - bx, cy - ay + by], 1),
-                     np.stack([cx - ax + bx, cy - ay - by], 1),
-                     np.stack([cx + ax + bx, cy + ay - by], 1)], 1)
+    out = np.empty((len(poses), 4, 2))
+    out[:, 0, 0], out[:, 0, 1] = cx + ax - bx, cy + ay + by
+    out[:, 1, 0], out[:, 1, 1] = cx - ax - bx, cy - ay + by
+    out[:, 2, 0], out[:, 2, 1] = cx - ax + bx, cy - ay - by
+    out[:, 3, 0], out[:, 3, 1] = cx + ax + bx, cy + ay - by
+    return out
 
 
 class Contacts:
