@@ -139,3 +139,45 @@ def test_spaces_seeds_and_refused_options() -> None:
                 {"render_mode": "rgb_array"}):
         with pytest.raises(ValueError):
             native("zencomp/Coverage-v0", 2, **bad)
+
+
+def test_a_fleet_moves_each_robot_as_its_own_kinematic_simulator_does() -> None:
+    """Three robots in three worlds, driven hard into their walls; one placed afresh in
+    another world half-way: poses, odometry and contacts equal the single simulators'
+    tick for tick, bit for bit."""
+    from services.sim.fleet import Fleet
+    from services.sim.kinematic import KinematicSimulator
+    from shared.robot import Twist
+    from shared.world_loader import load_world
+
+    def simulator(world, seed):
+        w = load_world(world)
+        return w, KinematicSimulator(w, seed=seed, start=w.start.pose)
+
+    fleet, sims = Fleet(3), []
+    for i, (world, seed) in enumerate([("box1", 1), ("gen:4", 2), ("simple", 3)]):
+        w, sim = simulator(world, seed)
+        fleet.place(i, w, seed, sim.start)
+        sims.append(sim)
+    rng = np.random.default_rng(0)
+    idx = np.arange(3)
+    for tick in range(600):
+        if tick == 300:  # robot 1 starts again, elsewhere, with another odometry stream
+            w, sims[1] = simulator("gen:9", 7)
+            fleet.place(1, w, 7, sims[1].start)
+        if tick % 6 == 0:  # a command a control period, as the environments send them
+            for i, sim in enumerate(sims):
+                cmd = (1.5, 0.0, 0.0) if i == 0 and tick < 200 else \
+                    tuple((rng.uniform(-1, 1, 3) * [1.5, 1.5, 4.0]).tolist())
+                sim.command("auto", Twist(*cmd), sim.t)
+                fleet.command(i, *cmd)
+        fleet.tick(idx)
+        for i, sim in enumerate(sims):
+            state = sim.tick()
+            assert fleet.t(i) == state.t
+            assert fleet.pose[i].tolist() == list(state.pose.to_xyt())
+            assert fleet.odom[i].tolist() == [state.odom_pose.x, state.odom_pose.y,
+                                              state.odom_pose.yaw]
+            assert fleet.odom_velocity[i].tolist() == list(state.odom_velocity.__dict__.values())
+            assert int(fleet.contacts.count[i]) == state.contacts
+    assert sims[0].contacts >= 1  # robot 0 did reach its wall

@@ -4,12 +4,15 @@ The policy is linear: the command (forward, sideways, turn) is ``tanh(W x)`` for
 ``x`` the LiDAR's range image pooled into 10 sectors (as 1 / range), the odometry's
 velocities and a constant. Each generation draws a population of ``W`` around a mean,
 scores each on the training seeds (the reward: floor swept in m², less one per
-contact), and moves the mean and spread to the best few. Two environments run side by
-side (``gymnasium.vector.AsyncVectorEnv``, spawned workers). At the end the learnt mean
-and a random policy (uniform actions) are scored on held-out seeds.
+contact), and moves the mean and spread to the best few. The whole population runs at
+once, one room each, in the native vector environment (``--vector native``: one process,
+the kinematic engine), or two at a time in spawned workers (``--vector async``:
+``gymnasium.vector.AsyncVectorEnv``, any ``--engine``). At the end the learnt mean and a
+random policy (uniform actions) are scored on held-out seeds.
 
     python docs/examples/learn_coverage.py                      # a few minutes on 2 cores
     python docs/examples/learn_coverage.py --generations 1 --population 2 --duration 2
+    python docs/examples/learn_coverage.py --vector async --engine fast
 """
 
 from __future__ import annotations
@@ -48,11 +51,24 @@ def score(envs, weights: list[np.ndarray | None], seeds: list[int], steps: int,
 
 def evaluate(envs, weights: np.ndarray | None, seeds: list[int], steps: int,
              rng: np.random.Generator) -> float:
-    """Mean reward of one policy over ``seeds`` (two at a time)."""
+    """Mean reward of one policy over ``seeds`` (as many at a time as there are rooms)."""
     n = envs.num_envs
-    totals = [score(envs, [weights] * n, seeds[i:i + n], steps, rng)
-              for i in range(0, len(seeds), n)]
+    totals = []
+    for i in range(0, len(seeds), n):
+        chunk = seeds[i:i + n]
+        got = score(envs, [weights] * n, chunk + [chunk[-1]] * (n - len(chunk)), steps, rng)
+        totals.append(got[:len(chunk)])
     return float(np.mean(np.concatenate(totals)))
+
+
+def environments(vector: str, n: int, **kwargs):
+    """``n`` rooms in one process (``native``), or two spawned workers (``async``)."""
+    if vector == "native":
+        kwargs.pop("engine", None)  # the native vector environment is kinematic
+        return gym.make_vec("zencomp/Coverage-v0", num_envs=n,
+                            vectorization_mode="vector_entry_point", **kwargs)
+    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", **kwargs)
+    return gym.vector.AsyncVectorEnv([make, make], context="spawn")
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -65,11 +81,13 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--train-seeds", type=int, default=2)
     parser.add_argument("--test-seeds", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--vector", choices=("native", "async"), default="native")
+    parser.add_argument("--engine", default="fast", help="with --vector async")
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
-    make = partial(gym.make, "services.gym:zencomp/Coverage-v0", world=args.world,
-                   duration_s=args.duration)
-    envs = gym.vector.AsyncVectorEnv([make, make], context="spawn")
+    import services.gym  # noqa: F401  (registers the environments)
+    envs = environments(args.vector, args.population, world=args.world,
+                        duration_s=args.duration, engine=args.engine)
     steps = int(round(args.duration * 10))
     mean, std = np.zeros((3, FEATURES)), np.full((3, FEATURES), 0.5)
     curve = []
@@ -94,7 +112,8 @@ def main(argv: list[str] | None = None) -> dict:
         random = evaluate(envs, None, held_out, steps, rng)
     finally:
         envs.close()
-    report = {"world": args.world, "duration_s": args.duration, "curve": curve,
+    report = {"world": args.world, "duration_s": args.duration, "vector": args.vector,
+              "curve": curve,
               "held_out_seeds": held_out, "learnt_m2": round(learnt, 2),
               "random_m2": round(random, 2)}
     print(json.dumps({k: report[k] for k in ("learnt_m2", "random_m2", "held_out_seeds")}))

@@ -96,9 +96,9 @@ class Fleet:
             norm = hypot(d[:, 0], d[:, 1])
             with np.errstate(divide="ignore", invalid="ignore"):
                 gain = np.where(norm > 0, np.minimum(1.0, lin / norm), 0.0)
-            ramped = np.stack([sp[:, 0] + gain * d[:, 0], sp[:, 1] + gain * d[:, 1],
-                               sp[:, 2] + np.maximum(-ang, np.minimum(ang, d[:, 2]))], 1)
-            sp = np.where((d == 0.0).all(axis=1)[:, None], sp, ramped)
+            # at the target already, this leaves the setpoint as the base's shortcut does
+            sp = np.stack([sp[:, 0] + gain * d[:, 0], sp[:, 1] + gain * d[:, 1],
+                           sp[:, 2] + np.maximum(-ang, np.minimum(ang, d[:, 2]))], 1)
             mid = yaw + 0.5 * sp[:, 2] * dt
             c, s = np.cos(mid), np.sin(mid)
             x += (c * sp[:, 0] - s * sp[:, 1]) * dt
