@@ -4,13 +4,17 @@
 ``fast`` one and the ``kinematic`` one (no physics solver) side by side in one run;
 ``--before REV`` also times the code of a git revision (checked out into a temporary
 worktree) with the same commands, so the figures before and after a change come from the
-same machine in the same minutes.
+same machine in the same minutes. ``--profile`` adds where one trial's time goes on each
+engine (cProfile, seed 0, in this process: the functions with the most own time, in ms
+per 0.1 s period, profiler's overhead included).
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
 import json
+import pstats
 import statistics
 import subprocess
 import sys
@@ -94,6 +98,21 @@ def _summary(rows: list[dict]) -> dict:
             "process_x_real_time": round(sim_s / process, 1)}
 
 
+def _profile(engine: str, args: argparse.Namespace, top: int = 12) -> list[dict]:
+    """The ``top`` functions by own time in one profiled trial, per control period."""
+    from services.trials.lockstep import run_trial
+    from services.trials.spec import TrialSpec
+    profile = cProfile.Profile()
+    profile.enable()
+    result = run_trial(TrialSpec(world=args.world, seed=0, task=args.task, engine=engine))
+    profile.disable()
+    periods = max(1.0, result["sim_duration_s"] / 0.1)
+    stats = sorted(pstats.Stats(profile).stats.items(), key=lambda kv: -kv[1][2])[:top]
+    return [{"function": f"{Path(file).name}:{line}({name})",
+             "own_ms_per_period": round(v[2] * 1e3 / periods, 4)}
+            for (file, line, name), v in stats]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--task", default="coverage")
@@ -106,6 +125,8 @@ def main() -> None:
     parser.add_argument("--campaign", action="store_true",
                         help="also time the 30-trial protocol (simple,box1,box2 x 10)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--profile", action="store_true",
+                        help="also profile one trial on each engine")
     parser.add_argument("--out", default=None)
     args = parser.parse_args()
     results: dict = {"task": args.task, "world": args.world, "variants": {}}
@@ -134,6 +155,9 @@ def main() -> None:
                 subprocess.run(["git", "worktree", "remove", "--force", str(tmp / "before")],
                                cwd=ROOT, capture_output=True)
     results["against_reference"] = _ratios(results["variants"])
+    if args.profile:
+        engines = ("reference", "fast", "kinematic") if args.compare else ("fast",)
+        results["profile_one_trial"] = {e: _profile(e, args) for e in engines}
     emit("trial_lockstep", results, args.out)
 
 

@@ -27,7 +27,9 @@ def worst_gap(a: dict, b: dict) -> float:
                                            ("zencomp/Doors-v0", "gen-doors")])
 def test_each_room_plays_the_single_kinematic_environment_of_its_seed(env_id, world) -> None:
     """Against Gymnasium's SyncVectorEnv of single environments (env i: seed S + i, then
-    Gymnasium's own autoreset): 2 s episodes, 25 steps, so each room resets twice."""
+    Gymnasium's own autoreset): 2 s episodes, 45 steps, so each room resets at least
+    twice; room 0 drives straight into a wall, so its doors episodes end on a contact,
+    out of step with the others'."""
     n, kwargs = 3, {"world": world, "duration_s": 2.0}
     ours = native(env_id, n, **kwargs)
     theirs = gym.make_vec(env_id, num_envs=n, vectorization_mode="sync", engine="kinematic",
@@ -38,16 +40,20 @@ def test_each_room_plays_the_single_kinematic_environment_of_its_seed(env_id, wo
         assert list(info_a["world"]) == [f"{world}:{11 + i}" for i in range(n)]
         gaps = [worst_gap(obs_a, obs_b)]
         acts = np.random.default_rng(3).uniform(-1.4, 1.4, (45, n, 3))
-        ends = 0
+        acts[:, 0] = (1.0, 0.0, 0.0)
+        ends, staggered = 0, False
         for act in acts:
             obs_a, rew_a, term_a, trunc_a, info_a = ours.step(act)
             obs_b, rew_b, term_b, trunc_b, info_b = theirs.step(act)
             gaps += [worst_gap(obs_a, obs_b), float(np.abs(rew_a - rew_b).max())]
             assert (term_a == term_b).all() and (trunc_a == trunc_b).all()
-            assert list(info_a["world"]) == list(info_b["world"])
+            for key in ("world", "t", "contacts", "elapsed_s"):
+                assert list(info_a[key]) == list(info_b[key])
             assert ours.observation_space.contains(obs_a)
             ends += int((term_a | trunc_a).sum())
+            staggered |= 0 < int((term_a | trunc_a).sum()) < n
         assert ends >= 2 * n
+        assert staggered or env_id.endswith("Coverage-v0")
         assert max(gaps) <= TOLERANCE
     finally:
         ours.close()
@@ -126,6 +132,8 @@ def test_bad_actions_are_refused_before_any_room_moves_and_big_ones_are_clipped(
 def test_spaces_seeds_and_refused_options() -> None:
     env = native("zencomp/Doors-v0", 3)
     try:
+        with pytest.raises(RuntimeError, match="reset"):
+            env.step(np.zeros((3, 3)))
         assert env.observation_space["ranges"].shape == (3, 90)
         assert env.single_action_space.shape == (3,)
         first, _ = env.reset(seed=4)
@@ -160,24 +168,31 @@ def test_a_fleet_moves_each_robot_as_its_own_kinematic_simulator_does() -> None:
         fleet.place(i, w, seed, sim.start)
         sims.append(sim)
     rng = np.random.default_rng(0)
-    idx = np.arange(3)
     for tick in range(600):
         if tick == 300:  # robot 1 starts again, elsewhere, with another odometry stream
             w, sims[1] = simulator("gen:9", 7)
             fleet.place(1, w, 7, sims[1].start)
+        # robot 1 waits (is not ticked) for a while; robot 2 gets no command for 1 s, so
+        # its base's watchdog brakes it
+        ticking = [0, 2] if 450 <= tick < 470 else [0, 1, 2]
         if tick % 6 == 0:  # a command a control period, as the environments send them
-            for i, sim in enumerate(sims):
+            for i in ticking:
+                if i == 2 and 360 <= tick < 420:
+                    continue
                 cmd = (1.5, 0.0, 0.0) if i == 0 and tick < 200 else \
                     tuple((rng.uniform(-1, 1, 3) * [1.5, 1.5, 4.0]).tolist())
-                sim.command("auto", Twist(*cmd), sim.t)
+                sims[i].command("auto", Twist(*cmd), sims[i].t)
                 fleet.command(i, *cmd)
-        fleet.tick(idx)
-        for i, sim in enumerate(sims):
-            state = sim.tick()
+        fleet.tick(np.array(ticking))
+        for i in ticking:
+            state = sims[i].tick()
             assert fleet.t(i) == state.t
             assert fleet.pose[i].tolist() == list(state.pose.to_xyt())
+            assert fleet.velocity[i].tolist() == list(state.velocity.__dict__.values())
             assert fleet.odom[i].tolist() == [state.odom_pose.x, state.odom_pose.y,
                                               state.odom_pose.yaw]
             assert fleet.odom_velocity[i].tolist() == list(state.odom_velocity.__dict__.values())
             assert int(fleet.contacts.count[i]) == state.contacts
+        if tick == 419:  # braked to a standstill by the watchdog
+            assert fleet.velocity[2].tolist() == [0.0, 0.0, 0.0]
     assert sims[0].contacts >= 1  # robot 0 did reach its wall

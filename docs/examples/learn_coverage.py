@@ -64,7 +64,6 @@ def evaluate(envs, weights: np.ndarray | None, seeds: list[int], steps: int,
 def environments(vector: str, n: int, **kwargs):
     """``n`` rooms in one process (``native``), or two spawned workers (``async``)."""
     if vector == "native":
-        kwargs.pop("engine", None)  # the native vector environment is kinematic
         return gym.make_vec("zencomp/Coverage-v0", num_envs=n,
                             vectorization_mode="vector_entry_point", **kwargs)
     make = partial(gym.make, "services.gym:zencomp/Coverage-v0", **kwargs)
@@ -82,12 +81,15 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--test-seeds", type=int, default=6)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--vector", choices=("native", "async"), default="native")
-    parser.add_argument("--engine", default="fast", help="with --vector async")
+    parser.add_argument("--engine", default=None, help="with --vector async (default fast)")
     args = parser.parse_args(argv)
+    if args.engine and args.vector == "native":
+        parser.error("--engine goes with --vector async: the native environment is kinematic")
+    engine = {"engine": args.engine or "fast"} if args.vector == "async" else {}
     rng = np.random.default_rng(args.seed)
     import services.gym  # noqa: F401  (registers the environments)
     envs = environments(args.vector, args.population, world=args.world,
-                        duration_s=args.duration, engine=args.engine)
+                        duration_s=args.duration, **engine)
     steps = int(round(args.duration * 10))
     mean, std = np.zeros((3, FEATURES)), np.full((3, FEATURES), 0.5)
     curve = []

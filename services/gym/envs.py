@@ -42,6 +42,7 @@ from shared.schedule import TRIAL_DURATION_S
 from shared.world_gen import PREFIXES
 
 RANGE_MAX_M = SENSORS.get("lidar").config().range_max_m  # the LiDAR's farthest range
+SEED_HIGH = 2**31 - 1  # a reset without a seed draws the trial's from [0, SEED_HIGH)
 
 
 def range_image(points: np.ndarray, bins: int) -> np.ndarray:
@@ -103,7 +104,7 @@ class ZencompEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         if seed is None:  # Gymnasium's own generator picks the trial's seed
-            seed = int(self.np_random.integers(0, 2**31 - 1))
+            seed = int(self.np_random.integers(0, SEED_HIGH))
         self.close()
         self.episode = Episode(replace(self._spec(seed), index=None), self.needs)
         self.episode.advance()

@@ -4,8 +4,8 @@ Room i has the world, start, LiDAR, odometry and evaluator an
 :class:`~services.trials.episode.Episode` of the same spec on the kinematic engine has,
 and is fed the same messages in the same order, so its episode is a single
 environment's of the same seed, number for number. The robots move as one
-:class:`~services.sim.fleet.Fleet`; each room's LiDAR scans and its evaluator is fed
-one room at a time (a scan's rays are already cast as one array).
+:class:`~services.sim.fleet.Fleet`; each room's LiDAR scan (its rays already cast as one
+array) and its evaluator still run one room at a time.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from dataclasses import replace
 import numpy as np
 
 from services.core.registry import SENSORS, TASKS
+from services.sim.drive import SimConfig
 from services.sim.fleet import Fleet
 from services.trials.engine import engine
 from services.trials.spec import TrialSpec
@@ -53,15 +54,24 @@ class Rooms:
     """``n`` rooms (see the module doc); room i starts with :meth:`reset`."""
 
     def __init__(self, n: int) -> None:
-        self.fleet = Fleet(n)
+        self.fleet = Fleet(n, SimConfig(physics_hz=engine(ENGINE).physics_hz))
         self.rooms: list[Room | None] = [None] * n
 
     def reset(self, idx: list[int], specs: list[TrialSpec]) -> None:
-        """Rooms ``idx`` afresh, each at the start of its spec's trial (its first scan in)."""
-        for i, spec in zip(idx, specs, strict=True):
+        """Rooms ``idx`` afresh, each at the start of its spec's trial (its first scan in).
+        Every room is made before any is replaced: if one fails, the others are as they were."""
+        made: list[Room] = []
+        try:
+            for spec in specs:
+                made.append(Room(spec))
+        except BaseException:
+            for room in made:
+                room.close()
+            raise
+        for i, room in zip(idx, made, strict=True):
             if self.rooms[i] is not None:
                 self.rooms[i].close()
-            room = self.rooms[i] = Room(spec)
+            self.rooms[i] = room
             self.fleet.place(i, room.world, room.spec.seed, room.start)
         self._publish(np.array(idx, dtype=np.intp), [None] * len(idx))
         self._scan(idx)

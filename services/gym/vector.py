@@ -5,11 +5,11 @@ either id of :data:`services.gym.GYM_ENVS` (Coverage-v0, Doors-v0) gives a
 :class:`gymnasium.vector.VectorEnv` whose env i is the single environment of the same
 arguments on the kinematic engine: reset with seed S, env i plays the episode a single
 environment reset with seed S + i plays, observation for observation and reward for
-reward (each room is a :class:`~services.gym.room.Room`, with its own world, seed and
-random streams). Ended rooms reset on the next step (Gymnasium's ``NEXT_STEP``
-autoreset): that step ignores their action and returns their first observation, reward
-0, and a reset room draws its next seed from its own generator, as a single environment
-reset without a seed does. The LiDAR scans of all rooms are cast as one batch.
+reward (each room is a :class:`~services.gym.rooms.Room`, with its own world, seed and
+random streams; the robots move as one fleet). Ended rooms reset on the next step
+(Gymnasium's ``NEXT_STEP`` autoreset): that step ignores their action and returns their
+first observation, reward 0, and a reset room draws its next seed from its own
+generator, as a single environment reset without a seed does.
 
 Options a single environment has and these do not: ``with_pose``, ``with_camera`` and
 ``render_mode`` (each raises a ValueError), and engines other than ``kinematic``.
@@ -24,10 +24,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from services.gym.envs import CoverageEnv, DoorsEnv, ZencompEnv, range_image
+from services.gym.envs import SEED_HIGH, CoverageEnv, DoorsEnv, ZencompEnv, range_image
 from services.gym.rooms import ENGINE, Rooms
-
-SEED_HIGH = 2**31 - 1  # a trial seed drawn by an environment's own generator
 
 
 class ZencompVectorEnv(VectorEnv):
@@ -37,8 +35,9 @@ class ZencompVectorEnv(VectorEnv):
     single_env = ZencompEnv
 
     def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
-        if not isinstance(num_envs, int) or num_envs < 1:
+        if not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        num_envs = int(num_envs)
         for option in ("with_pose", "with_camera", "render_mode"):
             if kwargs.get(option):
                 raise ValueError(f"{option} is not offered by the vector environment; use "
@@ -56,6 +55,7 @@ class ZencompVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * num_envs
         self._last: list[dict] = [{} for _ in range(num_envs)]
         self._ended = np.zeros(num_envs, dtype=bool)
+        self._ready = False  # reset() has made every room (and no reset has failed since)
         bins = self.rules.lidar_bins
         self._ranges = np.zeros((num_envs, bins), np.float32)
         self._velocity = np.zeros((num_envs, 3), np.float32)
@@ -72,7 +72,9 @@ class ZencompVectorEnv(VectorEnv):
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
         infos: dict = {}
+        self._ready = False
         self._reset_rooms(list(range(self.num_envs)), seeds)
+        self._ready = True
         for i in range(self.num_envs):
             self._last[i] = self._progress(i)
             infos = self._add_info(infos, self._info(i), i)
@@ -81,7 +83,12 @@ class ZencompVectorEnv(VectorEnv):
         return self._observations(), infos
 
     def step(self, actions):
-        acts = np.asarray(actions, dtype=float).reshape(self.num_envs, 3)
+        """One control period of every running room; ended rooms reset instead."""
+        if not self._ready:
+            raise RuntimeError("call reset() before step() (and after a failed reset)")
+        acts = np.asarray(actions, dtype=float)
+        if acts.shape != (self.num_envs, 3):
+            raise ValueError(f"actions of shape {acts.shape}, not {(self.num_envs, 3)}")
         stepping = np.flatnonzero(~self._ended)
         bad = [int(i) for i in stepping if not np.isfinite(acts[i]).all()]
         if bad:
@@ -90,7 +97,9 @@ class ZencompVectorEnv(VectorEnv):
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
         ended = np.flatnonzero(self._ended).tolist()
+        self._ready = False  # until the ended rooms are made afresh
         self._reset_rooms(ended, [None] * len(ended))
+        self._ready = True
         commands = np.clip(acts, -1.0, 1.0) * self.rules.scale
         for i in stepping.tolist():
             self.rooms.command(i, *commands[i].tolist())
@@ -121,6 +130,7 @@ class ZencompVectorEnv(VectorEnv):
             self.rooms.reset(idx, specs)
 
     def _progress(self, i: int) -> dict:
+        """Room i's evaluator's running figures (what rewards and infos are made of)."""
         return self.rooms.rooms[i].evaluator.progress()
 
     def _observe(self, idx) -> None:
@@ -131,6 +141,7 @@ class ZencompVectorEnv(VectorEnv):
         self._velocity[:] = self.rooms.fleet.odom_velocity
 
     def _observations(self) -> dict:
+        """Fresh arrays each step: a caller may keep or change them."""
         return {"ranges": self._ranges.copy(), "velocity": self._velocity.copy()}
 
     def _info(self, i: int) -> dict:
@@ -138,7 +149,9 @@ class ZencompVectorEnv(VectorEnv):
                 "world": self.rooms.rooms[i].spec.world}
 
     def close_extras(self, **kwargs: Any) -> None:
+        """Close every room (Gymnasium's ``close`` calls this once)."""
         self.rooms.close()
+        self._ready = False
 
 
 class CoverageVectorEnv(ZencompVectorEnv):

@@ -72,11 +72,16 @@ class Contacts:
         self.obstacles, self.real = polys, real
         self._derive()
 
-    def _derive(self) -> None:
-        flat = self.obstacles.reshape(-1, 4, 2)
-        self.normals = edge_normals(flat).reshape(self.obstacles.shape)
-        self._edges = self.obstacles[:, :, NEXT] - self.obstacles
-        self._edge_sq = (self._edges ** 2).sum(axis=3)
+    def _derive(self, rows: slice | int = slice(None)) -> None:
+        """The edge normals and edges of rooms ``rows`` (all of them: made afresh)."""
+        if isinstance(rows, slice):
+            shape = self.obstacles.shape
+            self.normals, self._edges = np.empty(shape), np.empty(shape)
+            self._edge_sq = np.empty(shape[:3])
+        polys = self.obstacles[rows]
+        self.normals[rows] = edge_normals(polys.reshape(-1, 4, 2)).reshape(polys.shape)
+        self._edges[rows] = polys[..., NEXT, :] - polys
+        self._edge_sq[rows] = (self._edges[rows] ** 2).sum(axis=-1)
 
     def place(self, i: int, world: World) -> None:
         """Room i holds ``world``'s walls and boxes, and its body is touching nothing."""
@@ -86,7 +91,7 @@ class Contacts:
         self.obstacles[i] = PADDING
         self.obstacles[i, :len(polys)] = polys
         self.real[i] = np.arange(self.obstacles.shape[1]) < len(polys)
-        self._derive()
+        self._derive(i)
         self.free_m[i], self.travel_m[i], self.touching[i], self.count[i] = -1.0, 0.0, False, 0
 
     def resolve(self, idx: np.ndarray, start: np.ndarray, end: np.ndarray):

@@ -8,7 +8,9 @@ the odometry's scale errors and noise drawn from the robot's own stream
 robots. The ticks' moves are checked against each robot's own world together
 (:class:`~services.sim.contacts.Contacts`, which the single simulator runs for its one
 room), which costs nothing while no obstacle is within reach. Commands come from one
-source, ``auto``, stamped when given.
+source, ``auto``, stamped when given. Equal numbers need numpy's float64 ``cos`` and
+``sin`` to be libm's, as ``math``'s are (they are with numpy 2.4 here; the tests compare
+bit for bit, so a numpy that changes this fails them).
 """
 
 from __future__ import annotations
@@ -69,6 +71,7 @@ class Fleet:
         self.contacts.place(i, world)
 
     def t(self, i: int) -> float:
+        """Robot i's sim time, from its step count (never accumulated)."""
         return int(self.steps[i]) / self.config.physics_hz
 
     def command(self, i: int, vx: float, vy: float, wz: float) -> None:
@@ -78,6 +81,7 @@ class Fleet:
         self.received_t[i] = self.t(i)
 
     def fresh(self, idx: np.ndarray, now: np.ndarray) -> np.ndarray:
+        """Whether each robot's last command is still within the base's timeout at ``now``."""
         return now - self.received_t[idx] < self.config.limits.auto_timeout_s
 
     def tick(self, idx: np.ndarray) -> list[tuple[float, float] | None]:
