@@ -2,7 +2,8 @@
 
 ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")`` on generated rooms
 (``world="gen"``, each room its own), random actions, against one single environment on
-the kinematic engine and against Gymnasium's ``SyncVectorEnv`` of the same N single
+the kinematic engine, against the same rooms split with a worker process
+(``workers=2``), and against Gymnasium's ``SyncVectorEnv`` of the same N single
 environments; and where the time of a vector step goes (cProfile, by function, the
 share of the profiled time spent in each).
 
@@ -30,6 +31,9 @@ ENV_ID = "zencomp/Coverage-v0"
 
 
 def make(mode: str, n: int):
+    if mode == "native_workers2":
+        return gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
+                            world="gen", workers=2)
     if mode == "single":
         return gym.make(ENV_ID, world="gen", engine="kinematic")
     if mode == "sync":
@@ -78,13 +82,15 @@ def main() -> None:
     rows = {"single": round(max(steps_per_s("single", 1, 4 * args.steps, s, None)
                                 for s in range(args.repeats)))}
     for n in (8, 64):
-        for mode in ("native", "sync"):
+        for mode in ("native", "native_workers2", "sync"):
             rows[f"{mode}_{n}"] = round(max(steps_per_s(mode, n, args.steps, s, None)
                                             for s in range(args.repeats)))
     emit("gym-vector", {"env": ENV_ID, "world": "gen", "actions": "uniform random",
                         "steps_per_s": rows,
                         "native_64_over_single": round(rows["native_64"] / rows["single"], 2),
                         "native_64_over_sync_64": round(rows["native_64"] / rows["sync_64"], 2),
+                        "workers2_over_native_64": round(rows["native_workers2_64"]
+                                                         / rows["native_64"], 2),
                         "where_time_goes_native_64": where_time_goes(64, args.steps // 3)},
          args.out)
 

@@ -196,3 +196,47 @@ def test_a_fleet_moves_each_robot_as_its_own_kinematic_simulator_does() -> None:
         if tick == 419:  # braked to a standstill by the watchdog
             assert fleet.velocity[2].tolist() == [0.0, 0.0, 0.0]
     assert sims[0].contacts >= 1  # robot 0 did reach its wall
+
+
+def test_two_workers_step_the_same_rooms_and_die_with_their_parent() -> None:
+    """Half the rooms in a worker process: the same episodes as one process, through
+    autoresets; the worker is gone once the process that made it is killed."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    kwargs = {"world": "gen", "duration_s": 1.0}
+    acts = np.random.default_rng(8).uniform(-1.2, 1.2, (25, 5, 3))
+    one, two = native("zencomp/Coverage-v0", 5, **kwargs), \
+        native("zencomp/Coverage-v0", 5, workers=2, **kwargs)
+    try:
+        a, b = one.reset(seed=21), two.reset(seed=21)
+        assert worst_gap(a[0], b[0]) == 0.0 and list(a[1]["world"]) == list(b[1]["world"])
+        for act in acts:
+            a, b = one.step(act), two.step(act)
+            assert worst_gap(a[0], b[0]) == 0.0
+            for x, y in zip(a[1:4], b[1:4], strict=True):
+                assert (x == y).all()
+            assert list(a[4]["world"]) == list(b[4]["world"])
+    finally:
+        one.close()
+        two.close()
+    script = ("import gymnasium as gym, os, sys, time, services.gym\n"
+              "e = gym.make_vec('zencomp/Coverage-v0', 2, vectorization_mode="
+              "'vector_entry_point', workers=2)\n"
+              "print(*[p for p in e.unwrapped.shard._pool._processes], flush=True)\n"
+              "time.sleep(60)\n")
+    parent = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    worker = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    for _ in range(100):  # the worker's watch notices within a second
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        raise AssertionError(f"worker {worker} outlived its killed parent")

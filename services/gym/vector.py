@@ -26,6 +26,7 @@ from gymnasium.vector.utils import batch_space
 
 from services.gym.envs import SEED_HIGH, CoverageEnv, DoorsEnv, ZencompEnv, range_image
 from services.gym.rooms import ENGINE, Rooms
+from services.gym.shard import Shard
 
 
 class ZencompVectorEnv(VectorEnv):
@@ -34,9 +35,12 @@ class ZencompVectorEnv(VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
     single_env = ZencompEnv
 
-    def __init__(self, num_envs: int = 1, **kwargs: Any) -> None:
+    def __init__(self, num_envs: int = 1, workers: int = 1, **kwargs: Any) -> None:
         if not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if workers not in (1, 2):
+            raise ValueError(f"workers must be 1 or 2 (this process, and one more), not "
+                             f"{workers!r}")
         num_envs = int(num_envs)
         for option in ("with_pose", "with_camera", "render_mode"):
             if kwargs.get(option):
@@ -51,14 +55,18 @@ class ZencompVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.render_mode = None
-        self.rooms = Rooms(num_envs)
-        self._rngs: list[np.random.Generator | None] = [None] * num_envs
-        self._last: list[dict] = [{} for _ in range(num_envs)]
-        self._ended = np.zeros(num_envs, dtype=bool)
         self._ready = False  # reset() has made every room (and no reset has failed since)
+        # with two workers, the last half of the rooms step in a worker process meanwhile
+        remote = num_envs // 2 if workers == 2 else 0
+        self._own = own = num_envs - remote
+        self.shard = Shard(type(self), remote, kwargs) if remote else None
+        self.rooms = Rooms(own)
+        self._rngs: list[np.random.Generator | None] = [None] * own
+        self._last: list[dict] = [{} for _ in range(own)]
+        self._ended = np.zeros(num_envs, dtype=bool)  # every room's, the worker's too
         bins = self.rules.lidar_bins
-        self._ranges = np.zeros((num_envs, bins), np.float32)
-        self._velocity = np.zeros((num_envs, 3), np.float32)
+        self._ranges = np.zeros((own, bins), np.float32)
+        self._velocity = np.zeros((own, 3), np.float32)
 
     def reset(self, *, seed: int | list[int | None] | None = None,
               options: dict | None = None):
@@ -71,16 +79,21 @@ class ZencompVectorEnv(VectorEnv):
                 raise ValueError(f"{len(seeds)} seeds for {self.num_envs} environments")
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seeds[0])
-        infos: dict = {}
         self._ready = False
-        self._reset_rooms(list(range(self.num_envs)), seeds)
-        self._ready = True
-        for i in range(self.num_envs):
+        theirs = self.shard and self.shard.submit("reset", seed=seeds[self._own:])
+        infos: dict = {}
+        self._reset_rooms(list(range(self._own)), seeds[:self._own])
+        for i in range(self._own):
             self._last[i] = self._progress(i)
             infos = self._add_info(infos, self._info(i), i)
-        self._observe(range(self.num_envs))
+        self._observe(range(self._own))
+        out = self._observations(), infos
+        if theirs:
+            obs, their_infos = theirs.result()
+            out = _joined(out[0], obs), _joined_infos(infos, their_infos, self._own)
         self._ended[:] = False
-        return self._observations(), infos
+        self._ready = True
+        return out
 
     def step(self, actions):
         """One control period of every running room; ended rooms reset instead."""
@@ -93,28 +106,43 @@ class ZencompVectorEnv(VectorEnv):
         bad = [int(i) for i in stepping if not np.isfinite(acts[i]).all()]
         if bad:
             raise ValueError(f"actions of env {bad} are not finite: {acts[bad].tolist()}")
-        rewards = np.zeros(self.num_envs)
-        terminated = np.zeros(self.num_envs, dtype=bool)
-        truncated = np.zeros(self.num_envs, dtype=bool)
-        ended = np.flatnonzero(self._ended).tolist()
-        self._ready = False  # until the ended rooms are made afresh
-        self._reset_rooms(ended, [None] * len(ended))
+        self._ready = False  # until every room has stepped or been made afresh
+        theirs = self.shard and self.shard.submit("step", acts[self._own:])
+        out = self._step_own(acts[:self._own])
+        if theirs:
+            obs, rewards, terminated, truncated, infos = theirs.result()
+            out = (_joined(out[0], obs), *(np.concatenate([a, b]) for a, b in
+                                           zip(out[1:4], (rewards, terminated, truncated),
+                                               strict=True)),
+                   _joined_infos(out[4], infos, self._own))
+        self._ended = out[2] | out[3]
         self._ready = True
+        return out
+
+    def _step_own(self, acts: np.ndarray):
+        """:meth:`step` of this process's rooms (actions checked)."""
+        n = self._own
+        ended_before = self._ended[:n]
+        stepping = np.flatnonzero(~ended_before)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, dtype=bool)
+        truncated = np.zeros(n, dtype=bool)
+        ended = np.flatnonzero(ended_before).tolist()
+        self._reset_rooms(ended, [None] * len(ended))
         commands = np.clip(acts, -1.0, 1.0) * self.rules.scale
         for i in stepping.tolist():
             self.rooms.command(i, *commands[i].tolist())
         running = self.rooms.advance(stepping.tolist())
         infos: dict = {}
-        for i in range(self.num_envs):
+        for i in range(n):
             now = self._progress(i)
-            if not self._ended[i]:
+            if not ended_before[i]:
                 rewards[i] = self.rules._reward(self._last[i], now)
                 terminated[i] = self.rules._terminated(now)
                 truncated[i] = not running[i] and not terminated[i]
             self._last[i] = now
             infos = self._add_info(infos, self._info(i), i)
-        self._ended = terminated | truncated
-        self._observe(range(self.num_envs))
+        self._observe(range(n))
         return self._observations(), rewards, terminated, truncated, infos
 
     def _reset_rooms(self, idx: list[int], seeds: list[int | None]) -> None:
@@ -149,9 +177,37 @@ class ZencompVectorEnv(VectorEnv):
                 "world": self.rooms.rooms[i].spec.world}
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Close every room (Gymnasium's ``close`` calls this once)."""
-        self.rooms.close()
+        """Close every room and the worker (Gymnasium's ``close`` calls this once)."""
         self._ready = False
+        try:
+            self.rooms.close()
+        finally:
+            if self.shard is not None:
+                self.shard.close()
+                self.shard = None
+
+
+def _joined(a: dict, b: dict) -> dict:
+    """Two halves' observations as one batch."""
+    return {key: np.concatenate([a[key], b[key]]) for key in a}
+
+
+def _joined_infos(a: dict, b: dict, n_a: int) -> dict:
+    """Two halves' infos (Gymnasium's arrays with ``_name`` masks) as one batch; this
+    process's arrays are sized for every room (Gymnasium sizes them by ``num_envs``), the
+    worker's for its own."""
+    n_b = len(next(iter(b.values()))) if b else 0
+    out: dict = {}
+    for key in dict.fromkeys([*a, *b]):
+        if key.startswith("_"):
+            continue
+        parts = [a[key][:n_a] if key in a else None, b.get(key)]
+        like = next(p for p in parts if p is not None)
+        out[key] = np.concatenate([p if p is not None else np.zeros(n, like.dtype)
+                                   for p, n in zip(parts, (n_a, n_b), strict=True)])
+        out["_" + key] = np.concatenate([a.get("_" + key, np.zeros(n_a, bool))[:n_a],
+                                         b.get("_" + key, np.zeros(n_b, bool))])
+    return out
 
 
 class CoverageVectorEnv(ZencompVectorEnv):

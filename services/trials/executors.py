@@ -51,7 +51,7 @@ def _watch_parent(parent_pid: int) -> None:
     os._exit(1)
 
 
-def _worker_init(parent_pid: int) -> None:
+def worker_init(parent_pid: int) -> None:
     """Pool workers ignore SIGINT (Ctrl-C reaches the whole process group, and the
     submitting process alone decides: it stops the pool and says what was kept), and
     exit when the submitting process dies."""
@@ -69,7 +69,7 @@ def local_pool(workers: int) -> Iterator[tuple[Executor, int]]:
         return
     # no max_tasks_per_child: on Python 3.11 a pool whose worker retires that way can hang
     pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init, initargs=(os.getpid(),))
+                               initializer=worker_init, initargs=(os.getpid(),))
     try:
         yield pool, 2 * workers
     finally:  # on Ctrl-C too: queued trials are dropped, running ones end, workers exit
