@@ -18,6 +18,12 @@ def wrap_angle(angle_rad: float) -> float:
     return -math.pi if wrapped >= math.pi else wrapped
 
 
+def wrap_angles(angles_rad: np.ndarray) -> np.ndarray:
+    """:func:`wrap_angle` element by element (the same arithmetic, so the same numbers)."""
+    wrapped = (angles_rad + math.pi) % (2.0 * math.pi) - math.pi
+    return np.where(wrapped >= math.pi, -math.pi, wrapped)
+
+
 def rotation_matrix(yaw_rad: float) -> np.ndarray:
     """2x2 rotation taking frame-local vectors to the parent frame."""
     c, s = math.cos(yaw_rad), math.sin(yaw_rad)

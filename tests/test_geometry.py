@@ -14,6 +14,7 @@ from shared.geometry import (
     points_polygon_distance,
     rectangle_corners,
     wrap_angle,
+    wrap_angles,
 )
 
 COORD = st.floats(-50, 50)
@@ -70,3 +71,9 @@ def test_rectangle_overlap_and_distance() -> None:
                                [0.0, 2.0, 0.0])
     assert math.isclose(points_polygon_distance(np.array([[3.0, 0.0]]), rotated)[0],
                         3 - math.sqrt(2), rel_tol=1e-9)
+
+
+@given(st.lists(st.floats(-1e3, 1e3), min_size=1, max_size=20))
+def test_wrap_angles_gives_wrap_angle_s_numbers_element_by_element(angles) -> None:
+    values = np.array([*angles, math.pi, -math.pi, 3 * math.pi])
+    assert wrap_angles(values).tolist() == [wrap_angle(a) for a in values.tolist()]

@@ -109,7 +109,7 @@ class Rooms:
             x, y, yaw = fleet.pose[i].tolist()
             if room.wants_pose(keys.POSE, t):
                 vx, vy, wz = fleet.velocity[i].tolist()
-                driven = "auto" if fleet.fresh(np.array([i]), np.array([t]))[0] else ""
+                driven = "auto" if fleet.fresh(i, t) else ""
                 room.evaluator.feed(keys.POSE, m.Pose(t=t, x=x, y=y, yaw=yaw, vx=vx, vy=vy,
                                                       wz=wz, run="", driven_by=driven))
             if contacts[j] is not None:

@@ -54,8 +54,9 @@ def separation(body: np.ndarray, obstacles: np.ndarray, normals: np.ndarray | No
     of their distance), <= 0 overlapping (minus the penetration depth)."""
     if not len(obstacles):
         return np.empty(0)
-    _, amin, amax, bmin, bmax = _projections(body, obstacles, normals)
-    return np.max(np.maximum(bmin - amax, amin - bmax), axis=1)
+    if normals is None:
+        normals = edge_normals(obstacles)
+    return separations(body[None], obstacles[None], normals[None])[0]
 
 
 def separations(bodies: np.ndarray, obstacles: np.ndarray, normals: np.ndarray

@@ -23,16 +23,10 @@ from services.sim.contacts import Contacts, hypot
 from services.sim.drive import SimConfig
 from services.sim.odometry import NORMALS_BLOCK
 from services.sim.omni_base import OmniBase
-from shared.geometry import Pose2D
+from shared.geometry import Pose2D, wrap_angles
 from shared.robot import Twist
 from shared.seeding import stream
 from shared.world import World
-
-
-def wrap(angle: np.ndarray) -> np.ndarray:
-    """:func:`shared.geometry.wrap_angle`, element by element."""
-    wrapped = (angle + math.pi) % (2.0 * math.pi) - math.pi
-    return np.where(wrapped >= math.pi, -math.pi, wrapped)
 
 
 class Fleet:
@@ -80,7 +74,7 @@ class Fleet:
         self.target[i] = (twist.vx, twist.vy, twist.wz)
         self.received_t[i] = self.t(i)
 
-    def fresh(self, idx: np.ndarray, now: np.ndarray) -> np.ndarray:
+    def fresh(self, idx: np.ndarray | int, now: np.ndarray | float) -> np.ndarray:
         """Whether each robot's last command is still within the base's timeout at ``now``."""
         return now - self.received_t[idx] < self.config.limits.auto_timeout_s
 
@@ -120,7 +114,7 @@ class Fleet:
             c, s = math.cos(yaw[j]), math.sin(yaw[j])
             velocity[j] = (c * vxw + s * vyw, -s * vxw + c * vyw, (yaw[j] - yaw0[j]) / tick_s)
         self.velocity[idx] = velocity
-        pose = np.stack([x, y, wrap(yaw)], 1)
+        pose = np.stack([x, y, wrap_angles(yaw)], 1)
         self._dead_reckon(idx, pose)
         self.pose[idx], self.yaw[idx] = pose, yaw
         return began
@@ -130,11 +124,11 @@ class Fleet:
         last = self.pose[idx]
         c, s = np.cos(last[:, 2]), np.sin(last[:, 2])
         ix, iy = -c * last[:, 0] - s * last[:, 1], s * last[:, 0] - c * last[:, 1]
-        iyaw = wrap(-last[:, 2])
+        iyaw = wrap_angles(-last[:, 2])
         c, s = np.cos(iyaw), np.sin(iyaw)
         dx = ix + c * pose[:, 0] - s * pose[:, 1]
         dy = iy + s * pose[:, 0] + c * pose[:, 1]
-        dyaw = wrap(iyaw + pose[:, 2])
+        dyaw = wrap_angles(iyaw + pose[:, 2])
         n, dt = self.config.odometry, 1.0 / self.config.tick_hz
         dist = hypot(dx, dy)
         e = self._draw3(idx)
@@ -146,11 +140,11 @@ class Fleet:
         my = dy * scale[:, 1] + lin_sigma * e[:, 1]
         myaw = dyaw * scale[:, 2] + ang_sigma * e[:, 2]
         c, s = np.cos(myaw / 2.0), np.sin(myaw / 2.0)  # at the step's mid-heading
-        lx, ly, lyaw = c * mx - s * my, s * mx + c * my, wrap(myaw)
+        lx, ly, lyaw = c * mx - s * my, s * mx + c * my, wrap_angles(myaw)
         odom = self.odom[idx]
         c, s = np.cos(odom[:, 2]), np.sin(odom[:, 2])
         self.odom[idx] = np.stack([odom[:, 0] + c * lx - s * ly, odom[:, 1] + s * lx + c * ly,
-                                   wrap(odom[:, 2] + lyaw)], 1)
+                                   wrap_angles(odom[:, 2] + lyaw)], 1)
         self.odom_velocity[idx] = np.stack([mx / dt, my / dt, myaw / dt], 1)
 
     def _draw3(self, idx: np.ndarray) -> np.ndarray:
